@@ -1,0 +1,52 @@
+# make demo  — set up .venv if needed, install the pinned project, run the main job
+# make test  — set up .venv if needed, install the pinned project, run lint, types and tests
+# make lock  — re-resolve requirements.lock from pyproject.toml (needs network to PyPI)
+
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+export MUJOCO_GL ?= egl
+
+.PHONY: demo test lint typecheck unit bench install system lock clean
+
+demo: install
+	$(BIN)/ivr-pin fk-table
+
+test: install lint typecheck unit
+
+lint: install
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+typecheck: install
+	$(BIN)/mypy
+
+unit: install
+	$(BIN)/pytest
+
+bench: install
+	$(BIN)/python benchmarks/kinematics.py
+
+install: $(STAMP)
+
+system:
+	bash scripts/install-system-packages
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+
+# Re-installs whenever the lock or the project metadata change.
+$(STAMP): requirements.lock pyproject.toml | $(BIN)/python
+	@$(MAKE) --no-print-directory system
+	$(BIN)/python -m pip install --quiet --requirement requirements.lock
+	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation --editable .
+	touch $(STAMP)
+
+lock: | $(BIN)/python
+	$(BIN)/python -m pip install --quiet uv
+	$(BIN)/uv pip compile pyproject.toml --extra test --output-file requirements.lock \
+		--python-version 3.11 --python-platform x86_64-unknown-linux-gnu
+
+clean:
+	rm -rf $(VENV) build dist .pytest_cache .mypy_cache .ruff_cache

@@ -1,0 +1,21 @@
+"""The package's exceptions: one base class, raised at the boundary with what was given and expected."""
+
+
+class IvrPinError(Exception):
+    """Base class of every error that ivr-pin raises on purpose."""
+
+
+class InputError(IvrPinError, ValueError):
+    """An argument has the wrong shape, type or value (NaN, infinity, out of range)."""
+
+
+class UnknownFrameError(IvrPinError, KeyError):
+    """A frame name that the robot model does not have."""
+
+    def __str__(self) -> str:
+        # KeyError would print the message quoted, as if it were the key.
+        return str(self.args[0]) if self.args else ""
+
+
+class UrdfError(IvrPinError):
+    """A URDF file that is missing, malformed or not a robot this package can use."""

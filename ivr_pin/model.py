@@ -1,0 +1,132 @@
+"""ArmModel: the arm's frame positions and Jacobians, from one URDF, through Pinocchio."""
+
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ivr_pin.errors import UnknownFrameError
+from ivr_pin.joint_vectors import FloatArray, as_joint_vector
+from ivr_pin.resources import arm_urdf_path
+from ivr_pin.urdf import load_pinocchio_model
+
+MARKER_FRAMES: tuple[str, ...] = ("yellow", "blue", "green", "red", "end_effector")
+"""The arm's marker frames: the centres of the joint spheres, and the tool point (at red)."""
+
+_LOCAL_WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+class ArmModel:
+    r"""Kinematics of a fixed-base robot read from a URDF (by default the bundled 4-DOF arm).
+
+    Positions are metres in the URDF's root frame. For the bundled arm that is the *base* frame:
+    the frame of joint 1, 0.5 m above the floor, where the report's :math:`K(q)` lives, so
+    ``frame_position(q, "red")`` equals ``ivr_pin.analytic.fk(q)``.
+
+    Configurations ``q`` are float64 arrays of shape ``(nq,)`` in radians (metres for prismatic
+    joints), in the URDF's joint order (joint1..joint4 for the arm). A wrong shape or a
+    non-finite entry raises :class:`~ivr_pin.errors.InputError` (a ``ValueError``); an unknown
+    frame raises :class:`~ivr_pin.errors.UnknownFrameError` listing the valid names.
+
+    One ``ArmModel`` owns one ``pinocchio.Data`` workspace: it is cheap to create one per thread,
+    and not safe to share one between threads.
+
+    Args:
+        urdf: path of a URDF file; ``None`` loads the bundled ``urdf/ivr_arm.urdf``.
+        marker_frames: the frames that :meth:`frame_positions` returns; ``None`` takes those of
+            :data:`MARKER_FRAMES` that the model has (all five for the bundled arm).
+    """
+
+    def __init__(
+        self,
+        urdf: str | os.PathLike[str] | None = None,
+        marker_frames: Sequence[str] | None = None,
+    ) -> None:
+        self.urdf_path: Path = arm_urdf_path() if urdf is None else Path(urdf)
+        self.model: pin.Model = load_pinocchio_model(self.urdf_path)
+        self.data: pin.Data = self.model.createData()
+        self.nq: int = int(self.model.nq)
+        self.joint_names: tuple[str, ...] = tuple(self.model.names[1:])
+        self.lower: FloatArray = _read_only(self.model.lowerPositionLimit)
+        self.upper: FloatArray = _read_only(self.model.upperPositionLimit)
+        self.velocity_limit: FloatArray = _read_only(self.model.velocityLimit)
+        self.effort_limit: FloatArray = _read_only(self.model.effortLimit)
+
+        # A link and a joint may share a name; the link (BODY frame) is the one users mean.
+        ids: dict[str, int] = {}
+        for frame_id, frame in enumerate(self.model.frames):
+            if frame.name not in ids or frame.type == pin.FrameType.BODY:
+                ids[frame.name] = frame_id
+        self._frame_ids = ids
+        self.frame_names: tuple[str, ...] = tuple(ids)
+
+        if marker_frames is None:
+            marker_frames = [name for name in MARKER_FRAMES if name in ids]
+        self.marker_frames: tuple[str, ...] = tuple(marker_frames)
+        self._marker_ids = tuple(self.frame_id(name) for name in self.marker_frames)
+
+    def __repr__(self) -> str:
+        return (
+            f"ArmModel({str(self.urdf_path)!r}: {self.nq} joints {list(self.joint_names)}, "
+            f"markers {list(self.marker_frames)})"
+        )
+
+    def frame_id(self, frame: str) -> int:
+        """Pinocchio's index of the frame named ``frame``.
+
+        Raises:
+            UnknownFrameError: the model has no such frame (the message lists the valid names;
+                Pinocchio's own ``getFrameId`` would silently return ``nframes``).
+        """
+        try:
+            return self._frame_ids[frame]
+        except (KeyError, TypeError):
+            raise UnknownFrameError(
+                f"unknown frame {frame!r}; the markers are {list(self.marker_frames)} and "
+                f"every frame of {self.urdf_path.name} is one of {list(self.frame_names)}"
+            ) from None
+
+    def frame_position(self, q: FloatArray, frame: str) -> FloatArray:
+        """Position :math:`p(q)` of ``frame``'s origin in the root frame, shape ``(3,)``, metres."""
+        q = as_joint_vector(q, self.nq)
+        frame_id = self._frame_ids.get(frame)
+        if frame_id is None:
+            frame_id = self.frame_id(frame)
+        pin.forwardKinematics(self.model, self.data, q)
+        # The translation is a view into Data, overwritten by the next call: hand out a copy.
+        return pin.updateFramePlacement(self.model, self.data, frame_id).translation.copy()
+
+    def frame_positions(self, q: FloatArray) -> dict[str, FloatArray]:
+        """Positions of all :attr:`marker_frames` at ``q`` (one kinematics pass), each ``(3,)``, m."""
+        q = as_joint_vector(q, self.nq)
+        model, data = self.model, self.data
+        pin.forwardKinematics(model, data, q)
+        return {
+            name: pin.updateFramePlacement(model, data, frame_id).translation.copy()
+            for name, frame_id in zip(self.marker_frames, self._marker_ids, strict=True)
+        }
+
+    def frame_jacobian(self, q: FloatArray, frame: str) -> FloatArray:
+        r"""Linear Jacobian :math:`J(q) = \partial p / \partial q` of ``frame``'s origin, ``(3, nq)``.
+
+        This is the linear part of Pinocchio's frame Jacobian in ``LOCAL_WORLD_ALIGNED`` (axes of
+        the root frame, origin at the frame), so :math:`\dot p = J(q)\,\dot q` in m/s for
+        :math:`\dot q` in rad/s. For ``frame="red"`` on the bundled arm it equals the report's
+        :math:`J = [A\;B\;C\;D]` (``ivr_pin.analytic.jacobian``).
+        """
+        q = as_joint_vector(q, self.nq)
+        frame_id = self._frame_ids.get(frame)
+        if frame_id is None:
+            frame_id = self.frame_id(frame)
+        jacobian: FloatArray = pin.computeFrameJacobian(
+            self.model, self.data, q, frame_id, _LOCAL_WORLD_ALIGNED
+        )[:3]
+        return jacobian
+
+
+def _read_only(values: FloatArray) -> FloatArray:
+    array = np.array(values, dtype=np.float64)
+    array.flags.writeable = False
+    return array
