@@ -46,10 +46,17 @@ def compute_fk_table(model: ArmModel | None = None) -> list[FkTableRow]:
 def format_fk_table(rows: list[FkTableRow]) -> str:
     """The table as aligned text, with the report's oddities as numbered notes below it."""
 
-    def xyz(v: FloatArray | tuple[float, ...]) -> str:
-        return " ".join(f"{x:6.2f}" for x in v)
+    def xyz(v: FloatArray | tuple[float, ...], decimals: int = 3) -> str:
+        return " ".join(f"{x:{decimals + 4}.{decimals}f}" for x in v)
 
-    header = ("#", "q (rad, as listed)", "K(q) (m)", "Pinocchio (m)", "report (m)", "|diff| (m)")
+    header = (
+        "#",
+        "q (rad, as listed)",
+        "K(q) (m)",
+        "Pinocchio FK (m)",
+        "report (m)",
+        "|Pinocchio - report| (m)",
+    )
     notes: list[str] = []
     body = []
     for i, row in enumerate(rows, start=1):
@@ -64,12 +71,15 @@ def format_fk_table(rows: list[FkTableRow]) -> str:
                 row.report.label,
                 xyz(row.analytic),
                 xyz(row.pinocchio),
-                xyz(row.report.fk),
+                xyz(row.report.fk, decimals=2),
                 f"{row.difference_m:.3f}{mark}",
             )
         )
     widths = [max(len(r[c]) for r in (header, *body)) for c in range(len(header))]
-    lines = ["  ".join(cell.ljust(w) for cell, w in zip(r, widths, strict=True)) for r in (header, *body)]
+    lines = [
+        "  ".join(cell.ljust(w) for cell, w in zip(r, widths, strict=True)).rstrip()
+        for r in (header, *body)
+    ]
     lines.insert(1, "  ".join("-" * w for w in widths))
     worst = max(float(np.max(np.abs(r.analytic - r.pinocchio))) for r in rows)
     lines.append("")

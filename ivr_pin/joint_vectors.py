@@ -5,6 +5,7 @@ front of every kinematics call; everything else goes through one slow path that 
 exactly what was wrong.
 """
 
+import functools
 import math
 from typing import Any
 
@@ -24,8 +25,10 @@ def as_joint_vector(q: Any, nq: int, name: str = "q") -> FloatArray:
         type(q) is np.ndarray
         and q.dtype is _FLOAT64
         and q.shape == (nq,)
-        # q @ q is NaN or infinite whenever an entry is; a finite overflow falls to the slow path.
-        and math.isfinite(q @ q)
+        # Weighting by 2^-1000 keeps every finite q finite (no overflow), while any NaN or
+        # infinite entry makes the sum non-finite; unlike q·0 or q·q it never raises a
+        # floating-point warning.
+        and math.isfinite(q.dot(_tiny_weights(nq)))
     ):
         return q
     return _checked(q, (nq,), name)
@@ -37,19 +40,24 @@ def as_joint_batch(q: Any, nq: int, name: str = "q") -> tuple[FloatArray, bool]:
     A single vector is returned as a batch of one, so vectorised code has one shape to handle.
     """
     array = _to_float_array(q, name)
-    if array.ndim == 1:
-        return _checked(array, (nq,), name)[np.newaxis], True
-    if array.ndim != 2 or array.shape[1] != nq:
+    if array.ndim not in (1, 2) or array.shape[-1] != nq:
         raise InputError(
             f"{name} must have shape ({nq},) or (N, {nq}); got an array of shape {array.shape}"
         )
     _require_finite(array, name)
-    return array, False
+    return (array[np.newaxis], True) if array.ndim == 1 else (array, False)
+
+
+@functools.cache
+def _tiny_weights(n: int) -> FloatArray:
+    weights = np.full(n, 2.0**-1000)
+    weights.flags.writeable = False
+    return weights
 
 
 def _to_float_array(q: Any, name: str) -> FloatArray:
     try:
-        return np.ascontiguousarray(q, dtype=np.float64)
+        return np.asarray(q, dtype=np.float64, order="C")
     except (TypeError, ValueError) as error:
         raise InputError(f"{name} must be an array of joint angles; got {q!r} ({error})") from None
 
