@@ -15,9 +15,9 @@ by column. Every function takes one configuration ``(4,)`` or a batch ``(N, 4)``
 
 from dataclasses import dataclass
 from math import pi
-from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from ivr_pin.joint_vectors import FloatArray, as_joint_batch
 
@@ -51,7 +51,7 @@ REPORT_DH_TABLE: tuple[DHRow, ...] = (
 green and red sphere centres."""
 
 
-def dh_forward(q: Any, table: tuple[DHRow, ...] = REPORT_DH_TABLE) -> FloatArray:
+def dh_forward(q: npt.ArrayLike, table: tuple[DHRow, ...] = REPORT_DH_TABLE) -> FloatArray:
     r"""Transforms of every frame of a DH chain: :math:`T_0 = I` and :math:`T_0 T_1 \cdots T_i`.
 
     Args:
@@ -81,7 +81,7 @@ def _dh_transform(theta: FloatArray, row: DHRow) -> FloatArray:
     return transform
 
 
-def fk(q: Any) -> FloatArray:
+def fk(q: npt.ArrayLike) -> FloatArray:
     r"""End-effector position :math:`K(q)`, as printed in the report (section 3.1), metres.
 
     With :math:`s_i = \sin q_i`, :math:`c_i = \cos q_i`:
@@ -104,9 +104,15 @@ def fk(q: Any) -> FloatArray:
     c1, c2, c3, c4 = np.cos(qs).T
     k = np.stack(
         [
-            3 * s1 * s2 * c3 * c4 + 3.5 * s1 * s2 * c3 + 3 * s1 * s4 * c2 + 3 * s3 * c1 * c4
+            3 * s1 * s2 * c3 * c4
+            + 3.5 * s1 * s2 * c3
+            + 3 * s1 * s4 * c2
+            + 3 * s3 * c1 * c4
             + 3.5 * s3 * c1,
-            3 * s1 * s3 * c4 + 3.5 * s1 * s3 - 3 * s2 * c1 * c3 * c4 - 3.5 * s2 * c1 * c3
+            3 * s1 * s3 * c4
+            + 3.5 * s1 * s3
+            - 3 * s2 * c1 * c3 * c4
+            - 3.5 * s2 * c1 * c3
             - 3 * s4 * c1 * c2,
             -3 * s2 * s4 + 3 * c2 * c3 * c4 + 3.5 * c2 * c3 + 2.5,
         ],
@@ -115,7 +121,7 @@ def fk(q: Any) -> FloatArray:
     return k[0] if single else k
 
 
-def jacobian(q: Any) -> FloatArray:
+def jacobian(q: npt.ArrayLike) -> FloatArray:
     r"""The report's Jacobian :math:`J(q) = [A\;B\;C\;D]` of :math:`K(q)` (section 3.2), m/rad.
 
     .. math::
@@ -147,9 +153,15 @@ def jacobian(q: Any) -> FloatArray:
     c1, c2, c3, c4 = np.cos(qs).T
     zero = np.zeros_like(s1)
     a = (
-        -3 * s1 * s3 * c4 - 3.5 * s1 * s3 + 3 * s2 * c1 * c3 * c4 + 3.5 * s2 * c1 * c3
+        -3 * s1 * s3 * c4
+        - 3.5 * s1 * s3
+        + 3 * s2 * c1 * c3 * c4
+        + 3.5 * s2 * c1 * c3
         + 3 * s4 * c1 * c2,
-        3 * s1 * s2 * c3 * c4 + 3.5 * s1 * s2 * c3 + 3 * s1 * s4 * c2 + 3 * s3 * c1 * c4
+        3 * s1 * s2 * c3 * c4
+        + 3.5 * s1 * s2 * c3
+        + 3 * s1 * s4 * c2
+        + 3 * s3 * c1 * c4
         + 3.5 * s3 * c1,
         zero,
     )

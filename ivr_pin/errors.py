@@ -1,4 +1,4 @@
-"""The package's exceptions: one base class, raised at the boundary with what was given and expected."""
+"""The package's exceptions: one base class; each names what was given and what was expected."""
 
 
 class IvrPinError(Exception):

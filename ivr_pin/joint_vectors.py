@@ -7,7 +7,6 @@ exactly what was wrong.
 
 import functools
 import math
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -19,8 +18,8 @@ FloatArray = npt.NDArray[np.float64]
 _FLOAT64 = np.dtype(np.float64)
 
 
-def as_joint_vector(q: Any, nq: int, name: str = "q") -> FloatArray:
-    """``q`` as a finite float64 array of shape ``(nq,)``, or an :class:`InputError` saying why not."""
+def as_joint_vector(q: npt.ArrayLike, nq: int, name: str = "q") -> FloatArray:
+    """``q`` as a finite float64 array of shape ``(nq,)``, or an :class:`InputError` saying why."""
     if (
         type(q) is np.ndarray
         and q.dtype is _FLOAT64
@@ -34,7 +33,7 @@ def as_joint_vector(q: Any, nq: int, name: str = "q") -> FloatArray:
     return _checked(q, (nq,), name)
 
 
-def as_joint_batch(q: Any, nq: int, name: str = "q") -> tuple[FloatArray, bool]:
+def as_joint_batch(q: npt.ArrayLike, nq: int, name: str = "q") -> tuple[FloatArray, bool]:
     """``q`` as a finite float64 array of shape ``(N, nq)`` and whether it was one vector ``(nq,)``.
 
     A single vector is returned as a batch of one, so vectorised code has one shape to handle.
@@ -55,14 +54,14 @@ def _tiny_weights(n: int) -> FloatArray:
     return weights
 
 
-def _to_float_array(q: Any, name: str) -> FloatArray:
+def _to_float_array(q: npt.ArrayLike, name: str) -> FloatArray:
     try:
         return np.asarray(q, dtype=np.float64, order="C")
     except (TypeError, ValueError) as error:
         raise InputError(f"{name} must be an array of joint angles; got {q!r} ({error})") from None
 
 
-def _checked(q: Any, shape: tuple[int, ...], name: str) -> FloatArray:
+def _checked(q: npt.ArrayLike, shape: tuple[int, ...], name: str) -> FloatArray:
     array = _to_float_array(q, name)
     if array.shape != shape:
         raise InputError(
@@ -78,7 +77,6 @@ def _require_finite(array: FloatArray, name: str) -> None:
     if not finite.all():
         where = np.argwhere(~finite)
         first = tuple(int(i) for i in where[0])
-        raise InputError(
-            f"{name} must be finite; got {array[first]} at index {first[0] if len(first) == 1 else first}"
-            f" ({len(where)} non-finite entr{'y' if len(where) == 1 else 'ies'})"
-        )
+        index = first[0] if len(first) == 1 else first
+        count = f"{len(where)} non-finite entr{'y' if len(where) == 1 else 'ies'}"
+        raise InputError(f"{name} must be finite; got {array[first]} at index {index} ({count})")

@@ -5,6 +5,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 import pinocchio as pin
 
 from ivr_pin.errors import UnknownFrameError
@@ -88,7 +89,7 @@ class ArmModel:
                 f"every frame of {self.urdf_path.name} is one of {list(self.frame_names)}"
             ) from None
 
-    def frame_position(self, q: FloatArray, frame: str) -> FloatArray:
+    def frame_position(self, q: npt.ArrayLike, frame: str) -> FloatArray:
         """Position :math:`p(q)` of ``frame``'s origin in the root frame, shape ``(3,)``, metres."""
         q = as_joint_vector(q, self.nq)
         frame_id = self._frame_ids.get(frame)
@@ -96,10 +97,11 @@ class ArmModel:
             frame_id = self.frame_id(frame)
         pin.forwardKinematics(self.model, self.data, q)
         # The translation is a view into Data, overwritten by the next call: hand out a copy.
-        return pin.updateFramePlacement(self.model, self.data, frame_id).translation.copy()
+        position: FloatArray = pin.updateFramePlacement(self.model, self.data, frame_id).translation
+        return position.copy()
 
-    def frame_positions(self, q: FloatArray) -> dict[str, FloatArray]:
-        """Positions of all :attr:`marker_frames` at ``q`` (one kinematics pass), each ``(3,)``, m."""
+    def frame_positions(self, q: npt.ArrayLike) -> dict[str, FloatArray]:
+        """Positions of every marker frame at ``q``, from one kinematics pass; ``(3,)`` each, m."""
         q = as_joint_vector(q, self.nq)
         model, data = self.model, self.data
         pin.forwardKinematics(model, data, q)
@@ -108,8 +110,8 @@ class ArmModel:
             for name, frame_id in zip(self.marker_frames, self._marker_ids, strict=True)
         }
 
-    def frame_jacobian(self, q: FloatArray, frame: str) -> FloatArray:
-        r"""Linear Jacobian :math:`J(q) = \partial p / \partial q` of ``frame``'s origin, ``(3, nq)``.
+    def frame_jacobian(self, q: npt.ArrayLike, frame: str) -> FloatArray:
+        r"""Linear Jacobian :math:`J = \partial p / \partial q` of ``frame``'s origin, ``(3, nq)``.
 
         This is the linear part of Pinocchio's frame Jacobian in ``LOCAL_WORLD_ALIGNED`` (axes of
         the root frame, origin at the frame), so :math:`\dot p = J(q)\,\dot q` in m/s for

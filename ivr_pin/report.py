@@ -63,7 +63,9 @@ REPORT_FK_TABLE: tuple[ReportFkRow, ...] = (
         q_evaluated=(-1.0, -0.5, 0.1, -1.0),
         fk=(4.20, 2.09, 5.76),
         vision=(3.68, 2.72, 6.22),
-        note="erratum: printed FK is K(-1, -0.5, 0.1, -1); K of the listed q is (-0.08, 0.55, 8.18)",
+        note=(
+            "erratum: printed FK is K(-1, -0.5, 0.1, -1); K of the listed q is (-0.08, 0.55, 8.18)"
+        ),
     ),
     _row("1, 1, 1, -1", (1.0, 1.0, 1.0, -1.0), (3.14, 3.10, 6.12), (2.54, 3.72, 6.77)),
     _row(

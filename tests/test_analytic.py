@@ -1,6 +1,7 @@
 """The report's DH table, K(q) and J(q) against each other, the URDF, and finite differences."""
 
 import numpy as np
+import numpy.typing as npt
 import pytest
 
 from conftest import random_configurations
@@ -36,10 +37,7 @@ def test_written_out_jacobian_is_the_derivative_of_k(
     h = 1e-6
     for q in random_configurations(arm, rng, 200):
         numeric = np.column_stack(
-            [
-                (analytic.fk(q + h * e) - analytic.fk(q - h * e)) / (2 * h)
-                for e in np.eye(4)
-            ]
+            [(analytic.fk(q + h * e) - analytic.fk(q - h * e)) / (2 * h) for e in np.eye(4)]
         )
         np.testing.assert_allclose(analytic.jacobian(q), numeric, atol=1e-8)
 
@@ -77,7 +75,7 @@ def test_a_generic_dh_chain() -> None:
         ("one two three four", "array of joint angles"),
     ],
 )
-def test_bad_input_is_refused(q: object, message: str) -> None:
+def test_bad_input_is_refused(q: npt.ArrayLike, message: str) -> None:
     for function in (analytic.fk, analytic.jacobian, dh_forward):
         with pytest.raises(InputError, match=message):
             function(q)

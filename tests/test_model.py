@@ -1,4 +1,4 @@
-"""ArmModel (Pinocchio on the URDF) against the report's K(q) and J(q), finite differences, and bad input."""
+"""ArmModel (Pinocchio on the URDF) against K(q), J(q) and finite differences; bad input."""
 
 from pathlib import Path
 
@@ -77,7 +77,11 @@ def test_jacobian_equals_central_differences(
 
 def test_results_are_not_overwritten_by_later_calls(arm: ArmModel) -> None:
     q1, q2 = np.array([0.3, -0.4, 0.5, 0.2]), np.array([-1.0, 1.0, -1.0, 1.0])
-    p, j, markers = arm.frame_position(q1, "red"), arm.frame_jacobian(q1, "red"), arm.frame_positions(q1)
+    p, j, markers = (
+        arm.frame_position(q1, "red"),
+        arm.frame_jacobian(q1, "red"),
+        arm.frame_positions(q1),
+    )
     arm.frame_position(q2, "red"), arm.frame_jacobian(q2, "red"), arm.frame_positions(q2)
     np.testing.assert_allclose(p, analytic.fk(q1), atol=1e-12)
     np.testing.assert_allclose(j, analytic.jacobian(q1), atol=1e-12)
@@ -153,7 +157,7 @@ def test_bad_configurations_raise_value_errors(
     )
     for call in calls:
         if message is None:
-            result = call()  # type: ignore[no-untyped-call]
+            result = call()
             values = list(result.values()) if isinstance(result, dict) else [result]
             assert np.all(np.isfinite(values))
             continue
@@ -186,18 +190,27 @@ REVOLUTE = (
         ("", "not well-formed XML"),
         ("<sdf/>", "root element is <sdf>; expected <robot>"),
         ("<robot name='x'/>", "has no <link>"),
-        (f"<robot name='x'><link name='a'/>{REVOLUTE}</robot>", "child link 'b', which is not defined"),
+        (
+            f"<robot name='x'><link name='a'/>{REVOLUTE}</robot>",
+            "child link 'b', which is not defined",
+        ),
         (
             f"<robot name='x'>{LINKS_AB}{REVOLUTE.replace('revolute', 'hinge')}</robot>",
             "type 'hinge'",
         ),
-        (f"<robot name='x'>{LINKS_AB}<link name='a'/>{REVOLUTE}</robot>", r"more than once: \['a'\]"),
+        (
+            f"<robot name='x'>{LINKS_AB}<link name='a'/>{REVOLUTE}</robot>",
+            r"more than once: \['a'\]",
+        ),
         (
             f"<robot name='x'>{LINKS_AB}{REVOLUTE}{REVOLUTE_K}</robot>",
             "child of two joints",
         ),
         (f"<robot name='x'>{LINKS_AB}</robot>", r"one root; roots found: \['a', 'b'\]"),
-        (f"<robot name='x'>{LINKS_AB}{REVOLUTE.replace('revolute', 'fixed')}</robot>", "no movable joints"),
+        (
+            f"<robot name='x'>{LINKS_AB}{REVOLUTE.replace('revolute', 'fixed')}</robot>",
+            "no movable joints",
+        ),
         (
             f"<robot name='x'>{LINKS_AB}{REVOLUTE.replace('revolute', 'continuous')}</robot>",
             "only revolute and prismatic.*j \\(nq=2, nv=1\\)",

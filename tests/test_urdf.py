@@ -1,4 +1,4 @@
-"""urdf/ivr_arm.urdf: valid, the arm of original-world.md, the same robot in Pinocchio and MuJoCo."""
+"""urdf/ivr_arm.urdf: valid, the arm of original-world.md, one robot in Pinocchio and MuJoCo."""
 
 import xml.etree.ElementTree as ET
 from math import pi
@@ -28,6 +28,13 @@ def numbers(text: str | None) -> list[float]:
     return [float(x) for x in (text or "").split()]
 
 
+def attribute(element: ET.Element | None, key: str, path: str = ".") -> str:
+    """The attribute ``key`` of the sub-element at ``path``, which must be there."""
+    found = None if element is None else element.find(path)
+    assert found is not None and key in found.attrib, f"missing {path}/@{key}"
+    return found.attrib[key]
+
+
 def test_yourdfpy_validates_it_with_no_errors(caplog: pytest.LogCaptureFixture) -> None:
     urdf = yourdfpy.URDF.load(str(arm_urdf_path()), load_meshes=False, build_scene_graph=True)
     with caplog.at_level("ERROR"):
@@ -39,21 +46,19 @@ def test_yourdfpy_validates_it_with_no_errors(caplog: pytest.LogCaptureFixture) 
 
 
 def test_joints_axes_limits_and_origins(robot: ET.Element) -> None:
-    joints = {j.get("name"): j for j in robot.findall("joint") if j.get("type") == "revolute"}
+    joints = {
+        attribute(j, "name"): j for j in robot.findall("joint") if j.get("type") == "revolute"
+    }
     assert list(joints) == list(AXES)
     heights = {"joint1": 0.0, "joint2": 2.5, "joint3": 0.0, "joint4": 3.5}
     for name, joint in joints.items():
-        assert numbers(joint.find("axis").get("xyz")) == list(AXES[name])  # type: ignore[union-attr]
-        origin = joint.find("origin")
-        assert origin is not None
-        assert numbers(origin.get("xyz")) == [0, 0, heights[name]]
-        assert numbers(origin.get("rpy")) == [0, 0, 0]
-        limit = joint.find("limit")
-        assert limit is not None
-        assert float(limit.get("lower", "nan")) == -LIMITS[name]
-        assert float(limit.get("upper", "nan")) == LIMITS[name]
-        assert float(limit.get("velocity", "nan")) == 5.0
-        assert float(limit.get("effort", "nan")) == 1000.0
+        assert numbers(attribute(joint, "xyz", "axis")) == list(AXES[name])
+        assert numbers(attribute(joint, "xyz", "origin")) == [0, 0, heights[name]]
+        assert numbers(attribute(joint, "rpy", "origin")) == [0, 0, 0]
+        assert float(attribute(joint, "lower", "limit")) == -LIMITS[name]
+        assert float(attribute(joint, "upper", "limit")) == LIMITS[name]
+        assert float(attribute(joint, "velocity", "limit")) == 5.0
+        assert float(attribute(joint, "effort", "limit")) == 1000.0
 
 
 def shapes(link: ET.Element, tag: str) -> list[tuple[str, dict[str, float], list[float]]]:
@@ -69,17 +74,15 @@ def shapes(link: ET.Element, tag: str) -> list[tuple[str, dict[str, float], list
 
 
 def material_rgb(robot: ET.Element, link: ET.Element) -> tuple[float, ...]:
-    visual_material = link.find("visual/material")
-    assert visual_material is not None
-    name = visual_material.get("name")
+    name = attribute(link, "name", "visual/material")
     for material in robot.findall("material"):
         if material.get("name") == name:
-            return tuple(numbers(material.find("color").get("rgba"))[:3])  # type: ignore[union-attr]
+            return tuple(numbers(attribute(material, "rgba", "color"))[:3])
     raise AssertionError(f"material {name} is not defined")
 
 
 def test_geometry_colours_and_uniform_solid_inertias(robot: ET.Element) -> None:
-    links = {link.get("name"): link for link in robot.findall("link")}
+    links = {attribute(link, "name"): link for link in robot.findall("link")}
     for name, radius in SPHERES.items():
         assert shapes(links[name], "visual") == [("sphere", {"radius": radius}, [0, 0, 0])]
         assert shapes(links[name], "collision") == shapes(links[name], "visual")
@@ -97,8 +100,9 @@ def test_geometry_colours_and_uniform_solid_inertias(robot: ET.Element) -> None:
         if inertial is None:
             assert name in ("link2", "end_effector")  # frames without a body of their own
             continue
-        kind, size, centre = shapes(link, "visual")[0]
+        kind, size, geometry_origin = shapes(link, "visual")[0]
         r = size["radius"]
+        inertia: list[float]
         if kind == "sphere":
             mass = DENSITY * 4 / 3 * pi * r**3
             inertia = [2 / 5 * mass * r**2] * 3
@@ -106,14 +110,12 @@ def test_geometry_colours_and_uniform_solid_inertias(robot: ET.Element) -> None:
             h = size["length"]
             mass = DENSITY * pi * r**2 * h
             inertia = [mass * (3 * r**2 + h**2) / 12] * 2 + [mass * r**2 / 2]
-        assert float(inertial.find("mass").get("value", "nan")) == pytest.approx(mass, rel=1e-9)  # type: ignore[union-attr]
-        moments = inertial.find("inertia")
-        assert moments is not None
-        assert [float(moments.get(k, "nan")) for k in ("ixx", "iyy", "izz")] == pytest.approx(
-            inertia, rel=1e-9
-        )
-        assert [float(moments.get(k, "nan")) for k in ("ixy", "ixz", "iyz")] == [0, 0, 0]
-        assert numbers(inertial.find("origin").get("xyz")) == centre  # type: ignore[union-attr]
+        assert float(attribute(inertial, "value", "mass")) == pytest.approx(mass, rel=1e-9)
+        moments = [float(attribute(inertial, k, "inertia")) for k in ("ixx", "iyy", "izz")]
+        assert moments == pytest.approx(inertia, rel=1e-9)
+        products = [float(attribute(inertial, k, "inertia")) for k in ("ixy", "ixz", "iyz")]
+        assert products == [0, 0, 0]
+        assert numbers(attribute(inertial, "xyz", "origin")) == geometry_origin
 
 
 def test_mujoco_compiler_block_keeps_frames_and_visuals(robot: ET.Element) -> None:
