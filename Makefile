@@ -39,8 +39,8 @@ $(BIN)/python:
 # Re-installs whenever the lock or the project metadata change.
 $(STAMP): requirements.lock pyproject.toml | $(BIN)/python
 	@$(MAKE) --no-print-directory system
-	$(BIN)/python -m pip install --quiet --requirement requirements.lock
-	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation --editable .
+	$(BIN)/python -m pip install --quiet --quiet --requirement requirements.lock
+	$(BIN)/python -m pip install --quiet --quiet --no-deps --no-build-isolation --editable .
 	touch $(STAMP)
 
 lock: | $(BIN)/python

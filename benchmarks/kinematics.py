@@ -44,32 +44,38 @@ def median_us_per_q(
     return statistics.median(samples)
 
 
-def run(repeats: int = 31, batch: int = 10_000) -> list[Timing]:
-    """Time every method, for one q and for a batch of ``batch`` configurations."""
-    arm = ArmModel()
+PositionAndJacobian = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+def methods(arm: ArmModel) -> dict[str, PositionAndJacobian]:
+    """The three ways of computing (p(q), J(q)) of the end effector that are compared."""
     model, data = arm.model, arm.data
     frame_id = arm.frame_id(FRAME)
-    rng = np.random.default_rng(0)
-    q = rng.uniform(arm.lower, arm.upper)
-    qs = rng.uniform(arm.lower, arm.upper, size=(batch, arm.nq))
     world_aligned = pin.LOCAL_WORLD_ALIGNED
 
-    def arm_model(q: np.ndarray) -> object:
+    def arm_model(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return arm.frame_position(q, FRAME), arm.frame_jacobian(q, FRAME)
 
-    def raw_pinocchio(q: np.ndarray) -> object:
+    def raw_pinocchio(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         pin.forwardKinematics(model, data, q)
         position = pin.updateFramePlacement(model, data, frame_id).translation.copy()
         return position, pin.computeFrameJacobian(model, data, q, frame_id, world_aligned)[:3]
 
-    def hand_numpy(q: np.ndarray) -> object:
+    def hand_numpy(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return analytic.fk(q), analytic.jacobian(q)
 
-    one = {
-        "ArmModel": lambda: arm_model(q),
-        "raw Pinocchio": lambda: raw_pinocchio(q),
-        "numpy K(q), J(q)": lambda: hand_numpy(q),
-    }
+    return {"ArmModel": arm_model, "raw Pinocchio": raw_pinocchio, "numpy K(q), J(q)": hand_numpy}
+
+
+def run(repeats: int = 31, batch: int = 10_000) -> list[Timing]:
+    """Time every method, for one q and for a batch of ``batch`` configurations."""
+    arm = ArmModel()
+    rng = np.random.default_rng(0)
+    q = rng.uniform(arm.lower, arm.upper)
+    qs = rng.uniform(arm.lower, arm.upper, size=(batch, arm.nq))
+    arm_model, raw_pinocchio, hand_numpy = methods(arm).values()
+
+    one = {name: (lambda method=method: method(q)) for name, method in methods(arm).items()}
     many = {
         "ArmModel (loop)": lambda: [arm_model(x) for x in qs],
         "raw Pinocchio (loop)": lambda: [raw_pinocchio(x) for x in qs],
