@@ -24,9 +24,9 @@ def as_joint_vector(q: npt.ArrayLike, nq: int, name: str = "q") -> FloatArray:
         type(q) is np.ndarray
         and q.dtype is _FLOAT64
         and q.shape == (nq,)
-        # Weighting by 2^-1000 keeps every finite q finite (no overflow), while any NaN or
-        # infinite entry makes the sum non-finite; unlike q·0 or q·q it never raises a
-        # floating-point warning.
+        # Weighted by 2^-1000 the sum of a finite q stays finite (no overflow, unlike q·q) and
+        # any NaN or infinite entry makes it non-finite; unlike q·0, an infinity raises no
+        # floating-point warning (only +inf meeting -inf does, an input refused anyway).
         and math.isfinite(q.dot(_tiny_weights(nq)))
     ):
         return q

@@ -92,9 +92,10 @@ class ArmModel:
     def frame_position(self, q: npt.ArrayLike, frame: str) -> FloatArray:
         """Position :math:`p(q)` of ``frame``'s origin in the root frame, shape ``(3,)``, metres."""
         q = as_joint_vector(q, self.nq)
-        frame_id = self._frame_ids.get(frame)
-        if frame_id is None:
-            frame_id = self.frame_id(frame)
+        try:
+            frame_id = self._frame_ids[frame]
+        except (KeyError, TypeError):
+            frame_id = self.frame_id(frame)  # raises, naming the valid frames
         pin.forwardKinematics(self.model, self.data, q)
         # The translation is a view into Data, overwritten by the next call: hand out a copy.
         position: FloatArray = pin.updateFramePlacement(self.model, self.data, frame_id).translation
@@ -119,9 +120,10 @@ class ArmModel:
         :math:`J = [A\;B\;C\;D]` (``ivr_pin.analytic.jacobian``).
         """
         q = as_joint_vector(q, self.nq)
-        frame_id = self._frame_ids.get(frame)
-        if frame_id is None:
-            frame_id = self.frame_id(frame)
+        try:
+            frame_id = self._frame_ids[frame]
+        except (KeyError, TypeError):
+            frame_id = self.frame_id(frame)  # raises, naming the valid frames
         jacobian: FloatArray = pin.computeFrameJacobian(
             self.model, self.data, q, frame_id, _LOCAL_WORLD_ALIGNED
         )[:3]

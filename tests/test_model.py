@@ -100,9 +100,14 @@ def test_joint_description(arm: ArmModel) -> None:
     assert arm.urdf_path == arm_urdf_path()
 
 
-def test_lists_and_tuples_are_accepted(arm: ArmModel) -> None:
+def test_lists_and_array_views_are_accepted(arm: ArmModel) -> None:
     expected = arm.frame_position(np.array([0.1, 0.2, 0.3, 0.4]), "green")
     np.testing.assert_array_equal(arm.frame_position([0.1, 0.2, 0.3, 0.4], "green"), expected)
+    strided = np.array([0.1, 9.0, 0.2, 9.0, 0.3, 9.0, 0.4, 9.0])[::2]
+    np.testing.assert_array_equal(arm.frame_position(strided, "green"), expected)
+    np.testing.assert_array_equal(
+        arm.frame_jacobian(strided, "green"), arm.frame_jacobian(strided.copy(), "green")
+    )
     np.testing.assert_array_equal(
         arm.frame_position(np.array([0.1, 0.2, 0.3, 0.4], dtype=np.float32), "green"),
         arm.frame_position(np.array([0.1, 0.2, 0.3, 0.4], dtype=np.float32).astype(float), "green"),
@@ -124,6 +129,8 @@ def test_unknown_frame_lists_the_valid_names(arm: ArmModel) -> None:
             assert repr(name) in message
     with pytest.raises(KeyError):  # also a KeyError, for code that expects one
         arm.frame_position(q, "purple")
+    with pytest.raises(UnknownFrameError, match=r"unknown frame \['red'\]"):
+        arm.frame_jacobian(q, ["red"])  # type: ignore[arg-type]
     with pytest.raises(UnknownFrameError):
         ArmModel(marker_frames=["red", "purple"])
 
