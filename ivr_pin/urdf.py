@@ -29,6 +29,8 @@ def load_pinocchio_model(urdf: str | os.PathLike[str]) -> pin.Model:
         root = ET.parse(path).getroot()
     except ET.ParseError as error:
         raise UrdfError(f"URDF {str(path)!r} is not well-formed XML: {error}") from None
+    except OSError as error:
+        raise UrdfError(f"URDF {str(path)!r} cannot be read: {error.strerror}") from None
     problem = _structure_problem(root)
     if problem:
         raise UrdfError(f"URDF {str(path)!r}: {problem}")
