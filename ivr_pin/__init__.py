@@ -5,7 +5,14 @@ frame positions and Jacobians, :mod:`ivr_pin.analytic` holds the 2020 report's h
 K(q) and J(q) that it is checked against.
 """
 
-from ivr_pin.errors import InputError, IvrPinError, UnknownFrameError, UrdfError
+from ivr_pin.errors import (
+    InputError,
+    IvrPinError,
+    SimulationError,
+    TrajectoryError,
+    UnknownFrameError,
+    UrdfError,
+)
 from ivr_pin.model import MARKER_FRAMES, ArmModel
 from ivr_pin.resources import arm_urdf_path
 
@@ -16,6 +23,8 @@ __all__ = [
     "ArmModel",
     "InputError",
     "IvrPinError",
+    "SimulationError",
+    "TrajectoryError",
     "UnknownFrameError",
     "UrdfError",
     "__version__",

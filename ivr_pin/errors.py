@@ -19,3 +19,11 @@ class UnknownFrameError(IvrPinError, KeyError):
 
 class UrdfError(IvrPinError):
     """A URDF file that is missing, malformed or not a robot this package can use."""
+
+
+class TrajectoryError(IvrPinError, ValueError):
+    """A trajectory or scenario file that is malformed: the message names the file and the key."""
+
+
+class SimulationError(IvrPinError):
+    """A request the simulated world cannot carry out (unknown camera, bad render size, ...)."""
