@@ -1,0 +1,25 @@
+"""What really is in the world at one instant: for scoring, never for control."""
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from ivr_pin.joint_vectors import FloatArray
+
+
+@dataclass(frozen=True, eq=False)
+class GroundTruth:
+    """The true state of the world; positions in the base frame (joint 1), metres.
+
+    Attributes:
+        t: simulation time, s.
+        q: joint angles joint1..joint4, rad.
+        joint_spheres: centres of the yellow, blue, green and red spheres.
+        sphere: centre of the orange target sphere.
+        box: centre of the orange box.
+    """
+
+    t: float
+    q: FloatArray
+    joint_spheres: Mapping[str, FloatArray]
+    sphere: FloatArray
+    box: FloatArray

@@ -1,0 +1,9 @@
+"""The simulated world (MuJoCo). The only part of ivr-pin that imports mujoco.
+
+Vision and control never import this package: they take the images, camera models and ground
+truth it hands out as plain numpy arrays and dataclasses.
+"""
+
+from ivr_pin.sim.world import JOINT_SPHERES, World
+
+__all__ = ["JOINT_SPHERES", "World"]

@@ -1,0 +1,299 @@
+"""World: the arm in MuJoCo with two cameras, two moving targets, light and ground truth."""
+
+import math
+import os
+from collections.abc import Iterable
+from pathlib import Path
+from types import TracebackType
+
+import mujoco
+import numpy as np
+import numpy.typing as npt
+
+from ivr_pin.camera import CameraModel
+from ivr_pin.errors import InputError, SimulationError
+from ivr_pin.ground_truth import GroundTruth
+from ivr_pin.joint_vectors import FloatArray, as_joint_vector
+from ivr_pin.model import ArmModel
+from ivr_pin.resources import data_dir
+from ivr_pin.sim.build import ARM_PREFIX, build_world_model
+from ivr_pin.sim.lighting import AmbientSweep
+from ivr_pin.sim.reference import JointReference
+from ivr_pin.trajectories import Scenario
+
+JOINT_SPHERES = ("yellow", "blue", "green", "red")
+
+# MuJoCo's camera looks along its -z with y up; OpenCV's along +z with y down.
+_MUJOCO_TO_OPENCV = np.diag([1.0, -1.0, -1.0])
+
+
+class World:
+    r"""The simulated world: physics at 2 ms steps, two cameras rendered headless, ground truth.
+
+    Positions going in and out are in the arm's *base* frame (joint 1, 0.5 m above the floor).
+
+    The arm follows joint position commands through position servos, critically damped at each
+    joint's largest inertia, with gravity compensation. Their references move towards the
+    command no faster than the URDF's velocity limit, and accelerate at most at 70 % of what the
+    URDF's effort limit gives the joint's largest inertia; so a step settles without overshoot,
+    within 0.5 s for 0.1 rad on joints 1–3 and 0.5 rad on joint 4, and larger steps move at
+    those limits. The arm touches nothing (no contacts).
+
+    Documented behaviours:
+
+    * a command outside the joint limits is clipped to them and counted in
+      :attr:`clipped_commands`;
+    * the effort limit (1000 N m, the original world's) cannot carry fast motions of several
+      heavy joints at once (their coupling and centrifugal torques exceed it): the arm then lags
+      its reference and may exceed its velocity limit, and every physics step on which a joint
+      moves faster than 1 % over its limit is counted in :attr:`velocity_limit_exceeded_steps`.
+
+    Args:
+        scenario: the targets' trajectories; ``None`` gives the original world's orbits.
+        light_sweep: sweep the ambient light between 0.1 and 0.7 (on by default, as in the
+            original); off keeps it at the ``sim/world.xml`` value.
+        image_noise_std: standard deviation of Gaussian noise added to every rendered pixel, in
+            8-bit levels (0 for none).
+        seed: seed of the image noise.
+        resolution: (width, height) of the rendered images, px; at most the offscreen buffer
+            of ``sim/world.xml`` (800 × 800).
+        urdf: the arm's URDF; ``None`` is the bundled one.
+        world_xml: the world around the arm; ``None`` is the bundled ``sim/world.xml``.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario | None = None,
+        *,
+        light_sweep: bool = True,
+        image_noise_std: float = 0.0,
+        seed: int = 0,
+        resolution: tuple[int, int] = (800, 800),
+        urdf: str | os.PathLike[str] | None = None,
+        world_xml: str | os.PathLike[str] | None = None,
+    ) -> None:
+        self.arm = ArmModel(urdf)
+        world_path = data_dir("sim") / "world.xml" if world_xml is None else Path(world_xml)
+        self._world = build_world_model(self.arm.urdf_path, world_path)
+        if self._world.joint_names != self.arm.joint_names:
+            raise SimulationError(
+                f"MuJoCo's joints {self._world.joint_names} differ from Pinocchio's "
+                f"{self.arm.joint_names}"
+            )
+        self.model: mujoco.MjModel = self._world.model
+        self.data: mujoco.MjData = mujoco.MjData(self.model)
+        self.scenario = Scenario.original() if scenario is None else scenario
+        self.ambient = AmbientSweep() if light_sweep else None
+        if not (math.isfinite(image_noise_std) and image_noise_std >= 0):
+            raise InputError(f"image_noise_std must be a finite number ≥ 0; got {image_noise_std}")
+        self.image_noise_std = float(image_noise_std)
+        self._rng = np.random.default_rng(seed)
+        self.resolution = self._checked_resolution(resolution)
+        self._renderer: mujoco.Renderer | None = None
+        self.camera_names: tuple[str, ...] = tuple(
+            self.model.camera(i).name for i in range(self.model.ncam)
+        )
+
+        self._qpos = np.array(self._world.qpos_address)
+        self._dofs = np.array(self._world.dof_address)
+        self._servos = np.array(self._world.servo_actuators)
+        self._sphere_bodies = [self.model.body(ARM_PREFIX + name).id for name in JOINT_SPHERES]
+        self._sphere_mocap = self._mocap_id("sphere")
+        self._box_mocap = self._mocap_id("box")
+        self._base = self._world.base_position
+        self._reference = JointReference(self.arm.velocity_limit, self._world.acceleration_limit)
+        self._command = np.zeros(self.arm.nq)
+        self._end_time = 0.0
+        self.clipped_commands = 0
+        self.velocity_limit_exceeded_steps = 0
+        self._speed_bound = 1.01 * self.arm.velocity_limit
+        self.reset()
+
+    # -- state ---------------------------------------------------------------------------
+
+    @property
+    def t(self) -> float:
+        """Simulation time, s."""
+        return float(self.data.time)
+
+    @property
+    def timestep(self) -> float:
+        """Physics step, s."""
+        return float(self.model.opt.timestep)
+
+    def reset(self, q: npt.ArrayLike | None = None, t: float = 0.0) -> None:
+        """Place the arm at ``q`` (at rest, commanded to stay) and the targets at time ``t``.
+
+        Raises:
+            InputError: ``q`` has the wrong shape, is not finite or is outside the joint limits.
+        """
+        position = np.zeros(self.arm.nq) if q is None else as_joint_vector(q, self.arm.nq)
+        outside = (position < self.arm.lower) | (position > self.arm.upper)
+        if outside.any():
+            names = [n for n, o in zip(self.arm.joint_names, outside, strict=True) if o]
+            raise InputError(
+                f"q = {position.tolist()} is outside the joint limits at {names} "
+                f"(lower {self.arm.lower.tolist()}, upper {self.arm.upper.tolist()})"
+            )
+        if not math.isfinite(t):
+            raise InputError(f"t must be finite; got {t}")
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.time = t
+        self.data.qpos[self._qpos] = position
+        self.data.ctrl[self._servos] = position
+        self._reference.reset(position)
+        self._command = position.copy()
+        self._end_time = t
+        self._place_targets()
+        mujoco.mj_forward(self.model, self.data)
+
+    def step(self, q_command: npt.ArrayLike, dt: float) -> None:
+        """Command joint positions ``q_command`` (rad) and advance the physics by ``dt`` (s).
+
+        The physics runs in whole steps of :attr:`timestep`; ``dt`` need not be a multiple of it
+        (a 30 Hz loop steps 16 or 17 times): the world keeps its own end time, so rounding never
+        accumulates. A command outside the joint limits is clipped and counted.
+
+        Raises:
+            InputError: ``q_command`` has the wrong shape or is not finite, or ``dt`` ≤ 0.
+        """
+        command = as_joint_vector(q_command, self.arm.nq, name="q_command")
+        if not (math.isfinite(dt) and dt > 0):
+            raise InputError(f"dt must be a finite number of seconds > 0; got {dt}")
+        clipped = np.clip(command, self.arm.lower, self.arm.upper)
+        if not np.array_equal(clipped, command):
+            self.clipped_commands += 1
+        self._command = clipped
+        self._end_time += dt
+        steps = round((self._end_time - self.data.time) / self.timestep)
+        model, data, reference, timestep = self.model, self.data, self._reference, self.timestep
+        servos, dofs, bound = self._servos, self._dofs, self._speed_bound
+        for _ in range(steps):
+            data.ctrl[servos] = reference.advance(clipped, timestep)
+            mujoco.mj_step(model, data)
+            if (np.abs(data.qvel[dofs]) > bound).any():
+                self.velocity_limit_exceeded_steps += 1
+        self._place_targets()
+        # mj_step leaves positions of the previous step in xpos: bring everything to data.time
+        mujoco.mj_forward(model, data)
+
+    def truth(self) -> GroundTruth:
+        """The true joint angles, sphere centres and target centres at :attr:`t`, base frame."""
+        positions = self.data.xpos[self._sphere_bodies] - self._base
+        return GroundTruth(
+            t=self.t,
+            q=self.data.qpos[self._qpos].copy(),
+            joint_spheres=dict(zip(JOINT_SPHERES, positions, strict=True)),
+            sphere=self.data.mocap_pos[self._sphere_mocap] - self._base,
+            box=self.data.mocap_pos[self._box_mocap] - self._base,
+        )
+
+    @property
+    def joint_velocity(self) -> FloatArray:
+        """The arm's joint velocities, rad/s."""
+        velocity: FloatArray = self.data.qvel[self._dofs].copy()
+        return velocity
+
+    # -- cameras -------------------------------------------------------------------------
+
+    def camera_models(self) -> dict[str, CameraModel]:
+        """Every camera as plain data (intrinsics, pose in the base frame, size), by name."""
+        width, height = self.resolution
+        models = {}
+        for index, name in enumerate(self.camera_names):
+            rotation_mj = self.data.cam_xmat[index].reshape(3, 3)
+            models[name] = CameraModel.from_vertical_fov(
+                name,
+                width,
+                height,
+                math.radians(float(self.model.cam_fovy[index])),
+                position=self.data.cam_xpos[index] - self._base,
+                rotation=_MUJOCO_TO_OPENCV @ rotation_mj.T,
+            )
+        return models
+
+    def render(self, cameras: Iterable[str] | None = None) -> dict[str, npt.NDArray[np.uint8]]:
+        """RGB images ``(height, width, 3)`` uint8 of the named cameras (default: all), headless.
+
+        Raises:
+            SimulationError: an unknown camera name, or no OpenGL for offscreen rendering.
+        """
+        names = self.camera_names if cameras is None else tuple(cameras)
+        unknown = [name for name in names if name not in self.camera_names]
+        if unknown:
+            raise SimulationError(
+                f"unknown camera(s) {unknown}; the world's cameras are {list(self.camera_names)}"
+            )
+        renderer = self._renderer_for_images()
+        if self.ambient is not None:
+            self.model.vis.headlight.ambient[:] = self.ambient(self.t)
+        images = {}
+        for name in names:
+            renderer.update_scene(self.data, camera=name)
+            image = renderer.render()
+            if self.image_noise_std > 0:
+                noise = self._rng.normal(0.0, self.image_noise_std, image.shape)
+                image = np.clip(np.rint(image + noise), 0, 255).astype(np.uint8)
+            images[name] = image
+        return images
+
+    def close(self) -> None:
+        """Free the renderer's OpenGL context (the world can still step, and render again)."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __enter__(self) -> "World":
+        return self
+
+    def __exit__(
+        self,
+        kind: type[BaseException] | None,
+        error: BaseException | None,
+        traceback: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    # -- internals -----------------------------------------------------------------------
+
+    def _checked_resolution(self, resolution: tuple[int, int]) -> tuple[int, int]:
+        buffer = (int(self.model.vis.global_.offwidth), int(self.model.vis.global_.offheight))
+        try:
+            width, height = (int(v) for v in resolution)
+        except (TypeError, ValueError):
+            raise InputError(
+                f"resolution must be (width, height) in px; got {resolution!r}"
+            ) from None
+        if width < 1 or height < 1:
+            raise InputError(f"resolution must be positive; got {width} × {height}")
+        if width > buffer[0] or height > buffer[1]:
+            raise SimulationError(
+                f"resolution {width} × {height} exceeds the offscreen buffer {buffer[0]} × "
+                f"{buffer[1]} of the world model; enlarge <visual><global offwidth offheight> "
+                "in sim/world.xml to render larger images"
+            )
+        return width, height
+
+    def _renderer_for_images(self) -> mujoco.Renderer:
+        if self._renderer is None:
+            width, height = self.resolution
+            try:
+                self._renderer = mujoco.Renderer(self.model, height=height, width=width)
+            except Exception as error:  # MuJoCo raises bare exceptions from its GL back ends
+                backend = os.environ.get("MUJOCO_GL", "(unset)")
+                raise SimulationError(
+                    f"no OpenGL context for offscreen rendering (MUJOCO_GL={backend}): {error}; "
+                    "on a machine without a display set MUJOCO_GL=egl (Mesa's EGL)"
+                ) from error
+        return self._renderer
+
+    def _mocap_id(self, body: str) -> int:
+        mocap = int(self.model.body(body).mocapid[0])
+        if mocap < 0:
+            raise SimulationError(f"the world's body {body!r} must be a mocap body")
+        return mocap
+
+    def _place_targets(self) -> None:
+        t = self.t
+        self.data.mocap_pos[self._sphere_mocap] = self._base + self.scenario.sphere(t)
+        self.data.mocap_pos[self._box_mocap] = self._base + self.scenario.box(t)
