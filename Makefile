@@ -27,6 +27,7 @@ unit: install
 
 bench: install
 	$(BIN)/python benchmarks/kinematics.py
+	$(BIN)/python benchmarks/world.py
 
 install: $(STAMP)
 

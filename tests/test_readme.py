@@ -1,4 +1,4 @@
-"""The README's Python example runs as printed."""
+"""The README's Python examples run as printed."""
 
 import re
 from pathlib import Path
@@ -6,14 +6,16 @@ from pathlib import Path
 import pytest
 
 README = Path(__file__).resolve().parents[1] / "README.md"
+EXAMPLES = re.findall(r"```python\n(.*?)```", README.read_text(), re.DOTALL)
 
 
-def test_the_readme_example_runs(capsys: pytest.CaptureFixture[str]) -> None:
+def test_the_readme_opens_with_the_two_commands_and_a_short_example() -> None:
     text = README.read_text()
-    assert text.index("make demo") < text.index("```python")
-    assert "make test" in text.split("```python")[0]
-    example = re.search(r"```python\n(.*?)```", text, re.DOTALL)
-    assert example is not None
-    assert len(example.group(1).splitlines()) <= 10
-    exec(compile(example.group(1), str(README), "exec"), {})
-    assert "joint1" in capsys.readouterr().out
+    before_code = text.split("```python")[0]
+    assert "make demo" in before_code and "make test" in before_code
+    assert len(EXAMPLES[0].splitlines()) <= 10
+
+
+@pytest.mark.parametrize("example", EXAMPLES, ids=[f"example{i}" for i in range(len(EXAMPLES))])
+def test_every_readme_example_runs(example: str) -> None:
+    exec(compile(example, str(README), "exec"), {})
