@@ -1,11 +1,20 @@
 """The ``ivr-pin`` command line."""
 
 import argparse
+import math
 import sys
 from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ivr_pin import __version__
-from ivr_pin.errors import IvrPinError
+from ivr_pin.errors import InputError, IvrPinError
+
+if TYPE_CHECKING:
+    from ivr_pin.sim import World
+
+_DEFAULT_DURATION = 10.0
+_DEFAULT_FPS = 30.0
 
 
 def _fk_table(args: argparse.Namespace) -> int:
@@ -13,6 +22,155 @@ def _fk_table(args: argparse.Namespace) -> int:
     from ivr_pin.model import ArmModel
 
     print(format_fk_table(compute_fk_table(ArmModel(args.urdf))))
+    return 0
+
+
+def _finite_float(text: str) -> float:
+    """argparse type: a finite number."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be finite; got {text!r}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    value = _finite_float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0; got {text!r}")
+    return value
+
+
+def _non_negative_float(text: str) -> float:
+    """argparse type: a finite number ≥ 0."""
+    value = _finite_float(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be ≥ 0; got {text!r}")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    """argparse type: an integer ≥ 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be ≥ 1; got {text!r}")
+    return value
+
+
+def _world_for(args: argparse.Namespace) -> "World":
+    """The world the ``render`` options describe (scenario, light, noise, seed, resolution)."""
+    from ivr_pin.sim import World
+    from ivr_pin.trajectories import load_scenario
+
+    # Read the scenario before building the world: a bad file then fails in milliseconds.
+    scenario = None if args.scenario is None else load_scenario(args.scenario)
+    width, height = args.resolution
+    return World(
+        scenario,
+        light_sweep=not args.no_light_sweep,
+        image_noise_std=args.noise,
+        seed=args.seed,
+        resolution=(width, height),
+    )
+
+
+def _output_dir(path: str) -> Path:
+    """``path`` as a directory, created if need be."""
+    directory = Path(path)
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise InputError(
+            f"cannot create the output directory {path!r}: {error.strerror or error}"
+        ) from None
+    return directory
+
+
+def _render(args: argparse.Namespace) -> int:
+    """``render``: still images, or a video with ``--video``."""
+    # Options of the other mode would be silently ignored; say so instead.
+    if args.video:
+        still_only = [
+            name for name, value in (("--q", args.q), ("--t", args.t)) if value is not None
+        ]
+        if still_only:
+            verb = "apply" if len(still_only) > 1 else "applies"
+            raise InputError(
+                f"{' and '.join(still_only)} only {verb} without --video (the video follows "
+                "the original joint motion from t = 0)"
+            )
+        return _render_video(args)
+    video_only = [
+        name
+        for name, given in (
+            ("--duration", args.duration is not None),
+            ("--fps", args.fps is not None),
+            ("--joint1", args.joint1),
+        )
+        if given
+    ]
+    if video_only:
+        verb = "apply" if len(video_only) > 1 else "applies"
+        raise InputError(f"{', '.join(video_only)} only {verb} with --video")
+    return _render_still(args)
+
+
+def _render_still(args: argparse.Namespace) -> int:
+    """``render`` without ``--video``: one PNG per camera at ``--q`` and ``--t``."""
+    from PIL import Image
+
+    t = 0.0 if args.t is None else args.t
+    with _world_for(args) as world:
+        # q = None is the arm at all zeros.
+        world.reset(args.q, t)
+        images = world.render()
+    directory = _output_dir(args.out)
+    for name, image in images.items():
+        path = directory / f"{name}.png"
+        try:
+            Image.fromarray(image).save(path)
+        except OSError as error:
+            raise InputError(f"cannot write {path}: {error.strerror or error}") from None
+        print(path)
+    return 0
+
+
+def _render_video(args: argparse.Namespace) -> int:
+    """``render --video``: both views side by side over the original joint motion."""
+    from tqdm import tqdm
+
+    from ivr_pin.trajectories import original_joint_motion
+    from ivr_pin.video import SEPARATOR_WIDTH, VideoWriter, label, side_by_side
+
+    duration = _DEFAULT_DURATION if args.duration is None else args.duration
+    fps = _DEFAULT_FPS if args.fps is None else args.fps
+    frames = max(1, round(duration * fps))
+    dt = 1.0 / fps
+    motion = original_joint_motion(move_joint1=args.joint1)
+    with _world_for(args) as world:
+        world.reset(motion(0.0), 0.0)
+        directory = _output_dir(args.out)
+        names = world.camera_names
+        width, height = world.resolution
+        frame_size = (len(names) * width + (len(names) - 1) * SEPARATOR_WIDTH, height)
+        with VideoWriter(directory / "render", fps, frame_size) as video:
+            for k in tqdm(range(frames), desc="render", unit="frame", file=sys.stderr):
+                if k:
+                    # As the original publisher: q(t) of the last frame holds until this one.
+                    world.step(motion(world.t), dt)
+                images = world.render()
+                video.write(
+                    side_by_side([label(images[n], f"{n}  t = {world.t:.2f} s") for n in names])
+                )
+    print(video.path)
+    note = f"; {video.fallback_reason}" if video.fallback_reason else ""
+    print(f"ivr-pin render: wrote {video.description}{note}", file=sys.stderr)
     return 0
 
 
@@ -38,6 +196,89 @@ def build_parser() -> argparse.ArgumentParser:
         "--urdf", default=None, help="URDF of the arm (default: the bundled urdf/ivr_arm.urdf)"
     )
     fk_table.set_defaults(run=_fk_table)
+
+    render = commands.add_parser(
+        "render",
+        help="render the two cameras of the simulated world to PNGs, or a video of the motion",
+        description=(
+            "Render the simulated world's two cameras. Without --video: the arm placed at --q "
+            "and the targets at time --t, one PNG per camera (DIR/camera1.png, "
+            "DIR/camera2.png). With --video: the arm following the original world's joint "
+            "sweeps from t = 0, both views side by side (camera1 left), to DIR/render.mp4, "
+            "or DIR/render.gif where OpenCV cannot write MP4."
+        ),
+    )
+    render.add_argument(
+        "--out", required=True, metavar="DIR", help="output directory (created if need be)"
+    )
+    still = render.add_argument_group("still images (without --video)")
+    still.add_argument(
+        "--q",
+        nargs=4,
+        type=_finite_float,
+        metavar=("Q1", "Q2", "Q3", "Q4"),
+        default=None,
+        help="joint angles, rad, within the joint limits (default: 0 0 0 0)",
+    )
+    still.add_argument(
+        "--t",
+        type=_finite_float,
+        metavar="T",
+        default=None,
+        help="time, s: where the targets are and the light sweep is (default: 0)",
+    )
+    video = render.add_argument_group("video")
+    video.add_argument(
+        "--video", action="store_true", help="render a video of the original joint motion"
+    )
+    video.add_argument(
+        "--duration",
+        type=_positive_float,
+        metavar="S",
+        default=None,
+        help=f"length of the video, s (default: {_DEFAULT_DURATION:g})",
+    )
+    video.add_argument(
+        "--fps",
+        type=_positive_float,
+        metavar="N",
+        default=None,
+        help=f"frames per second, also the control rate (default: {_DEFAULT_FPS:g})",
+    )
+    video.add_argument(
+        "--joint1", action="store_true", help="sweep joint 1 too (the original keeps it at 0)"
+    )
+    world = render.add_argument_group("world")
+    world.add_argument(
+        "--no-light-sweep",
+        action="store_true",
+        help="keep the ambient light constant instead of sweeping it as the original does",
+    )
+    world.add_argument(
+        "--noise",
+        type=_non_negative_float,
+        metavar="STD",
+        default=0.0,
+        help="standard deviation of Gaussian image noise, 8-bit levels (default: 0)",
+    )
+    world.add_argument(
+        "--seed", type=int, metavar="N", default=0, help="seed of the image noise (default: 0)"
+    )
+    world.add_argument(
+        "--scenario",
+        metavar="FILE",
+        default=None,
+        help="TOML file of the targets' trajectories (default: the original orbits)",
+    )
+    world.add_argument(
+        "--resolution",
+        nargs=2,
+        type=_positive_int,
+        metavar=("W", "H"),
+        default=[800, 800],
+        help="size of each camera image, px, at most 800 × 800 (default: 800 800)",
+    )
+    render.set_defaults(run=_render)
     return parser
 
 
