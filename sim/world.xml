@@ -59,11 +59,17 @@
     </body>
   </worldbody>
 
-  <!-- position servos on the arm's joints; gains from servo_natural_frequency (see above) -->
+  <!-- each joint's drive: a position servo (gains from servo_natural_frequency, see above) and
+       a torque input that carries the inverse-dynamics feedforward M(q) a + c(q, v) of the
+       servo reference; the URDF's effort limit bounds their sum -->
   <actuator>
     <position name="joint1" joint="arm/joint1" kp="0" inheritrange="1"/>
     <position name="joint2" joint="arm/joint2" kp="0" inheritrange="1"/>
     <position name="joint3" joint="arm/joint3" kp="0" inheritrange="1"/>
     <position name="joint4" joint="arm/joint4" kp="0" inheritrange="1"/>
+    <motor name="joint1_feedforward" joint="arm/joint1"/>
+    <motor name="joint2_feedforward" joint="arm/joint2"/>
+    <motor name="joint3_feedforward" joint="arm/joint3"/>
+    <motor name="joint4_feedforward" joint="arm/joint4"/>
   </actuator>
 </mujoco>

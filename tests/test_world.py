@@ -35,12 +35,17 @@ def test_the_arm_comes_from_the_urdf_not_from_a_copy(world: World) -> None:
     assert model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     arm_bodies = [b for b in range(model.nbody) if model.body(b).name.startswith("arm/")]
     assert arm_bodies and all(model.body_gravcomp[b] == 1.0 for b in arm_bodies)
-    # one position servo per joint: force = kp (ctrl - q) - kv qdot, with kp, kv > 0
-    assert model.nu == 4
-    for a in range(model.nu):
+    # per joint a position servo, force = kp (ctrl - q) - kv qdot with kp, kv > 0, and a
+    # feedforward torque input; the URDF's effort limit bounds their sum
+    assert model.nu == 8
+    for a in range(4):
         kp, kv = model.actuator_gainprm[a, 0], -model.actuator_biasprm[a, 2]
         assert kp > 0 and kv > 0 and model.actuator_biasprm[a, 1] == -kp
         assert model.joint(int(model.actuator_trnid[a, 0])).name == f"arm/joint{a + 1}"
+        motor = a + 4
+        assert model.actuator_biastype[motor] == mujoco.mjtBias.mjBIAS_NONE
+        assert model.actuator_trnid[motor, 0] == model.actuator_trnid[a, 0]
+    np.testing.assert_allclose(model.jnt_actfrcrange, [[-1000, 1000]] * 4)
     for name in ("sphere", "box"):
         assert model.body(name).mocapid[0] >= 0
 
@@ -120,13 +125,15 @@ def test_the_original_motion_is_followed_within_the_limits(world: World, move_jo
     motion = original_joint_motion(move_joint1)
     world.reset(motion(0.0))
     world.velocity_limit_exceeded_steps = 0
-    lag = 0.0
+    lags = []
     for tick in range(1, 20 * 30):
         world.step(motion(tick / 30), 1 / 30)
-        lag = max(lag, float(np.abs(world.truth().q - motion(tick / 30)).max()))
+        lags.append(float(np.abs(world.truth().q - motion(tick / 30)).max()))
     assert world.velocity_limit_exceeded_steps == 0
-    # the servos lag a moving command by about 0.07 rad/(rad/s): reference plus servo lag
-    assert lag < 0.1
+    # starting at rest behind a moving command costs a few centiradians, then the joints ride
+    # on the commands (interpolated over each tick, with inverse-dynamics feedforward)
+    assert max(lags[:60]) < 0.05
+    assert max(lags[60:]) < 0.005
 
 
 def test_a_motion_beyond_the_effort_limit_is_counted_not_hidden(world: World) -> None:

@@ -18,6 +18,10 @@ ARM_PREFIX = "arm/"
 
 ARM_MOUNT_SITE = "arm_mount"
 
+VELOCITY_MARGIN = 0.97
+"""Share of each joint's URDF velocity limit the servo references may use, so that the servos'
+small tracking errors keep the joints themselves under the limit."""
+
 ACCELERATION_MARGIN = 0.7
 """Share of each joint's effort limit the servo references may use to accelerate the joint's
 largest inertia; the rest is left for the servo to correct tracking errors without saturating."""
@@ -39,6 +43,7 @@ class WorldModel:
         qpos_address: index in ``qpos`` of each arm joint.
         dof_address: index in ``qvel`` of each arm joint.
         servo_actuators: index in ``ctrl`` of each arm joint's position servo.
+        feedforward_actuators: index in ``ctrl`` of each arm joint's feedforward torque input.
         largest_inertia: each joint's largest joint-space inertia over the workspace, kg m².
         acceleration_limit: the servo references' acceleration limit per joint, rad/s².
         base_position: the arm's base frame origin in the floor frame, m.
@@ -49,6 +54,7 @@ class WorldModel:
     qpos_address: tuple[int, ...]
     dof_address: tuple[int, ...]
     servo_actuators: tuple[int, ...]
+    feedforward_actuators: tuple[int, ...]
     largest_inertia: FloatArray
     acceleration_limit: FloatArray
     base_position: FloatArray
@@ -93,20 +99,14 @@ def build_world_model(urdf: Path, world_xml: Path, samples: int = 512) -> WorldM
     joint_names = tuple(model.joint(j).name.removeprefix(ARM_PREFIX) for j in joint_ids)
     dofs = np.array([model.jnt_dofadr[j] for j in joint_ids])
     largest = _largest_inertia(model, joint_ids, dofs, samples)
-    servos = [
-        [
-            a
-            for a in range(model.nu)
-            if model.actuator_trnid[a, 0] == joint
-            and model.actuator_biastype[a] == mujoco.mjtBias.mjBIAS_AFFINE
-        ]
-        for joint in joint_ids
-    ]
-    if any(len(found) != 1 for found in servos):
-        counts = {name: len(found) for name, found in zip(joint_names, servos, strict=True)}
-        raise SimulationError(
-            f"{world_xml} must have exactly one <position> actuator per arm joint; found {counts}"
-        )
+    servos = _actuators_per_joint(model, joint_ids, mujoco.mjtBias.mjBIAS_AFFINE)
+    motors = _actuators_per_joint(model, joint_ids, mujoco.mjtBias.mjBIAS_NONE)
+    for kind, found in (("<position>", servos), ("<motor>", motors)):
+        if any(len(actuators) != 1 for actuators in found):
+            counts = {name: len(a) for name, a in zip(joint_names, found, strict=True)}
+            raise SimulationError(
+                f"{world_xml} must have exactly one {kind} actuator per arm joint; found {counts}"
+            )
     frequency = _numeric(model, "servo_natural_frequency")
     for (actuator,), inertia in zip(servos, largest, strict=True):
         kp, kv = inertia * frequency**2, 2 * inertia * frequency
@@ -125,10 +125,25 @@ def build_world_model(urdf: Path, world_xml: Path, samples: int = 512) -> WorldM
         qpos_address=tuple(int(model.jnt_qposadr[j]) for j in joint_ids),
         dof_address=tuple(int(d) for d in dofs),
         servo_actuators=tuple(found[0] for found in servos),
+        feedforward_actuators=tuple(found[0] for found in motors),
         largest_inertia=largest,
         acceleration_limit=ACCELERATION_MARGIN * effort / largest,
         base_position=base.xpos.copy(),
     )
+
+
+def _actuators_per_joint(
+    model: mujoco.MjModel, joint_ids: list[int], bias: mujoco.mjtBias
+) -> list[list[int]]:
+    """For each joint, the actuators on it with this bias type (affine: servo; none: motor)."""
+    return [
+        [
+            a
+            for a in range(model.nu)
+            if model.actuator_trnid[a, 0] == joint and model.actuator_biastype[a] == bias
+        ]
+        for joint in joint_ids
+    ]
 
 
 def _spec(path: Path) -> mujoco.MjSpec:

@@ -16,7 +16,7 @@ from ivr_pin.ground_truth import GroundTruth
 from ivr_pin.joint_vectors import FloatArray, as_joint_vector
 from ivr_pin.model import ArmModel
 from ivr_pin.resources import data_dir
-from ivr_pin.sim.build import ARM_PREFIX, build_world_model
+from ivr_pin.sim.build import ARM_PREFIX, VELOCITY_MARGIN, build_world_model
 from ivr_pin.sim.lighting import AmbientSweep
 from ivr_pin.sim.reference import JointReference
 from ivr_pin.trajectories import Scenario
@@ -32,12 +32,14 @@ class World:
 
     Positions going in and out are in the arm's *base* frame (joint 1, 0.5 m above the floor).
 
-    The arm follows joint position commands through position servos, critically damped at each
-    joint's largest inertia, with gravity compensation. Their references move towards the
-    command no faster than the URDF's velocity limit, and accelerate at most at 70 % of what the
-    URDF's effort limit gives the joint's largest inertia; so a step settles without overshoot,
-    within 0.5 s for 0.1 rad on joints 1–3 and 0.5 rad on joint 4, and larger steps move at
-    those limits. The arm touches nothing (no contacts).
+    The arm follows joint position commands through drives made of a position servo (critically
+    damped at the joint's largest inertia) with inverse-dynamics feedforward, and gravity
+    compensation. Their reference follows the command, interpolated over each control period,
+    within 97 % of the URDF's velocity limit and 70 % of the acceleration its effort limit gives
+    the joint's largest inertia. So a step settles without overshoot, within 0.5 s for 0.1 rad on
+    joints 1–3 and 0.5 rad on joint 4 (larger steps move at the limits), and a smooth command
+    stream at 30 Hz is followed within a few milliradians. The arm touches nothing (no
+    contacts).
 
     Documented behaviours:
 
@@ -97,11 +99,18 @@ class World:
         self._qpos = np.array(self._world.qpos_address)
         self._dofs = np.array(self._world.dof_address)
         self._servos = np.array(self._world.servo_actuators)
+        self._feedforward = np.array(self._world.feedforward_actuators)
+        kp = self.model.actuator_gainprm[self._servos, 0]
+        # ctrl = x + (kv / kp) v makes the servo's damping act on v_ref - v, not on v
+        self._velocity_lead = -self.model.actuator_biasprm[self._servos, 2] / kp
+        self._inertia = np.zeros((self.model.nv, self.model.nv))
         self._sphere_bodies = [self.model.body(ARM_PREFIX + name).id for name in JOINT_SPHERES]
         self._sphere_mocap = self._mocap_id("sphere")
         self._box_mocap = self._mocap_id("box")
         self._base = self._world.base_position
-        self._reference = JointReference(self.arm.velocity_limit, self._world.acceleration_limit)
+        self._reference = JointReference(
+            VELOCITY_MARGIN * self.arm.velocity_limit, self._world.acceleration_limit
+        )
         self._command = np.zeros(self.arm.nq)
         self._end_time = 0.0
         self.clipped_commands = 0
@@ -141,6 +150,7 @@ class World:
         self.data.time = t
         self.data.qpos[self._qpos] = position
         self.data.ctrl[self._servos] = position
+        self.data.ctrl[self._feedforward] = 0.0
         self._reference.reset(position)
         self._command = position.copy()
         self._end_time = t
@@ -148,7 +158,14 @@ class World:
         mujoco.mj_forward(self.model, self.data)
 
     def step(self, q_command: npt.ArrayLike, dt: float) -> None:
-        """Command joint positions ``q_command`` (rad) and advance the physics by ``dt`` (s).
+        r"""Command joint positions ``q_command`` (rad) and advance the physics by ``dt`` (s).
+
+        As a drive fed at the control rate does, the servos' target moves linearly from the
+        previous command to this one over ``dt`` (a held command is a still target), and their
+        reference follows it within the velocity and acceleration limits. Each physics step the
+        servo gets the reference position and velocity, and the feedforward torque
+        :math:`M(q)\,a_{ref} + c(q, \dot q)` (the inertia and Coriolis terms; gravity is
+        compensated separately), so the joints ride on the reference.
 
         The physics runs in whole steps of :attr:`timestep`; ``dt`` need not be a multiple of it
         (a 30 Hz loop steps 16 or 17 times): the world keeps its own end time, so rounding never
@@ -163,19 +180,30 @@ class World:
         clipped = np.clip(command, self.arm.lower, self.arm.upper)
         if not np.array_equal(clipped, command):
             self.clipped_commands += 1
-        self._command = clipped
+        previous, self._command = self._command, clipped
         self._end_time += dt
         steps = round((self._end_time - self.data.time) / self.timestep)
-        model, data, reference, timestep = self.model, self.data, self._reference, self.timestep
-        servos, dofs, bound = self._servos, self._dofs, self._speed_bound
-        for _ in range(steps):
-            data.ctrl[servos] = reference.advance(clipped, timestep)
-            mujoco.mj_step(model, data)
-            if (np.abs(data.qvel[dofs]) > bound).any():
-                self.velocity_limit_exceeded_steps += 1
+        if steps > 0:
+            self._run_servos(previous, clipped, steps)
         self._place_targets()
         # mj_step leaves positions of the previous step in xpos: bring everything to data.time
-        mujoco.mj_forward(model, data)
+        mujoco.mj_forward(self.model, self.data)
+
+    def _run_servos(self, start: FloatArray, end: FloatArray, steps: int) -> None:
+        model, data, reference, h = self.model, self.data, self._reference, self.timestep
+        servos, feedforward, dofs = self._servos, self._feedforward, self._dofs
+        lead, inertia, bound = self._velocity_lead, self._inertia, self._speed_bound
+        velocity = (end - start) / (steps * h)
+        for k in range(1, steps + 1):
+            position = reference.advance(start + (end - start) * (k / steps), velocity, h)
+            mujoco.mj_step1(model, data)  # positions and velocities: M(q), c(q, v) of now
+            mujoco.mj_fullM(model, data, inertia)
+            data.ctrl[servos] = position + lead * reference.velocity
+            torque = inertia @ reference.acceleration + data.qfrc_bias - data.qfrc_gravcomp
+            data.ctrl[feedforward] = torque[dofs]
+            mujoco.mj_step2(model, data)
+            if (np.abs(data.qvel[dofs]) > bound).any():
+                self.velocity_limit_exceeded_steps += 1
 
     def truth(self) -> GroundTruth:
         """The true joint angles, sphere centres and target centres at :attr:`t`, base frame."""
