@@ -105,7 +105,6 @@ def test_full_range_steps_respect_the_velocity_limit_and_do_not_overshoot(
         start, target = pose.copy(), pose.copy()
         start[joint], target[joint] = 0.95 * world.arm.lower[joint], 0.95 * world.arm.upper[joint]
         world.reset(start)
-        world.velocity_limit_exceeded_steps = 0
         peak, qs = 0.0, []
         for _ in range(1500 if joint == 0 else 1000):
             world.step(target, 0.002)
@@ -124,7 +123,6 @@ def test_the_original_motion_is_followed_within_the_limits(world: World, move_jo
 
     motion = original_joint_motion(move_joint1)
     world.reset(motion(0.0))
-    world.velocity_limit_exceeded_steps = 0
     lags = []
     for tick in range(1, 20 * 30):
         world.step(motion(tick / 30), 1 / 30)
@@ -139,7 +137,6 @@ def test_the_original_motion_is_followed_within_the_limits(world: World, move_jo
 def test_a_motion_beyond_the_effort_limit_is_counted_not_hidden(world: World) -> None:
     """All heavy joints swinging at once need more than 1000 N m: documented, and counted."""
     world.reset(np.array([-2.0, -1.2, 1.2, -1.4]))
-    world.velocity_limit_exceeded_steps = 0
     for _ in range(100):
         world.step(np.array([2.0, 1.2, -1.2, 1.4]), 0.02)
     assert world.velocity_limit_exceeded_steps > 0
@@ -163,6 +160,8 @@ def test_commands_outside_the_limits_are_clipped_and_counted() -> None:
     np.testing.assert_allclose(qs[-1], np.clip(beyond, world.arm.lower, world.arm.upper), atol=1e-3)
     world.step(np.zeros(4), 0.02)
     assert world.clipped_commands == 125
+    world.reset()
+    assert world.clipped_commands == 0
 
 
 def test_time_advances_in_physics_steps_without_drift(world: World) -> None:

@@ -50,6 +50,8 @@ class World:
       its reference and may exceed its velocity limit, and every physics step on which a joint
       moves faster than 1 % over its limit is counted in :attr:`velocity_limit_exceeded_steps`.
 
+    Both counters start again from zero at every :meth:`reset`.
+
     Args:
         scenario: the targets' trajectories; ``None`` gives the original world's orbits.
         light_sweep: sweep the ambient light between 0.1 and 0.7 (on by default, as in the
@@ -114,7 +116,10 @@ class World:
         self._command = np.zeros(self.arm.nq)
         self._end_time = 0.0
         self.clipped_commands = 0
+        """Commands clipped to the joint limits since the last :meth:`reset`."""
         self.velocity_limit_exceeded_steps = 0
+        """Physics steps since the last :meth:`reset` on which a joint exceeded its velocity
+        limit by more than 1 %."""
         self._speed_bound = 1.01 * self.arm.velocity_limit
         self.reset()
 
@@ -132,6 +137,9 @@ class World:
 
     def reset(self, q: npt.ArrayLike | None = None, t: float = 0.0) -> None:
         """Place the arm at ``q`` (at rest, commanded to stay) and the targets at time ``t``.
+
+        Also sets the counters :attr:`clipped_commands` and
+        :attr:`velocity_limit_exceeded_steps` back to zero.
 
         Raises:
             InputError: ``q`` has the wrong shape, is not finite or is outside the joint limits.
@@ -154,6 +162,8 @@ class World:
         self._reference.reset(position)
         self._command = position.copy()
         self._end_time = t
+        self.clipped_commands = 0
+        self.velocity_limit_exceeded_steps = 0
         self._place_targets()
         mujoco.mj_forward(self.model, self.data)
 
