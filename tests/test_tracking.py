@@ -1,0 +1,79 @@
+"""The targets' constant-velocity Kalman filter."""
+
+import numpy as np
+import pytest
+
+from ivr_pin import InputError
+from ivr_pin.trajectories import original_sphere
+from ivr_pin.vision.tracking import ConstantVelocityFilter
+
+
+def test_a_constant_velocity_track_is_recovered_from_noisy_fixes() -> None:
+    rng = np.random.default_rng(0)
+    track = ConstantVelocityFilter(measurement_noise=0.02)
+    start, velocity = np.array([1.0, -2.0, 6.0]), np.array([0.3, 0.1, -0.2])
+    errors = []
+    for k in range(300):
+        t = k / 30
+        estimate = track.update(t, start + velocity * t + rng.normal(0, 0.02, 3))
+        if k >= 100:
+            errors.append(np.linalg.norm(estimate.position - (start + velocity * t)))
+    # a single fix errs by 0.035 m (0.02 m per axis); the filter by far less
+    assert np.median(errors) < 0.015
+    np.testing.assert_allclose(estimate.velocity, velocity, atol=0.02)
+    assert not estimate.coasting and estimate.seconds_since_seen == 0
+
+
+def test_the_original_orbit_is_tracked_with_its_velocity() -> None:
+    rng = np.random.default_rng(1)
+    sphere = original_sphere()
+    track = ConstantVelocityFilter()
+    errors, velocity_errors = [], []
+    h = 1e-4
+    for k in range(900):
+        t = k / 30
+        estimate = track.update(t, sphere(t) + rng.normal(0, 0.02, 3))
+        if t > 5:
+            errors.append(np.linalg.norm(estimate.position - sphere(t)))
+            true_velocity = (sphere(t + h) - sphere(t - h)) / (2 * h)
+            velocity_errors.append(np.linalg.norm(estimate.velocity - true_velocity))
+    assert np.median(errors) < 0.02
+    assert np.median(velocity_errors) < 0.08  # the orbit's speed is about 0.55 m/s
+
+
+def test_a_hidden_target_coasts_on_the_prediction_and_is_flagged() -> None:
+    track = ConstantVelocityFilter(measurement_noise=0.001)
+    velocity = np.array([0.5, 0.0, 0.0])
+    for k in range(60):
+        track.update(k / 30, velocity * k / 30)
+    hidden = [track.update(k / 30, None) for k in range(60, 90)]  # one second out of sight
+    assert all(h.coasting for h in hidden)
+    assert hidden[-1].seconds_since_seen == pytest.approx(30 / 30 - 1 / 30 + 1 / 30, abs=1e-9)
+    np.testing.assert_allclose(hidden[-1].position, velocity * 89 / 30, atol=0.01)
+    seen = track.update(90 / 30, velocity * 90 / 30)
+    assert not seen.coasting and seen.seconds_since_seen == 0
+
+
+def test_before_any_fix_the_position_is_unknown() -> None:
+    track = ConstantVelocityFilter()
+    estimate = track.update(0.0, None)
+    assert estimate.coasting and np.all(np.isnan(estimate.position))
+    assert not track.initialised and np.all(np.isnan(track.predict(1.0)))
+
+
+@pytest.mark.parametrize(
+    "measurement", [np.array([0.0, np.nan, 0.0]), np.zeros(2), "here"], ids=["nan", "2d", "str"]
+)
+def test_bad_measurements_are_refused(measurement: object) -> None:
+    track = ConstantVelocityFilter()
+    with pytest.raises(InputError, match="3 finite numbers"):
+        track.update(0.0, measurement)  # type: ignore[arg-type]
+
+
+def test_time_must_not_go_backwards_and_settings_must_be_positive() -> None:
+    track = ConstantVelocityFilter()
+    track.update(1.0, np.zeros(3))
+    with pytest.raises(InputError, match="backwards"):
+        track.update(0.5, np.zeros(3))
+    with pytest.raises(InputError, match="measurement_noise"):
+        ConstantVelocityFilter(measurement_noise=0.0)
