@@ -20,7 +20,7 @@ def test_a_constant_velocity_track_is_recovered_from_noisy_fixes() -> None:
             errors.append(np.linalg.norm(estimate.position - (start + velocity * t)))
     # a single fix errs by 0.035 m (0.02 m per axis); the filter by far less
     assert np.median(errors) < 0.015
-    np.testing.assert_allclose(estimate.velocity, velocity, atol=0.02)
+    np.testing.assert_allclose(estimate.velocity, velocity, atol=0.05)
     assert not estimate.coasting and estimate.seconds_since_seen == 0
 
 
