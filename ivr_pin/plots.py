@@ -1,0 +1,57 @@
+"""Plots of runs against ground truth, written as PNG files (matplotlib, no display needed)."""
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # headless: the machines that run this have no display
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import numpy.typing as npt  # noqa: E402
+
+from ivr_pin.joint_vectors import FloatArray  # noqa: E402
+
+_STYLES = ("-", "--", ":", "-.")
+
+
+def plot_series_against_truth(
+    path: Path,
+    times: npt.ArrayLike,
+    truth: npt.ArrayLike,
+    estimates: Mapping[str, npt.ArrayLike],
+    labels: Sequence[str],
+    unit: str,
+    title: str,
+) -> Path:
+    """One panel per column of ``truth`` (N, k): the truth in black, each estimate in colour.
+
+    Args:
+        path: the PNG to write.
+        times: (N,) s.
+        truth: (N, k) true values.
+        estimates: name → (N, k) estimated values (NaN where there was none).
+        labels: k panel titles (``joint1``, ``x``, …).
+        unit: the values' unit, for the y axes.
+        title: the figure's title.
+    """
+    t = np.asarray(times, dtype=np.float64)
+    true: FloatArray = np.asarray(truth, dtype=np.float64)
+    figure, axes = plt.subplots(len(labels), 1, figsize=(10, 2.2 * len(labels)), sharex=True)
+    axes = np.atleast_1d(axes)
+    for column, (axis, label) in enumerate(zip(axes, labels, strict=True)):
+        axis.plot(t, true[:, column], color="black", linewidth=2.0, label="true")
+        for index, (name, values) in enumerate(estimates.items()):
+            series = np.asarray(values, dtype=np.float64)[:, column]
+            axis.plot(t, series, _STYLES[index % len(_STYLES)], linewidth=1.2, label=name)
+        axis.set_ylabel(f"{label} ({unit})")
+        axis.grid(alpha=0.3)
+    axes[0].legend(loc="upper right", ncols=1 + len(estimates))
+    axes[-1].set_xlabel("t (s)")
+    figure.suptitle(title)
+    figure.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=100)
+    plt.close(figure)
+    return path
