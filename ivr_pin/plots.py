@@ -3,15 +3,13 @@
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import numpy.typing as npt
 
-matplotlib.use("Agg")  # headless: the machines that run this have no display
+# Figure without pyplot: no global backend or display, figures freed with their objects
+from matplotlib.figure import Figure
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import numpy.typing as npt  # noqa: E402
-
-from ivr_pin.joint_vectors import FloatArray  # noqa: E402
+from ivr_pin.joint_vectors import FloatArray
 
 _STYLES = ("-", "--", ":", "-.")
 
@@ -38,8 +36,8 @@ def plot_series_against_truth(
     """
     t = np.asarray(times, dtype=np.float64)
     true: FloatArray = np.asarray(truth, dtype=np.float64)
-    figure, axes = plt.subplots(len(labels), 1, figsize=(10, 2.2 * len(labels)), sharex=True)
-    axes = np.atleast_1d(axes)
+    figure = Figure(figsize=(10, 2.2 * len(labels)))
+    axes = np.atleast_1d(figure.subplots(len(labels), 1, sharex=True))
     for column, (axis, label) in enumerate(zip(axes, labels, strict=True)):
         axis.plot(t, true[:, column], color="black", linewidth=2.0, label="true")
         for index, (name, values) in enumerate(estimates.items()):
@@ -53,5 +51,4 @@ def plot_series_against_truth(
     figure.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(path, dpi=100)
-    plt.close(figure)
     return path

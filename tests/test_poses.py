@@ -35,5 +35,5 @@ def test_bad_files_name_the_line(tmp_path: Path, text: str, message: str) -> Non
 
 
 def test_a_missing_file_is_named(tmp_path: Path) -> None:
-    with pytest.raises(InputError, match="nowhere.csv"):
+    with pytest.raises(InputError, match=r"nowhere\.csv"):
         read_poses(tmp_path / "nowhere.csv")
