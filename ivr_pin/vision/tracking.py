@@ -78,6 +78,11 @@ class ConstantVelocityFilter:
         self._last_seen = -math.inf
 
     @property
+    def t(self) -> float | None:
+        """Time of the last update, s; None before the first measurement."""
+        return self._t
+
+    @property
     def initialised(self) -> bool:
         """Whether the filter has had a measurement since the last reset."""
         return self._t is not None
