@@ -26,7 +26,7 @@ def read_poses(path: str | os.PathLike[str], nq: int = 4) -> list[FloatArray]:
         lines = source.read_text().splitlines()
     except (OSError, UnicodeDecodeError) as error:
         raise InputError(f"cannot read poses from {str(source)!r}: {error}") from None
-    poses = []
+    poses: list[FloatArray] = []
     for number, row in enumerate(csv.reader(lines), start=1):
         cells = [cell.strip() for cell in row]
         if not any(cells) or cells[0].startswith("#"):

@@ -1,0 +1,722 @@
+r"""Joint angles from the joint spheres: the model fit on every visible blob, and the baseline.
+
+:class:`JointStateEstimator` fits all four joint angles to the sphere pixels of every camera at
+once. With :math:`p_s(q)` the centre of sphere :math:`s` (``ArmModel.frame_positions``) and
+:math:`\pi_c` the pinhole projection of camera :math:`c`, the fit minimises the stacked
+reprojection error
+
+.. math::  E(q) = \sum_{(c, s)\ \text{visible}} \lVert \pi_c(p_s(q)) - x_{cs} \rVert^2 \quad (px^2)
+
+by Levenberg–Marquardt, each step projected into the joint limits, with the Jacobian
+
+.. math::  \frac{\partial r_{cs}}{\partial q} = \frac{\partial \pi_c}{\partial X}\,J_s(q),
+    \qquad \frac{\partial \pi}{\partial X} = \frac{1}{h_3}\left(P_{1:2,\,1:3}
+    - \pi\,P_{3,\,1:3}\right),\quad h = P\,[X; 1],
+
+where :math:`J_s = \partial p_s / \partial q` is the model's analytic frame Jacobian (m/rad).
+
+Two properties of the arm's geometry shape the fit (positions in the base frame, chain
+:math:`p = R_z(q_1)[0, 0, 2.5] + R_z(q_1) R_x(q_2) R_y(q_3)[0, 0, 3.5] + \ldots R_x(q_4)[0, 0, 3]`):
+
+* **Mirror twin.** :math:`R_z(\pi) R_x(-a) = R_x(a) R_z(\pi)` (and likewise for :math:`R_y`),
+  and :math:`R_z(\pi)` leaves the links' direction :math:`e_z` alone, so
+  :math:`(q_1 \pm \pi, -q_2, -q_3, -q_4)` puts every sphere exactly where :math:`q` does. Every
+  pose has this twin inside the joint limits (q₁ spans a whole turn, the others are symmetric),
+  and no image of the spheres can tell them apart: the fit stays on the warm start's branch.
+  Joint 1 spans exactly one turn, so a step past ±π wraps round to the same pose instead of
+  sticking at the limit.
+* **Joint 1 weak or unobservable.** Green's direction has two degrees of freedom and joints
+  1–3 three: a roll about the blue→green link moves green nowhere, and shows only through red,
+  by :math:`3 \sin q_4` m. So whenever links 2 and 3 line up (q₄ ≈ 0; the upright arm
+  q₂ = q₃ = q₄ = 0 is the extreme, where joint 1 moves nothing at all) q₁ trades off against
+  q₂ and q₃. At q₂ = ±π/2 the chain is in gimbal lock,
+  :math:`R_x(\pm\pi/2) R_y(q_3) = R_z(\pm q_3) R_x(\pm\pi/2)`, so only q₁ ± q₃ shows, and with
+  red hidden q₁ is lost too. In all of these the part of the Jacobian's q₁ column that the other
+  columns cannot explain, σ₁ (px/rad; 1/σ₁ is how far one pixel of error moves q₁), falls
+  towards zero; for this world's cameras it is tens of px/rad in typical poses. Below a
+  threshold the estimator refits with q₁ held at its previous value and says
+  ``joint1_observable=False``, instead of letting pixel noise swing it, unless holding it leaves
+  the pixels clearly worse explained (then the data did move joint 1, e.g. after a cold start).
+
+:func:`joint_angles_arctan2` is the 2020 report's geometric method, kept as the baseline.
+"""
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+
+from ivr_pin.camera import CameraModel
+from ivr_pin.errors import InputError
+from ivr_pin.joint_vectors import FloatArray, as_joint_vector
+from ivr_pin.model import ArmModel
+from ivr_pin.vision.triangulation import triangulate_dlt
+
+JOINT_SPHERES: tuple[str, ...] = ("yellow", "blue", "green", "red")
+"""The arm's joint spheres, base to tip (the frames of the same names in the robot model)."""
+
+_REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned")
+
+
+# -- the report's baseline -----------------------------------------------------------------------
+
+
+def joint_angles_arctan2(
+    spheres: Mapping[str, npt.ArrayLike], *, joint4: Literal["report", "exact"] = "report"
+) -> FloatArray:
+    r"""The 2020 report's joint angles (section 2.1) from 3-D sphere centres, joint 1 taken as 0.
+
+    With q₁ = 0 the chain gives the blue→green vector :math:`v` and green→red vector :math:`w`
+
+    .. math::
+        v &= 3.5\,[\sin q_3,\; -\sin q_2 \cos q_3,\; \cos q_2 \cos q_3], \\
+        w &= R_x(q_2) R_y(q_3)\, 3\,[0,\; -\sin q_4,\; \cos q_4],
+
+    so (a positive q₂ tilts the link towards −y, a positive q₃ towards +x, a positive q₄ turns
+    red towards −y in the frame of link 3):
+
+    .. math::
+        q_2 = \operatorname{atan2}(-v_y, v_z), \qquad
+        q_3 = \operatorname{atan2}(v'_x, v'_z) \text{ with } v' = R_x(-q_2)\,v, \qquad
+        q_4 = \operatorname{atan2}(-w_y, w_z) - q_2 \quad (\text{the report}).
+
+    The report's q₄ treats joints 2 and 4 as one plane rotation about x, which holds only for
+    q₃ = 0: it returns :math:`\operatorname{atan2}(\sin q_4, \cos q_4 \cos q_3)`, off by
+    0.06 rad at q₃ = 0.5, q₄ = 1 and by 0.24 rad at q₃ = 1, q₄ = 1 (whatever q₂). With
+    ``joint4="exact"``, w is taken into the frame of link 3 first,
+    :math:`w'' = R_y(-q_3) R_x(-q_2)\,w = 3\,[0, -\sin q_4, \cos q_4]`, and
+    :math:`q_4 = \operatorname{atan2}(-w''_y, w''_z)`, exact for every q with q₁ = 0.
+
+    Validity: q₂ and q₃ are exact for q₁ = 0 and :math:`|q_3| < \pi/2` (:math:`\cos q_3 > 0`).
+    As :math:`|q_3| \to \pi/2` the blue→green link lies along ±x, :math:`v_y, v_z \to 0` and q₂
+    is lost (pixel noise in q₂ grows as :math:`1/\cos q_3`). Any q₁ ≠ 0 is read as a mixture of
+    q₂ and q₃ (the method cannot see joint 1).
+
+    Args:
+        spheres: the centres of at least ``"blue"``, ``"green"`` and ``"red"``, (3,) each, m, in
+            the base frame (e.g. from :func:`~ivr_pin.vision.triangulation.orthographic_fusion`);
+            ``"yellow"`` and other keys are ignored.
+        joint4: ``"report"`` for the report's q₄, ``"exact"`` for the link-frame one.
+
+    Returns:
+        (4,) ``[0, q2, q3, q4]``, rad; q₄ wrapped into [−π, π).
+
+    Raises:
+        InputError: a sphere missing, a centre not a finite (3,) array, blue and green (or green
+            and red) at the same point, or an unknown ``joint4``.
+    """
+    if joint4 not in ("report", "exact"):
+        raise InputError(f"joint4 must be 'report' or 'exact'; got {joint4!r}")
+    blue, green, red = (_centre(spheres, name) for name in ("blue", "green", "red"))
+    v = green - blue
+    w = red - green
+    for name, vector in (("blue→green", v), ("green→red", w)):
+        if not float(np.linalg.norm(vector)) > 1e-9:
+            raise InputError(
+                f"the {name} link has no direction: its spheres are at the same point "
+                f"{vector.tolist()}"
+            )
+    q2, q3, q4 = _link_angles(v, w, exact=joint4 == "exact")
+    return np.array([0.0, q2, q3, q4])
+
+
+def _link_angles(v: FloatArray, w: FloatArray, exact: bool) -> tuple[float, float, float]:
+    """(q2, q3, q4) from the blue→green and green→red vectors in the frame after joint 1."""
+    q2 = math.atan2(-v[1], v[2])
+    c2, s2 = math.cos(q2), math.sin(q2)
+    q3 = math.atan2(v[0], -s2 * v[1] + c2 * v[2])  # (R_x(−q2) v)_z = −s2 v_y + c2 v_z
+    if exact:
+        c3, s3 = math.cos(q3), math.sin(q3)
+        wy = c2 * w[1] + s2 * w[2]  # R_x(−q2) w
+        wz = -s2 * w[1] + c2 * w[2]
+        q4 = math.atan2(-wy, s3 * w[0] + c3 * wz)  # then R_y(−q3): z'' = s3 x' + c3 z'
+    else:
+        q4 = math.atan2(-w[1], w[2]) - q2
+    return q2, q3, (q4 + math.pi) % (2 * math.pi) - math.pi
+
+
+def _pose_from_links(v: FloatArray, w: FloatArray, q1_hint: float) -> FloatArray | None:
+    r"""All four joints from the blue→green (v) and green→red (w) vectors, base frame.
+
+    The frame after joint 3, :math:`R_3 = R_z(q_1) R_x(q_2) R_y(q_3)`, has z along v, and
+    :math:`w \propto -\sin q_4\, R_3 e_y + \cos q_4\, R_3 e_z`: so :math:`R_3 e_y = \pm n`,
+    n the unit part of w normal to v, and since :math:`R_3 e_y = R_z(q_1)[0, \cos q_2,
+    \sin q_2]`, :math:`q_1 = \operatorname{atan2}(-n_x, n_y)` or that + π (the mirror
+    twin); the one nearer ``q1_hint`` is taken. With w along v (q₄ = 0) q₁ is free and
+    ``q1_hint`` is kept. The rest is :func:`joint_angles_arctan2`'s exact method after undoing
+    joint 1. None if either vector is zero.
+    """
+    length_v = float(np.linalg.norm(v))
+    length_w = float(np.linalg.norm(w))
+    if not (length_v > 1e-9 and length_w > 1e-9):
+        return None
+    d = v / length_v
+    normal = w / length_w - float(d @ w / length_w) * d
+    q1 = q1_hint
+    if float(np.linalg.norm(normal)) > 1e-6:
+        q1 = math.atan2(-normal[0], normal[1])
+        twin = q1 - math.copysign(math.pi, q1)
+        if abs(_wrap(twin - q1_hint)) < abs(_wrap(q1 - q1_hint)):
+            q1 = twin
+    c1, s1 = math.cos(q1), math.sin(q1)
+    undo = np.array([[c1, s1, 0.0], [-s1, c1, 0.0], [0.0, 0.0, 1.0]])  # R_z(−q1)
+    q2, q3, q4 = _link_angles(undo @ v, undo @ w, exact=True)
+    return np.array([q1, q2, q3, q4])
+
+
+def _wrap(angle: float) -> float:
+    """``angle`` wrapped into [−π, π)."""
+    return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
+def _centre(spheres: Mapping[str, npt.ArrayLike], name: str) -> FloatArray:
+    if name not in spheres:
+        raise InputError(
+            f"spheres must hold the centre of {name!r} (blue, green and red are needed); "
+            f"got {sorted(spheres)}"
+        )
+    try:
+        centre = np.asarray(spheres[name], dtype=np.float64)
+    except (TypeError, ValueError):
+        centre = np.empty(0)
+    if centre.shape != (3,) or not np.all(np.isfinite(centre)):
+        raise InputError(f"spheres[{name!r}] must be a finite (3,) point, m; got {spheres[name]!r}")
+    return centre
+
+
+# -- the model fit -------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class JointStateEstimate:
+    """One frame's fit of the joint angles to the sphere blobs.
+
+    Attributes:
+        q: (4,) joint angles, rad, inside the joint limits.
+        reprojection_rms_px: RMS over the observations of the distance between each observed
+            sphere pixel and the fitted sphere's projection, px (NaN with no observations).
+        iterations: Levenberg–Marquardt steps taken, over every pass (the refit holding joint 1
+            and the restart from the closed-form pose count too).
+        observations: how many (camera, sphere) pixels the fit used.
+        joint1_observable: False when the visible spheres hardly determine joint 1 (the arm
+            near upright, links 2 and 3 in line, q₂ near ±π/2, or red hidden): q[0] then holds
+            its previous value.
+        converged: the steps shrank below the tolerance within the iteration budget. False when
+            there was nothing to fit (no observation of a moving sphere): q is then the
+            previous estimate unchanged.
+    """
+
+    q: FloatArray
+    reprojection_rms_px: float
+    iterations: int
+    observations: int
+    joint1_observable: bool
+    converged: bool
+
+
+@dataclass(frozen=True, eq=False)
+class _Observed:
+    """One frame's visible pixels, stacked: observation i is sphere ``spheres[sphere[i]]``.
+
+    Each observation's camera matrix P is split for the projection: ``rotation`` = P[:, :3]
+    ``(m, 3, 3)``, ``translation`` = P[:, 3] ``(m, 3)``; ``pixels`` is ``(m, 2)``.
+    """
+
+    spheres: tuple[str, ...]
+    sphere: npt.NDArray[np.intp]
+    cameras: tuple[str, ...]
+    rotation: FloatArray
+    translation: FloatArray
+    pixels: FloatArray
+
+    @classmethod
+    def stack(
+        cls,
+        spheres: tuple[str, ...],
+        sphere: list[int],
+        cameras: tuple[str, ...],
+        projections: list[FloatArray],
+        pixels: FloatArray,
+    ) -> "_Observed":
+        stacked = np.array(projections).reshape(-1, 3, 4)
+        return cls(
+            spheres,
+            np.array(sphere, dtype=np.intp),
+            cameras,
+            np.ascontiguousarray(stacked[:, :, :3]),
+            np.ascontiguousarray(stacked[:, :, 3]),
+            pixels,
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class _Fit:
+    q: FloatArray
+    cost: float
+    jacobian: FloatArray
+    iterations: int
+    converged: bool
+
+
+class JointStateEstimator:
+    r"""Frame-by-frame fit of the joint angles to the sphere pixels of all cameras.
+
+    Each :meth:`update` starts from the previous estimate (the warm start) and runs
+    Levenberg–Marquardt (Nielsen's damping schedule) on the stacked reprojection residuals; a
+    step that would leave the joint limits is projected back (joints at a limit whose step
+    points outwards are held for that step; joint 1, spanning a whole turn, wraps round).
+    Observations of spheres the joints cannot move (yellow, and blue on the base axis) add
+    constant residuals: they count in the RMS but cannot change q.
+
+    Joint 1's observability is the norm of the part of its Jacobian column (px/rad) that the
+    other joints' columns cannot reproduce, :math:`\sigma_1 = \lVert (I - J_o J_o^{+})\,j_1
+    \rVert`: its inverse is how far one pixel of error could move q₁ (rad/px). If it is below
+    ``joint1_min_sensitivity`` at the fitted pose, the fit is redone from the warm start with
+    q₁ held there, and that fit is kept if its residual norm
+    :math:`\sqrt{E_{held} - E_{free}}` is within ``hold_tolerance_px`` of the free fit's.
+
+    A fit that leaves more than ``restart_rms_px`` RMS (a cold start far from the pose, or a
+    track lost) is tried again from the closed-form pose of the triangulated green and red
+    spheres (the mirror twin nearer the warm start), and the better of the two is kept.
+
+    Hidden spheres leave fewer residuals; the fit uses what remains. A sphere that only one
+    camera sees lies on a ray, which meets the sphere its link sweeps at two points: two exact
+    poses, of which the fit finds the one nearer the warm start.
+
+    Args:
+        arm: the robot model (its marker frames must include the observed spheres).
+        cameras: the calibrated cameras, by the names the observations use.
+        spheres: the sphere (frame) names an observation may hold; default the four joint
+            spheres.
+        initial: the first warm start (default zeros, the upright arm).
+        max_iterations: Levenberg–Marquardt steps per pass (a warm start needs 3–5).
+        step_tolerance: converged once the largest joint step is below this, rad.
+        joint1_min_sensitivity: σ₁ below which joint 1 counts as unobservable, px/rad. At the
+            default 5 px/rad, 0.3 px of pixel noise would move a free q₁ by ≈ 0.06 rad.
+        hold_tolerance_px: how much worse (residual norm, px) the held fit may explain the
+            pixels than the free one and still be kept.
+        restart_rms_px: RMS reprojection error above which the fit is retried from the
+            closed-form pose, px.
+
+    Raises:
+        InputError: no cameras, an object that is not a CameraModel, a sphere the model has no
+            frame for, an ``initial`` outside the limits, or a bad numeric setting.
+    """
+
+    def __init__(
+        self,
+        arm: ArmModel,
+        cameras: Mapping[str, CameraModel],
+        *,
+        spheres: Sequence[str] = JOINT_SPHERES,
+        initial: npt.ArrayLike | None = None,
+        max_iterations: int = 50,
+        step_tolerance: float = 1e-8,
+        joint1_min_sensitivity: float = 5.0,
+        hold_tolerance_px: float = 1.0,
+        restart_rms_px: float = 1.0,
+    ) -> None:
+        if not cameras:
+            raise InputError("JointStateEstimator needs at least one camera; got none")
+        for name, camera in cameras.items():
+            if not isinstance(camera, CameraModel):
+                raise InputError(f"cameras[{name!r}] must be a CameraModel; got {camera!r}")
+        missing = [name for name in spheres if name not in arm.marker_frames]
+        if missing:
+            raise InputError(
+                f"spheres {missing} are not marker frames of the model; "
+                f"its markers are {list(arm.marker_frames)}"
+            )
+        if not isinstance(max_iterations, int) or max_iterations < 1:
+            raise InputError(f"max_iterations must be an int ≥ 1; got {max_iterations!r}")
+        for label, value in (
+            ("step_tolerance", step_tolerance),
+            ("joint1_min_sensitivity", joint1_min_sensitivity),
+            ("hold_tolerance_px", hold_tolerance_px),
+            ("restart_rms_px", restart_rms_px),
+        ):
+            if not (math.isfinite(value) and value >= 0):
+                raise InputError(f"{label} must be a finite number ≥ 0; got {value!r}")
+        self.arm = arm
+        self.cameras: dict[str, CameraModel] = dict(cameras)
+        self.spheres: tuple[str, ...] = tuple(spheres)
+        self.max_iterations = max_iterations
+        self.step_tolerance = float(step_tolerance)
+        self.joint1_min_sensitivity = float(joint1_min_sensitivity)
+        self.hold_tolerance_px = float(hold_tolerance_px)
+        self.restart_rms_px = float(restart_rms_px)
+        self._projections = {name: camera.P for name, camera in self.cameras.items()}
+        self._lower = np.array(arm.lower, dtype=np.float64)
+        self._upper = np.array(arm.upper, dtype=np.float64)
+        # a revolute joint whose range is a whole turn has no end stops, only a seam at ±π
+        types = [arm.model.joints[i].shortname() for i in range(1, arm.model.njoints)]
+        span = self._upper - self._lower
+        self._wraps = np.array([kind in _REVOLUTE for kind in types], dtype=bool) & np.isclose(
+            span, 2 * math.pi, rtol=0, atol=1e-9
+        )
+        # the closed-form restart knows only this chain: base z, then x, y, x
+        self._closed_form_ok = types == [
+            "JointModelRZ",
+            "JointModelRX",
+            "JointModelRY",
+            "JointModelRX",
+        ]
+        # spheres no joint moves (yellow at the base, blue on joint 1's axis) need no Jacobian
+        probes = np.random.default_rng(0).uniform(self._lower, self._upper, size=(3, arm.nq))
+        self._fixed = frozenset(
+            name
+            for name in self.spheres
+            if all(not np.any(arm.frame_jacobian(probe, name)) for probe in probes)
+        )
+        self._eye = np.eye(arm.nq)
+        self._initial = self._checked_q(np.zeros(arm.nq) if initial is None else initial, "initial")
+        self._q = self._initial.copy()
+
+    @property
+    def q(self) -> FloatArray:
+        """The current estimate (the next warm start), (4,) rad; a copy."""
+        return self._q.copy()
+
+    def reset(self, q: npt.ArrayLike | None = None) -> None:
+        """Forget the track: the next :meth:`update` starts from ``q`` (default: ``initial``).
+
+        Raises:
+            InputError: ``q`` of the wrong shape, not finite, or outside the joint limits.
+        """
+        self._q = self._initial.copy() if q is None else self._checked_q(q, "q")
+
+    def update(
+        self, observations: Mapping[str, Mapping[str, npt.ArrayLike | None]]
+    ) -> JointStateEstimate:
+        """Fit q to one frame's sphere pixels, warm-started from the previous estimate.
+
+        Args:
+            observations: ``observations[camera][sphere]`` is the pixel (u, v) of the sphere's
+                centre in that camera, or None when it is hidden. Cameras and spheres may be
+                left out (hidden as well).
+
+        Returns:
+            The fit; it also becomes the next warm start. With no observation of a sphere that
+            the joints move, q is the previous estimate and ``converged`` is False.
+
+        Raises:
+            InputError: an unknown camera or sphere, or a pixel that is not a finite (u, v).
+        """
+        observed = self._observed(observations)
+        count = len(observed.sphere)
+        start = self._q
+        if count == 0:
+            return JointStateEstimate(start.copy(), math.nan, 0, 0, False, False)
+        residual, jacobian = self._evaluate(start, observed)
+        if not np.isfinite(residual).all() or not np.any(jacobian):
+            # nothing the joints move is visible (or a sphere is behind a camera): keep q
+            rms = math.sqrt(float(residual @ residual) / count)
+            return JointStateEstimate(start.copy(), rms, 0, count, False, False)
+
+        fit, observable = self._fit_from(start, observed, residual, jacobian)
+        iterations = fit.iterations
+        if math.sqrt(fit.cost / count) > self.restart_rms_px:
+            # lost (a cold start far off, or a jump): try again from the closed-form pose
+            guess = self._closed_form(observed, start)
+            if guess is not None:
+                residual, jacobian = self._evaluate(guess, observed)
+                if np.isfinite(residual).all():
+                    retry, retry_observable = self._fit_from(guess, observed, residual, jacobian)
+                    iterations += retry.iterations
+                    if retry.cost < fit.cost:
+                        fit, observable = retry, retry_observable
+        self._q = fit.q
+        return JointStateEstimate(
+            q=fit.q.copy(),
+            reprojection_rms_px=math.sqrt(fit.cost / count),
+            iterations=iterations,
+            observations=count,
+            joint1_observable=observable,
+            converged=fit.converged,
+        )
+
+    def residual_and_jacobian(
+        self, q: npt.ArrayLike, observations: Mapping[str, Mapping[str, npt.ArrayLike | None]]
+    ) -> tuple[FloatArray, FloatArray]:
+        r"""The stacked residuals :math:`r(q)` (2m,) px and their Jacobian (2m, 4) px/rad.
+
+        Rows come in pairs (u, v) per visible observation, in the order of ``observations``
+        (camera by camera, sphere by sphere), as the fit uses them.
+
+        Raises:
+            InputError: a bad ``q`` or bad observations (as :meth:`update`).
+        """
+        return self._evaluate(as_joint_vector(q, self.arm.nq), self._observed(observations))
+
+    # -- internals ------------------------------------------------------------------------
+
+    def _fit_from(
+        self, start: FloatArray, observed: _Observed, residual: FloatArray, jacobian: FloatArray
+    ) -> tuple[_Fit, bool]:
+        """Fit every joint from ``start``; if joint 1 is weak there or at the fit, refit it held.
+
+        The held fit is kept unless it explains the pixels clearly worse: by more than
+        ``hold_tolerance_px`` in residual norm, which means the data did move joint 1.
+        Returns the fit (its iterations counting both passes) and whether joint 1 was free.
+        """
+        free = np.ones(self.arm.nq, dtype=bool)
+        fit = self._solve(start, observed, free, residual, jacobian)
+        # weak at either end: a free fit can slide far along a flat valley from a weak start
+        # to where joint 1 looks fine, and that slide is the jump that holding should prevent
+        sensitivity = min(
+            self._joint1_sensitivity(jacobian), self._joint1_sensitivity(fit.jacobian)
+        )
+        if sensitivity >= self.joint1_min_sensitivity:
+            return fit, True
+        free[0] = False  # hold joint 1 where it was, fit the others again
+        held = self._solve(start, observed, free, residual, jacobian)
+        iterations = fit.iterations + held.iterations
+        if math.sqrt(max(held.cost - fit.cost, 0.0)) > self.hold_tolerance_px:
+            return _Fit(fit.q, fit.cost, fit.jacobian, iterations, fit.converged), True
+        return _Fit(held.q, held.cost, held.jacobian, iterations, held.converged), False
+
+    def _closed_form(self, observed: _Observed, start: FloatArray) -> FloatArray | None:
+        """The pose of the triangulated green and red spheres (the twin nearer ``start``).
+
+        None unless this is the bundled arm's chain (joint axes z, x, y, x) and green and red
+        are each seen by two or more cameras.
+        """
+        if not self._closed_form_ok:
+            return None
+        points = {}
+        for name in ("green", "red"):
+            if name not in observed.spheres:
+                return None
+            rows = np.flatnonzero(observed.sphere == observed.spheres.index(name))
+            if rows.size < 2:
+                return None
+            cameras = [self.cameras[observed.cameras[i]] for i in rows]
+            try:
+                points[name] = triangulate_dlt(cameras, list(observed.pixels[rows]))
+            except InputError:
+                return None  # the views do not meet in front of the cameras
+        blue = self.arm.frame_positions(start)["blue"]
+        q = _pose_from_links(points["green"] - blue, points["red"] - points["green"], start[0])
+        return None if q is None else self._project(q)
+
+    def _checked_q(self, q: npt.ArrayLike, name: str) -> FloatArray:
+        vector = as_joint_vector(np.array(q, dtype=np.float64), self.arm.nq, name).copy()
+        if np.any(vector < self._lower) or np.any(vector > self._upper):
+            raise InputError(
+                f"{name} must lie within the joint limits [{self._lower.tolist()}, "
+                f"{self._upper.tolist()}] rad; got {vector.tolist()}"
+            )
+        return vector
+
+    def _observed(
+        self, observations: Mapping[str, Mapping[str, npt.ArrayLike | None]]
+    ) -> _Observed:
+        if not isinstance(observations, Mapping):
+            raise InputError(
+                "observations must map camera names to {sphere: pixel or None}; "
+                f"got {type(observations).__name__}"
+            )
+        spheres: list[str] = []
+        index: dict[str, int] = {}
+        sphere_of: list[int] = []
+        projections: list[FloatArray] = []
+        cameras: list[str] = []
+        pixels: list[npt.ArrayLike] = []
+        for camera, seen in observations.items():
+            projection = self._projections.get(camera)
+            if projection is None:
+                raise InputError(
+                    f"observations name camera {camera!r}; the cameras are {list(self.cameras)}"
+                )
+            if not isinstance(seen, Mapping):
+                raise InputError(
+                    f"observations[{camera!r}] must map sphere names to a pixel or None; "
+                    f"got {type(seen).__name__}"
+                )
+            for sphere, pixel in seen.items():
+                if sphere not in self.spheres:
+                    raise InputError(
+                        f"observations[{camera!r}] names sphere {sphere!r}; the spheres are "
+                        f"{list(self.spheres)}"
+                    )
+                if pixel is None:
+                    continue
+                if sphere not in index:
+                    index[sphere] = len(spheres)
+                    spheres.append(sphere)
+                sphere_of.append(index[sphere])
+                projections.append(projection)
+                cameras.append(camera)
+                pixels.append(pixel)
+        if not pixels:
+            return _Observed.stack((), [], (), [], np.empty((0, 2)))
+        try:
+            stacked = np.asarray(pixels, dtype=np.float64)
+        except (TypeError, ValueError):
+            stacked = np.empty(0)  # ragged or not numbers: say which below
+        if stacked.shape != (len(pixels), 2) or not np.isfinite(stacked).all():
+            self._explain_bad_pixel(observations)
+        return _Observed.stack(tuple(spheres), sphere_of, tuple(cameras), projections, stacked)
+
+    @staticmethod
+    def _explain_bad_pixel(observations: Mapping[str, Mapping[str, npt.ArrayLike | None]]) -> None:
+        for camera, seen in observations.items():
+            for sphere, pixel in seen.items():
+                if pixel is None:
+                    continue
+                try:
+                    array = np.asarray(pixel, dtype=np.float64)
+                except (TypeError, ValueError):
+                    array = np.empty(0)
+                if array.shape != (2,) or not np.all(np.isfinite(array)):
+                    raise InputError(
+                        f"observations[{camera!r}][{sphere!r}] must be a finite pixel (u, v) or "
+                        f"None; got {pixel!r}"
+                    )
+        raise AssertionError("unreachable: some pixel was bad")  # pragma: no cover
+
+    def _evaluate(self, q: FloatArray, observed: _Observed) -> tuple[FloatArray, FloatArray]:
+        """Residuals (2m,) px (inf where a sphere is behind a camera) and Jacobian (2m, nq)."""
+        arm = self.arm
+        positions = arm.frame_positions(q)  # one kinematics pass for every sphere
+        points = np.array([positions[name] for name in observed.spheres])[observed.sphere]
+        jacobians = np.zeros((len(observed.spheres), 3, arm.nq))
+        for index, name in enumerate(observed.spheres):
+            if name not in self._fixed:
+                jacobians[index] = arm.frame_jacobian(q, name)
+        rotation = observed.rotation
+        # h = P [X; 1] = P[:, :3] X + P[:, 3], every observation at once
+        h = (rotation @ points[:, :, None])[:, :, 0] + observed.translation
+        depth = h[:, 2:]
+        if not (depth > 0).all():
+            rows = 2 * len(points)
+            return np.full(rows, math.inf), np.zeros((rows, arm.nq))
+        image = h[:, :2] / depth
+        # ∂π/∂X = (P[:2, :3] − π P[2, :3]) / h₃, then chained with J_s = ∂p_s/∂q
+        d_image = (rotation[:, :2] - image[:, :, None] * rotation[:, 2:]) / depth[:, :, None]
+        jacobian = (d_image @ jacobians[observed.sphere]).reshape(-1, arm.nq)
+        residual: FloatArray = (image - observed.pixels).ravel()
+        return residual, jacobian
+
+    def _project(self, q: FloatArray) -> FloatArray:
+        """``q`` inside the limits: joints with a seam wrap round, the others are clipped."""
+        lower, upper = self._lower, self._upper
+        inside = np.minimum(np.maximum(q, lower), upper)
+        seam = self._wraps & (inside != q)
+        if seam.any():
+            inside = np.where(seam, lower + np.mod(q - lower, upper - lower), inside)
+        return inside
+
+    def _solve(
+        self,
+        start: FloatArray,
+        observed: _Observed,
+        free: npt.NDArray[np.bool_],
+        residual: FloatArray,
+        jacobian: FloatArray,
+    ) -> _Fit:
+        r"""Projected Levenberg–Marquardt over the ``free`` joints from ``start``.
+
+        Each step solves :math:`(J^T J + \lambda I)\,\delta = -J^T r` and is accepted if it
+        lowers the cost; λ follows Nielsen's rule (shrunk by the gain ratio after a success,
+        doubled, then quadrupled, ... after a failure). It starts tiny, since a warm start is
+        normally within the Gauss–Newton basin.
+        """
+        lower, upper, wraps = self._lower, self._upper, self._wraps
+        q = start.copy()
+        cost = float(residual @ residual)
+        normal = jacobian.T @ jacobian
+        scale = max(float(normal.diagonal().max()), 1e-12)
+        damping = 1e-6 * scale
+        growth = 2.0
+        converged = False
+        iterations = 0
+        while iterations < self.max_iterations:
+            iterations += 1
+            step = self._step(q, normal, jacobian.T @ residual, damping, free)
+            # clipping at a limit shortens the step: predict the gain of the step actually taken
+            moved = q + step
+            clipped = np.minimum(np.maximum(moved, lower), upper)
+            unwrapped = np.where(wraps, moved, clipped)
+            taken = unwrapped - q
+            linear = residual + jacobian @ taken
+            predicted = cost - float(linear @ linear)
+            # done when the step is negligible in q, or (a free, undamped step) in what it could
+            # still gain: with pixel noise the cost stops at its minimum while the steps shrink
+            # only linearly
+            if float(np.abs(taken).max()) <= self.step_tolerance or (
+                predicted <= 1e-10 * cost
+                and damping <= 1e-3 * scale
+                and bool(np.all(wraps | (clipped == moved)))
+            ):
+                converged = True
+                break
+            trial = self._project(unwrapped)
+            trial_residual, trial_jacobian = self._evaluate(trial, observed)
+            trial_cost = float(trial_residual @ trial_residual)
+            if trial_cost <= cost and predicted > 0:
+                gain = (cost - trial_cost) / predicted
+                q, cost = trial, trial_cost
+                residual, jacobian = trial_residual, trial_jacobian
+                normal = jacobian.T @ jacobian
+                damping *= max(1 / 3, 1 - (2 * gain - 1) ** 3)
+                growth = 2.0
+            else:
+                damping *= growth
+                growth *= 2.0
+            if cost == 0.0:
+                converged = True
+                break
+        return _Fit(q, cost, jacobian, iterations, converged)
+
+    def _step(
+        self,
+        q: FloatArray,
+        normal: FloatArray,
+        gradient: FloatArray,
+        damping: float,
+        free: npt.NDArray[np.bool_],
+    ) -> FloatArray:
+        """The damped step over the free joints; joints pushing past a limit are held."""
+        at_limit = ~self._wraps & ((q <= self._lower) | (q >= self._upper))
+        if not at_limit.any() and free.all():  # the usual case: one solve
+            return np.linalg.solve(normal + damping * self._eye, -gradient).astype(
+                np.float64, copy=False
+            )
+        active = free.copy()
+        step = np.zeros_like(q)
+        while active.any():
+            if active.all():
+                step = np.linalg.solve(normal + damping * self._eye, -gradient).astype(
+                    np.float64, copy=False
+                )
+            else:
+                index = np.flatnonzero(active)
+                block = normal[index[:, None], index] + damping * np.eye(index.size)
+                step = np.zeros_like(q)
+                step[index] = np.linalg.solve(block, -gradient[index])
+            if not at_limit.any():
+                return step
+            blocked = (
+                active
+                & at_limit
+                & (((q <= self._lower) & (step < 0)) | ((q >= self._upper) & (step > 0)))
+            )
+            if not blocked.any():
+                return step
+            active &= ~blocked
+        return step
+
+    def _joint1_sensitivity(self, jacobian: FloatArray) -> float:
+        """σ₁ = |(I − J_o J_o⁺) j₁|, px/rad: the part of q₁'s column the others can't explain.
+
+        With q₁'s column put last, the last diagonal entry of the QR factor R is that norm.
+        """
+        if jacobian.shape[0] < jacobian.shape[1]:
+            return 0.0  # one pixel: two equations cannot pin down four joints
+        reordered = np.concatenate([jacobian[:, 1:], jacobian[:, :1]], axis=1)
+        r = np.asarray(np.linalg.qr(reordered, mode="r"), dtype=np.float64)
+        return abs(float(r[-1, -1]))
