@@ -18,10 +18,19 @@ _DEFAULT_FPS = 30.0
 
 
 def _fk_table(args: argparse.Namespace) -> int:
-    from ivr_pin.fk_table import compute_fk_table, format_fk_table
+    from ivr_pin.fk_table import compute_fk_table, format_fk_table, write_fk_table
     from ivr_pin.model import ArmModel
+    from ivr_pin.poses import read_poses
 
-    print(format_fk_table(compute_fk_table(ArmModel(args.urdf))))
+    arm = ArmModel(args.urdf)
+    poses = None if args.poses is None else read_poses(args.poses, arm.nq)
+    out = None if args.out is None else _output_dir(args.out)
+    rows = compute_fk_table(arm, poses, from_images=not args.no_images)
+    print(format_fk_table(rows))
+    if out is not None:
+        write_fk_table(rows, out)
+        print(out / "fk_table.txt")
+        print(out / "metrics.json")
     return 0
 
 
@@ -174,6 +183,54 @@ def _render_video(args: argparse.Namespace) -> int:
     return 0
 
 
+def _estimate(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from ivr_pin.estimation_run import run_estimation, write_estimation_outputs
+
+    out = _output_dir(args.out)
+    frames = max(1, round(args.duration * args.fps))
+    with tqdm(total=frames, desc="estimate", unit="frame", file=sys.stderr) as bar:
+        log = run_estimation(
+            args.duration,
+            move_joint1=args.joint1,
+            fps=args.fps,
+            progress=lambda done, total: bar.update(done - bar.n),
+        )
+    metrics = write_estimation_outputs(log, out)
+    print(_estimation_summary(metrics))
+    for name in ("metrics.json", "log.csv", "joints.png", "sphere.png"):
+        print(out / name)
+    return 0
+
+
+def _estimation_summary(metrics: dict[str, object]) -> str:
+    """The headline figures of an estimation run, as a short table."""
+    rms = metrics["joint_rms_rad"]
+    peak = metrics["joint_max_rad"]
+    assert isinstance(rms, dict) and isinstance(peak, dict)
+    lines = [f"{'joint':<8}{'model RMS':>12}{'model max':>12}{'report RMS':>12}{'report max':>12}"]
+    for joint in rms["model"]:
+        lines.append(
+            f"{joint:<8}{rms['model'][joint]:12.4f}{peak['model'][joint]:12.4f}"
+            f"{rms['baseline'][joint]:12.4f}{peak['baseline'][joint]:12.4f}"
+        )
+    lines.append("(rad; the report's method assumes joint 1 = 0)")
+    lines.append(
+        f"sphere: median {metrics['sphere_err_median_m']:.3f} m, p95 "
+        f"{metrics['sphere_err_p95_m']:.3f} m (report's orthographic fusion: median "
+        f"{metrics['sphere_baseline_err_median_m']:.3f} m); box median "
+        f"{metrics['box_err_median_m']:.3f} m"
+    )
+    lines.append(
+        f"sphere/box told apart in {100 * float(metrics['classification_accuracy']):.1f} % of "  # type: ignore[arg-type]
+        f"{metrics['classified_frames']} frames; {metrics['frames']} frames, "
+        f"{metrics['occluded_frames']} with something hidden; vision "
+        f"{metrics['vision_ms_median']:.2f} ms median per frame pair"
+    )
+    return "\n".join(lines)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``ivr-pin`` and its subcommands."""
     parser = argparse.ArgumentParser(
@@ -189,11 +246,29 @@ def build_parser() -> argparse.ArgumentParser:
         description=(
             "Recompute the 2020 report's forward-kinematics table: for each of its ten poses, "
             "the hand-derived K(q), Pinocchio's FK on the URDF, the value the report printed, "
-            "and the distance between them."
+            "and the distance between them; then the arm is placed at each pose in the "
+            "simulated world and its end effector estimated from the two camera images alone."
         ),
     )
     fk_table.add_argument(
         "--urdf", default=None, help="URDF of the arm (default: the bundled urdf/ivr_arm.urdf)"
+    )
+    fk_table.add_argument(
+        "--poses",
+        metavar="FILE",
+        default=None,
+        help="CSV of your own poses, one row of joint1..joint4 (rad) each, instead of the report's",
+    )
+    fk_table.add_argument(
+        "--out",
+        metavar="DIR",
+        default=None,
+        help="also write DIR/fk_table.txt and DIR/metrics.json (ee_err_mean_m, ee_err_max_m)",
+    )
+    fk_table.add_argument(
+        "--no-images",
+        action="store_true",
+        help="skip the simulated cameras: kinematics only, no 'from images' column",
     )
     fk_table.set_defaults(run=_fk_table)
 
@@ -279,6 +354,29 @@ def build_parser() -> argparse.ArgumentParser:
         help="size of each camera image, px, at most 800 × 800 (default: 800 800)",
     )
     render.set_defaults(run=_render)
+
+    estimate = commands.add_parser(
+        "estimate",
+        help="estimate joints and targets from the cameras over the original motion, scored",
+        description=(
+            "Run the original joint motion in the simulated world with both targets moving and "
+            "the light sweeping, estimate the joint angles and the targets from the two camera "
+            "images alone, and score them against the world's ground truth: DIR/metrics.json, "
+            "DIR/log.csv, DIR/joints.png and DIR/sphere.png. The 2020 report's pipeline "
+            "(orthographic fusion, arctan2 joint angles) runs beside it as the baseline."
+        ),
+    )
+    estimate.add_argument(
+        "--out", required=True, metavar="DIR", help="output directory (created if need be)"
+    )
+    estimate.add_argument(
+        "--duration", type=_positive_float, metavar="S", default=30.0, help="seconds (default 30)"
+    )
+    estimate.add_argument(
+        "--fps", type=_positive_float, metavar="N", default=30.0, help="camera rate (default 30)"
+    )
+    estimate.add_argument("--joint1", action="store_true", help="move joint 1 too: π sin(πt/15)")
+    estimate.set_defaults(run=_estimate)
     return parser
 
 

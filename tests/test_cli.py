@@ -28,7 +28,7 @@ def test_help_lists_the_commands() -> None:
 
 
 def test_fk_table_prints_the_reports_ten_poses() -> None:
-    result = ivr_pin("fk-table")
+    result = ivr_pin("fk-table", "--no-images")
     assert result.returncode == 0, result.stderr
     rows = [line for line in result.stdout.splitlines() if re.match(r"^\d+\s", line)]
     assert len(rows) == 10
@@ -48,6 +48,31 @@ def test_fk_table_prints_the_reports_ten_poses() -> None:
         assert printed == list(row.fk)
         assert difference == pytest.approx(np.linalg.norm(expected - row.fk), abs=5e-4)
     assert "erratum" in result.stdout and "3.14" in result.stdout
+
+
+def test_fk_table_from_images_is_within_two_centimetres(tmp_path: Path) -> None:
+    import json
+
+    result = ivr_pin("fk-table", "--out", str(tmp_path))
+    assert result.returncode == 0, result.stderr
+    assert "from images (m)" in result.stdout
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["poses"] == 10
+    assert metrics["ee_err_mean_m"] <= 0.02  # the report: 1.03 m; best 2020 submission 0.33 m
+    assert (tmp_path / "fk_table.txt").read_text().startswith("#")
+
+
+def test_fk_table_runs_the_users_poses(tmp_path: Path) -> None:
+    poses = tmp_path / "poses.csv"
+    poses.write_text("joint1,joint2,joint3,joint4\n0.2,0.3,-0.4,0.5\n0,0.8,0.2,-0.6\n")
+    result = ivr_pin("fk-table", "--poses", str(poses), "--no-images")
+    assert result.returncode == 0, result.stderr
+    rows = [line for line in result.stdout.splitlines() if re.match(r"^\d+\s", line)]
+    assert len(rows) == 2 and "report" not in result.stdout.splitlines()[0]
+    bad = tmp_path / "bad.csv"
+    bad.write_text("1,2\n")
+    result = ivr_pin("fk-table", "--poses", str(bad))
+    assert result.returncode == 2 and "bad.csv:1" in result.stderr
 
 
 def test_a_bad_urdf_is_an_error_message_not_a_traceback(

@@ -300,6 +300,11 @@ class JointStateEstimator:
             pixels than the free one and still be kept.
         restart_rms_px: RMS reprojection error above which the fit is retried from the
             closed-form pose, px.
+        prior_px_per_rad: weight w of a prior that pulls each fit towards the previous
+            estimate: residuals :math:`w\,(q - q_{prev})` join the pixel residuals (not after a
+            reset). It is tiny beside what any observable joint sees (hundreds of px/rad), so it
+            biases nothing the images show, and it keeps what they cannot show (joint 1 on the
+            vertical arm; only q₁ ± q₃ at joint 2's limits, a gimbal lock) where it was.
 
     Raises:
         InputError: no cameras, an object that is not a CameraModel, a sphere the model has no
@@ -318,6 +323,7 @@ class JointStateEstimator:
         joint1_min_sensitivity: float = 5.0,
         hold_tolerance_px: float = 1.0,
         restart_rms_px: float = 1.0,
+        prior_px_per_rad: float = 2.0,
     ) -> None:
         if not cameras:
             raise InputError("JointStateEstimator needs at least one camera; got none")
@@ -348,6 +354,12 @@ class JointStateEstimator:
         self.joint1_min_sensitivity = float(joint1_min_sensitivity)
         self.hold_tolerance_px = float(hold_tolerance_px)
         self.restart_rms_px = float(restart_rms_px)
+        if not (math.isfinite(prior_px_per_rad) and prior_px_per_rad >= 0):
+            raise InputError(
+                f"prior_px_per_rad must be a finite number ≥ 0; got {prior_px_per_rad!r}"
+            )
+        self.prior_px_per_rad = float(prior_px_per_rad)
+        self._anchor: FloatArray | None = None
         self._projections = {name: camera.P for name, camera in self.cameras.items()}
         self._lower = np.array(arm.lower, dtype=np.float64)
         self._upper = np.array(arm.upper, dtype=np.float64)
@@ -387,6 +399,7 @@ class JointStateEstimator:
             InputError: ``q`` of the wrong shape, not finite, or outside the joint limits.
         """
         self._q = self._initial.copy() if q is None else self._checked_q(q, "q")
+        self._anchor = None
 
     def update(
         self, observations: Mapping[str, Mapping[str, npt.ArrayLike | None]]
@@ -408,12 +421,16 @@ class JointStateEstimator:
         observed = self._observed(observations)
         count = len(observed.sphere)
         start = self._q
+        prior, self._anchor = self._anchor, None
         if count == 0:
+            self._anchor = prior
             return JointStateEstimate(start.copy(), math.nan, 0, 0, False, False)
+        self._anchor = prior
         residual, jacobian = self._evaluate(start, observed)
-        if not np.isfinite(residual).all() or not np.any(jacobian):
+        if not np.isfinite(residual).all() or not np.any(jacobian[: 2 * count]):
             # nothing the joints move is visible (or a sphere is behind a camera): keep q
-            rms = math.sqrt(float(residual @ residual) / count)
+            pixels = residual[: 2 * count]
+            rms = math.sqrt(float(pixels @ pixels) / count)
             return JointStateEstimate(start.copy(), rms, 0, count, False, False)
 
         fit, observable = self._fit_from(start, observed, residual, jacobian)
@@ -429,9 +446,11 @@ class JointStateEstimator:
                     if retry.cost < fit.cost:
                         fit, observable = retry, retry_observable
         self._q = fit.q
+        self._anchor = fit.q.copy()
+        pixels = self._evaluate(fit.q, observed, with_prior=False)[0]
         return JointStateEstimate(
             q=fit.q.copy(),
-            reprojection_rms_px=math.sqrt(fit.cost / count),
+            reprojection_rms_px=math.sqrt(float(pixels @ pixels) / count),
             iterations=iterations,
             observations=count,
             joint1_observable=observable,
@@ -449,7 +468,8 @@ class JointStateEstimator:
         Raises:
             InputError: a bad ``q`` or bad observations (as :meth:`update`).
         """
-        return self._evaluate(as_joint_vector(q, self.arm.nq), self._observed(observations))
+        q_checked = as_joint_vector(q, self.arm.nq)
+        return self._evaluate(q_checked, self._observed(observations), with_prior=False)
 
     # -- internals ------------------------------------------------------------------------
 
@@ -466,8 +486,10 @@ class JointStateEstimator:
         fit = self._solve(start, observed, free, residual, jacobian)
         # weak at either end: a free fit can slide far along a flat valley from a weak start
         # to where joint 1 looks fine, and that slide is the jump that holding should prevent
+        rows = 2 * len(observed.sphere)  # the pixels' rows, without the prior's
         sensitivity = min(
-            self._joint1_sensitivity(jacobian), self._joint1_sensitivity(fit.jacobian)
+            self._joint1_sensitivity(jacobian[:rows]),
+            self._joint1_sensitivity(fit.jacobian[:rows]),
         )
         if sensitivity >= self.joint1_min_sensitivity:
             return fit, True
@@ -578,8 +600,11 @@ class JointStateEstimator:
                     )
         raise AssertionError("unreachable: some pixel was bad")  # pragma: no cover
 
-    def _evaluate(self, q: FloatArray, observed: _Observed) -> tuple[FloatArray, FloatArray]:
-        """Residuals (2m,) px (inf where a sphere is behind a camera) and Jacobian (2m, nq)."""
+    def _evaluate(
+        self, q: FloatArray, observed: _Observed, with_prior: bool = True
+    ) -> tuple[FloatArray, FloatArray]:
+        """Residuals (2m,) px (inf where a sphere is behind a camera) and Jacobian (2m, nq),
+        followed by the prior's nq rows when there is an anchor and ``with_prior``."""
         arm = self.arm
         positions = arm.frame_positions(q)  # one kinematics pass for every sphere
         points = np.array([positions[name] for name in observed.spheres])[observed.sphere]
@@ -599,6 +624,12 @@ class JointStateEstimator:
         d_image = (rotation[:, :2] - image[:, :, None] * rotation[:, 2:]) / depth[:, :, None]
         jacobian = (d_image @ jacobians[observed.sphere]).reshape(-1, arm.nq)
         residual: FloatArray = (image - observed.pixels).ravel()
+        if with_prior and self._anchor is not None and self.prior_px_per_rad > 0:
+            offset = q - self._anchor
+            offset = np.where(self._wraps, (offset + np.pi) % (2 * np.pi) - np.pi, offset)
+            weight = self.prior_px_per_rad
+            residual = np.concatenate([residual, weight * offset])
+            jacobian = np.vstack([jacobian, weight * np.eye(arm.nq)])
         return residual, jacobian
 
     def _project(self, q: FloatArray) -> FloatArray:

@@ -1,0 +1,782 @@
+r"""Coloured blobs in camera images: segmentation, outlines, and sub-pixel centres of spheres.
+
+Pixels are in the OpenCV convention: pixel centres at integer coordinates, ``u`` to the right
+(column), ``v`` down (row); every coordinate that leaves this module is a full-image coordinate.
+
+Segmentation is in OpenCV's HSV (hue ``H`` in 0..179, i.e. degrees ÷ 2; saturation ``S`` and
+value ``V`` in 0..255). The world's objects are pure, fully saturated colours lit by white
+light, so their hue stays put whatever the light and only ``V`` follows the ambient sweep. Measured
+over the whole 0.1–0.7 sweep (noise-free renders): object pixels have ``S`` ≥ 230 and ``V`` ≥ 25,
+while the floor, backdrops, base and links have ``S`` ≤ 18; the hues are red 0, orange 14–21 (the
+specular highlight pushes it towards yellow), yellow 30, green 60, blue 120. So a pixel is
+*coloured* when
+
+.. math::  S \ge 150 \quad\text{and}\quad V \ge 20,
+
+and takes the colour whose hue is nearest, if within that colour's half-width (red and orange
+±8, yellow ±10, green and blue ±20; red and orange split at 7.5, orange and yellow at 22.5). The
+margins are for image noise: with Gaussian noise of σ = 3 levels a dark grey pixel (V ≈ 30) reaches
+``S`` = 150 only on a 6σ excursion, and the darkest object pixels (V ≈ 25) keep ``S`` ≈ 200. The
+``V`` floor keeps noisy black link pixels out (their hue and saturation are random).
+
+Speed: a whole image is first searched on every third row only (HSV conversion, one ``inRange``
+and an external-contour trace: a third of the full cost, and any blob that survives the
+morphology spans three rows); then each rectangle around what was found is converted and
+thresholded in full, and hue classes, morphology and connected components run in the small
+bounding box of each coloured region. ``find_blobs(..., regions=...)`` searches only the
+rectangles given. Measured on 800 × 800 views of the world with six blobs (two cores shared with
+other work): about 1.2 ms for the whole image, 0.75 ms for six 40 × 40 px regions.
+
+Centres of spheres come from a circle fitted to the outline (:func:`sphere_centre`), which is
+better than the centroid even for a whole sphere and the only usable centre for a cut one.
+"""
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from ivr_pin.errors import InputError
+from ivr_pin.joint_vectors import FloatArray
+
+IntArray = npt.NDArray[np.int32]
+BoolArray = npt.NDArray[np.bool_]
+
+BLOB_COLOURS = ("yellow", "blue", "green", "red", "orange")
+JOINT_SPHERE_COLOURS = ("yellow", "blue", "green", "red")
+
+HUES = {"yellow": 30, "blue": 120, "green": 60, "red": 0, "orange": 15}
+"""Hue of each colour, OpenCV units (degrees ÷ 2)."""
+HUE_HALF_WIDTHS = {"yellow": 10, "blue": 20, "green": 20, "red": 8, "orange": 8}
+"""How far from its hue a pixel may be and still take a colour, OpenCV hue units."""
+MIN_SATURATION = 150
+MIN_VALUE = 20
+
+TRIM_PX = 0.6
+"""Edge points more than this far inside the fitted circle are taken as cut, px: an uncut
+digital edge scatters within ±0.5 px of the true circle, and a link's cut is at least 1 px deep."""
+FINAL_ROUNDS = 6
+"""Most rounds of :func:`fit_arc` at :data:`TRIM_PX` (it stops once the kept set is stable)."""
+ARC_BINS = 36
+"""Bins (of 10°) in which :class:`Circle` measures the angle an outline covers."""
+MIN_ARC_POINTS = 8
+"""Fewest edge points a circle is fitted to."""
+MIN_ARC = 0.25
+"""Least share of its circle a sphere's outline must cover for :func:`sphere_centre` to use it."""
+MIN_QUALITY = 0.15
+"""A joint sphere counts as visible when at least this share of its expected area shows."""
+
+_CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
+_SQUARE = np.ones((3, 3), dtype=np.uint8)
+_PAD = 2  # px around a region: room for the 3 × 3 morphology
+_MARGIN = 4  # px every region keeps from the edge of a searched rectangle (> _PAD)
+_ROW_STEP = 3  # the coarse search looks at every third row
+_MANY_RECTANGLES = 64  # more than this many are merged by drawing them
+_LOWER = np.array([0, MIN_SATURATION, MIN_VALUE], dtype=np.uint8)
+_UPPER = np.array([255, 255, 255], dtype=np.uint8)
+
+
+def _hue_classes() -> npt.NDArray[np.uint8]:
+    """Look-up table: OpenCV hue (0..255; 180.. never occur) -> 1 + index in BLOB_COLOURS, or 0."""
+    table = np.zeros(256, dtype=np.uint8)
+    hue = np.arange(180)
+    distances = np.stack(
+        [np.abs((hue - HUES[c] + 90) % 180 - 90) for c in BLOB_COLOURS]
+    )  # (colours, 180)
+    nearest = distances.argmin(axis=0)
+    within = (
+        distances[nearest, hue] <= np.array([HUE_HALF_WIDTHS[c] for c in BLOB_COLOURS])[nearest]
+    )
+    table[:180] = np.where(within, nearest + 1, 0)
+    return table
+
+
+_HUE_CLASS = _hue_classes()
+_COLOUR_CLASS = {colour: index + 1 for index, colour in enumerate(BLOB_COLOURS)}
+
+
+@dataclass(frozen=True, eq=False)
+class Blob:
+    """One connected region of one colour in an image. Coordinates are full-image pixels.
+
+    Attributes:
+        colour: one of :data:`BLOB_COLOURS`.
+        centroid: (2,) ``(u, v)``, px: the mean of the region's pixel centres (image moments
+            ``m10/m00``, ``m01/m00``).
+        area: the number of pixels, px².
+        bbox: ``(x, y, w, h)`` of the region, px (``x``, ``y`` its top-left pixel).
+        circle_fill: ``area / (π r²)`` with ``r`` the radius of the minimum enclosing circle of
+            the outline's edge points (:func:`edge_points`): 0.88–0.96 for a digital disc of
+            radius 6–20 px (0.85 at 4 px), 0.47–0.64 for a 2:1 rectangle and 0.6–0.8 for a
+            square at any orientation, lower for anything cut or ragged.
+        radius: px, of the least-squares circle through all the outline's edge points
+            (Kåsa's algebraic fit, :func:`fit_circle`): unbiased for a whole disc, within
+            0.05 px on average (the edge points lie on the pixel cracks, half a pixel outside
+            the outline's pixel centres). For a cut blob it is pulled inwards; the circle of a
+            cut sphere is :func:`fit_sphere_circle`'s.
+        contour: (N, 2) ``(u, v)`` the outline's pixels, in order (OpenCV's external contour,
+            every pixel: ``CHAIN_APPROX_NONE``).
+    """
+
+    colour: str
+    centroid: FloatArray
+    area: float
+    bbox: tuple[int, int, int, int]
+    circle_fill: float
+    radius: float
+    contour: IntArray
+
+
+@dataclass(frozen=True)
+class Circle:
+    """A circle fitted to a blob's outline, px.
+
+    Attributes:
+        centre: (2,) ``(u, v)``.
+        radius: px.
+        cut_fraction: share of the edge points that lie more than :data:`TRIM_PX` inside the
+            circle: the outline there is an occluder's (or the image border's), not the sphere's.
+        rms: root-mean-square distance of the kept edge points from the circle, px.
+        arc: angle covered by the kept edge points, as a fraction of the whole circle (0..1),
+            in bins of 10°.
+        longest_arc: the longest unbroken stretch of that angle, as a fraction of the circle:
+            what tells an arc (a sphere, even cut) from a polygon's corners, which a circle
+            meets only briefly.
+    """
+
+    centre: FloatArray
+    radius: float
+    cut_fraction: float
+    rms: float
+    arc: float
+    longest_arc: float
+
+
+@dataclass(frozen=True)
+class SphereObservation:
+    """What one image shows of one joint sphere.
+
+    Attributes:
+        name: yellow, blue, green or red.
+        centroid: (2,) ``(u, v)`` estimate of the sphere's centre, px (see :func:`sphere_centre`),
+            or ``None`` when it is not visible.
+        visible: whether a usable blob was found (see :func:`observe_spheres`).
+        quality: visible area ÷ expected area ``π r²`` (can exceed 1 a little); NaN when no
+            expected radius was given, 0 when the sphere was expected but not found.
+        blob: the blob the centre comes from (kept even when too small to count as visible).
+    """
+
+    name: str
+    centroid: FloatArray | None
+    visible: bool
+    quality: float
+    blob: Blob | None
+
+
+# -- segmentation -------------------------------------------------------------------------
+
+
+def find_blobs(
+    image: npt.NDArray[np.uint8],
+    colours: Iterable[str] = BLOB_COLOURS,
+    *,
+    regions: Sequence[tuple[int, int, int, int]] | None = None,
+    min_area: float = 4.0,
+) -> dict[str, list[Blob]]:
+    """The blobs of each colour in an RGB image, largest first.
+
+    Each colour's mask (see the module's thresholds) is cleaned by morphology with a 3 × 3
+    cross: an opening removes noise specks and slivers one or two pixels thin, the pixels it
+    took from the edge of what it kept (a box's corners) are given back (one step of opening by
+    reconstruction), and a closing fills pinholes of pixels whose hue noise moved them to a
+    neighbouring colour. A whole shape comes out pixel for pixel as it went in. The mask is
+    then split into 8-connected regions; regions smaller than ``min_area`` pixels are dropped.
+
+    Args:
+        image: (H, W, 3) uint8 RGB image.
+        colours: which of :data:`BLOB_COLOURS` to look for (the others still claim their hues).
+        regions: rectangles ``(x, y, w, h)`` in px to search instead of the whole image; they
+            are clipped to the image, and overlapping or touching ones are merged, so no blob
+            comes out twice. A blob cut by a rectangle's edge comes out cut: give a margin.
+        min_area: smallest blob kept, pixels.
+
+    Returns:
+        For every requested colour (even with none found) its blobs, largest area first.
+
+    Raises:
+        InputError: ``image`` is not an (H, W, 3) uint8 array with H, W ≥ 1; an unknown colour;
+            a malformed region; ``min_area`` not a finite number ≥ 0.
+    """
+    rgb = _checked_image(image)
+    wanted = _checked_colours(colours)
+    try:
+        least = float(min_area)
+    except (TypeError, ValueError):
+        least = math.nan
+    if not (math.isfinite(least) and least >= 0):
+        raise InputError(f"min_area must be a finite number of pixels ≥ 0; got {min_area!r}")
+    height, width = rgb.shape[:2]
+    if regions is None:
+        rectangles, grow = _coarse_rectangles(rgb), True
+    else:
+        checked = _checked_regions(regions, width, height)
+        rectangles, grow = _merged_rectangles(checked, width, height), False
+    classes = [_COLOUR_CLASS[c] for c in wanted]
+    found: dict[tuple[str, tuple[int, int, int, int], float], Blob] = {}
+    for rectangle in rectangles:
+        hsv, outlines, (x0, y0) = _coloured_regions(rgb, rectangle, grow)
+        for outline in outlines:
+            x, y, w, h = cv2.boundingRect(outline)
+            if w * h >= least:
+                _region_blobs(hsv, outline, (x, y, w, h), (x0, y0), classes, least, found)
+    blobs: dict[str, list[Blob]] = {colour: [] for colour in wanted}
+    for blob in found.values():
+        blobs[blob.colour].append(blob)
+    for same in blobs.values():
+        same.sort(key=lambda blob: -blob.area)
+    return blobs
+
+
+def _coarse_rectangles(rgb: npt.NDArray[np.uint8]) -> list[tuple[int, int, int, int]]:
+    """Rectangles (x, y, w, h) around every coloured region, found on every third row.
+
+    A blob that survives :func:`find_blobs`' opening holds a 3 × 3 cross, so it spans three
+    rows and one of them is sampled; the rectangles get two rows more each way for the rows
+    between samples and :data:`_MARGIN` for the morphology. (A blob reaching further between
+    the sampled rows is caught by :func:`_coloured_regions`, which grows its rectangle.) This
+    costs a third of converting and thresholding the whole image.
+    """
+    height, width = rgb.shape[:2]
+    sampled = cv2.inRange(cv2.cvtColor(rgb[::_ROW_STEP], cv2.COLOR_RGB2HSV), _LOWER, _UPPER)
+    outlines, _ = cv2.findContours(sampled, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    rectangles = []
+    reach = _ROW_STEP - 1 + _MARGIN
+    for outline in outlines:
+        x, y, w, h = cv2.boundingRect(outline)
+        top, bottom = _ROW_STEP * y - reach, _ROW_STEP * (y + h - 1) + reach + 1
+        # a blob's rows between the samples may reach a little wider than the sampled ones
+        left, right = x - _MARGIN - 2, x + w + _MARGIN + 2
+        rectangles.append(_clipped(left, top, right, bottom, width, height))
+    return _merged_rectangles(rectangles, width, height)
+
+
+def _coloured_regions(
+    rgb: npt.NDArray[np.uint8], rectangle: tuple[int, int, int, int], grow: bool
+) -> tuple[npt.NDArray[np.uint8], Sequence[IntArray], tuple[int, int]]:
+    """HSV of a rectangle, the outlines of its coloured regions, and the rectangle's origin.
+
+    With ``grow``, the rectangle widens until every region lies at least :data:`_MARGIN` px
+    inside it (or reaches the image border), so no region is cut and the morphology around it
+    sees what it would see in the whole image.
+    """
+    height, width = rgb.shape[:2]
+    x0, y0, w0, h0 = rectangle
+    while True:
+        hsv = np.asarray(cv2.cvtColor(rgb[y0 : y0 + h0, x0 : x0 + w0], cv2.COLOR_RGB2HSV), np.uint8)
+        coloured = cv2.inRange(hsv, _LOWER, _UPPER)
+        found, _ = cv2.findContours(coloured, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        outlines: list[IntArray] = [np.asarray(outline, dtype=np.int32) for outline in found]
+        if not grow:
+            break
+        left, top, right, bottom = x0, y0, x0 + w0, y0 + h0
+        for outline in outlines:
+            x, y, w, h = cv2.boundingRect(outline)
+            left = min(left, x0 + x - _MARGIN)
+            top = min(top, y0 + y - _MARGIN)
+            right = max(right, x0 + x + w + _MARGIN)
+            bottom = max(bottom, y0 + y + h + _MARGIN)
+        wider = _clipped(left, top, right, bottom, width, height)
+        if wider == (x0, y0, w0, h0):
+            break
+        x0, y0, w0, h0 = wider
+    return hsv, outlines, (x0, y0)
+
+
+def _clipped(
+    left: int, top: int, right: int, bottom: int, width: int, height: int
+) -> tuple[int, int, int, int]:
+    """(x, y, w, h) of the rectangle [left, right) × [top, bottom) clipped to the image."""
+    x1, y1 = max(left, 0), max(top, 0)
+    return x1, y1, max(min(right, width) - x1, 0), max(min(bottom, height) - y1, 0)
+
+
+def _region_blobs(
+    hsv: npt.NDArray[np.uint8],
+    outline: IntArray,
+    box: tuple[int, int, int, int],
+    origin: tuple[int, int],
+    classes: list[int],
+    min_area: float,
+    found: dict[tuple[str, tuple[int, int, int, int], float], Blob],
+) -> None:
+    """Blobs of the wanted colours in one connected region of coloured pixels (``outline``)."""
+    x, y, w, h = box
+    x1, y1 = max(x - _PAD, 0), max(y - _PAD, 0)
+    x2, y2 = min(x + w + _PAD, hsv.shape[1]), min(y + h + _PAD, hsv.shape[0])
+    region = np.zeros((y2 - y1, x2 - x1), dtype=np.uint8)
+    # only this region's pixels: a neighbour's bounding box may overlap this one
+    cv2.drawContours(region, [outline], 0, 255, thickness=cv2.FILLED, offset=(-x1, -y1))
+    labels = cv2.LUT(cv2.extractChannel(hsv[y1:y2, x1:x2], 0), _HUE_CLASS)
+    labels = cv2.bitwise_and(labels, region)
+    counts = np.bincount(labels.ravel(), minlength=256)
+    ox, oy = origin[0] + x1, origin[1] + y1
+    for k in classes:
+        if counts[k] < min_area:
+            continue
+        mask = (labels == k).view(np.uint8)
+        # opening by one step of reconstruction: what the opening removed next to what it kept
+        # (a box's corners) comes back, isolated specks and thin slivers do not
+        kept = cv2.dilate(cv2.morphologyEx(mask, cv2.MORPH_OPEN, _CROSS), _SQUARE) & mask
+        mask = cv2.morphologyEx(kept, cv2.MORPH_CLOSE, _CROSS) & region
+        n, components, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        for i in range(1, n):
+            area = int(stats[i, cv2.CC_STAT_AREA])
+            if area < min_area:
+                continue
+            component = mask if n == 2 else (components == i).view(np.uint8)
+            contours, _ = cv2.findContours(
+                component, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE, offset=(ox, oy)
+            )
+            colour = BLOB_COLOURS[k - 1]
+            bbox = (
+                int(stats[i, cv2.CC_STAT_LEFT]) + ox,
+                int(stats[i, cv2.CC_STAT_TOP]) + oy,
+                int(stats[i, cv2.CC_STAT_WIDTH]),
+                int(stats[i, cv2.CC_STAT_HEIGHT]),
+            )
+            key = (colour, bbox, float(area))
+            if key in found:
+                continue  # the same region, reached from a second rectangle
+            contour = max(contours, key=len).reshape(-1, 2).astype(np.int32)
+            found[key] = _blob(colour, centroids[i] + (ox, oy), area, bbox, contour)
+
+
+def _blob(
+    colour: str,
+    centroid: FloatArray,
+    area: float,
+    bbox: tuple[int, int, int, int],
+    contour: IntArray,
+) -> Blob:
+    edges = edge_points(contour)
+    (_, _), enclosing = cv2.minEnclosingCircle(edges.astype(np.float32))
+    _, radius = fit_circle(edges)
+    contour.flags.writeable = False
+    centre = np.asarray(centroid, dtype=np.float64)
+    centre.flags.writeable = False
+    return Blob(
+        colour=colour,
+        centroid=centre,
+        area=float(area),
+        bbox=bbox,
+        circle_fill=float(area / (np.pi * max(enclosing, 0.5) ** 2)),
+        radius=radius,
+        contour=contour,
+    )
+
+
+# -- outlines and circles -----------------------------------------------------------------
+
+
+def edge_points(contour: IntArray) -> FloatArray:
+    """Sub-pixel points of a blob's silhouette edge, px: the midpoints of its pixel cracks.
+
+    A rendered (or any thresholded) silhouette takes a pixel when its centre is inside, so the
+    true edge runs somewhere between an outline pixel and its outside 4-neighbour; their midpoint,
+    half a pixel out from the outline pixel, is an unbiased estimate of where (within ±0.5 px).
+    One point per outline pixel and outside 4-neighbour. Holes are not part of the outline.
+
+    Args:
+        contour: (N, 2) ``(u, v)`` the outline's pixels (a :attr:`Blob.contour`).
+
+    Returns:
+        (M, 2) points ``(u, v)``; M ≥ N for a contour of distinct pixels, 4 for a single pixel.
+    """
+    points = np.asarray(contour, dtype=np.int32).reshape(-1, 1, 2)
+    x, y, w, h = cv2.boundingRect(points)
+    inside = np.zeros((h + 2, w + 2), dtype=np.uint8)
+    cv2.drawContours(inside, [points], 0, 1, thickness=cv2.FILLED, offset=(1 - x, 1 - y))
+    # a crack lies between horizontal (vertical) neighbours of which one is inside: at u + ½
+    # (v + ½) of the left (upper) one; the filled outline has no holes, so these are its edge
+    across_v, across_u = np.nonzero(inside[:, :-1] != inside[:, 1:])
+    along_v, along_u = np.nonzero(inside[:-1, :] != inside[1:, :])
+    n = len(across_u)
+    edges: FloatArray = np.empty((n + len(along_u), 2))
+    edges[:n, 0] = across_u
+    edges[:n, 1] = across_v
+    edges[n:, 0] = along_u
+    edges[n:, 1] = along_v
+    edges[:n, 0] += x - 0.5
+    edges[:n, 1] += y - 1
+    edges[n:, 0] += x - 1
+    edges[n:, 1] += y - 0.5
+    return edges
+
+
+def fit_circle(points: FloatArray) -> tuple[FloatArray, float]:
+    r"""Kåsa's algebraic least-squares circle through ``points`` (M, 2): centre (2,), radius.
+
+    With coordinates :math:`(u_i, v_i)` relative to the points' mean, minimise
+    :math:`\sum (u_i^2 + v_i^2 - 2 a u_i - 2 b v_i - c)^2`, linear in a, b, c: the normal
+    equations reduce to
+
+    .. math::  \begin{pmatrix} S_{uu} & S_{uv} \\ S_{uv} & S_{vv} \end{pmatrix}
+               \begin{pmatrix} a \\ b \end{pmatrix} = \tfrac12
+               \begin{pmatrix} S_{uuu} + S_{uvv} \\ S_{vvv} + S_{uuv} \end{pmatrix},
+               \qquad r^2 = a^2 + b^2 + (S_{uu} + S_{vv}) / M
+
+    (:math:`S` the sums of the products named). The centre is the mean plus (a, b). On a whole
+    circle it equals the geometric fit; on short arcs it is pulled towards smaller circles,
+    which the refinement in :func:`fit_arc` removes.
+    """
+    n = len(points)
+    if n < 3:
+        return points.sum(axis=0) / max(n, 1), 0.0
+    mean = points.sum(axis=0) / n
+    local = points - mean
+    squares = np.einsum("ij,ij->i", local, local)
+    (suu, suv), (_, svv) = local.T @ local
+    rhs_u, rhs_v = 0.5 * (squares @ local)
+    determinant = suu * svv - suv * suv
+    if not determinant > 1e-12 * suu * svv:
+        return mean, 0.0  # collinear points: no circle
+    a = (rhs_u * svv - rhs_v * suv) / determinant
+    b = (rhs_v * suu - rhs_u * suv) / determinant
+    radius = float(np.sqrt(a * a + b * b + (suu + svv) / n))
+    return mean + np.array([a, b]), radius
+
+
+def _geometric_refinement(
+    points: FloatArray, centre: FloatArray, radius: float, steps: int, fixed_radius: bool = False
+) -> tuple[FloatArray, float]:
+    r"""Gauss–Newton on :math:`\sum_i (\lVert p_i - c \rVert - r)^2` (over c alone if fixed).
+
+    With :math:`u_i` the unit vector from c to :math:`p_i` and :math:`e_i` the residual, the
+    step :math:`(\delta c, \delta r)` solves
+    :math:`\begin{pmatrix} \sum u_i u_i^T & \sum u_i \\ \sum u_i^T & M \end{pmatrix}
+    \begin{pmatrix} \delta c \\ \delta r \end{pmatrix} =
+    \begin{pmatrix} \sum u_i e_i \\ \sum e_i \end{pmatrix}` (the upper-left block alone
+    when the radius is fixed).
+    """
+    n = len(points)
+    for _ in range(steps):
+        offset = points - centre
+        distance = np.sqrt(np.einsum("ij,ij->i", offset, offset))
+        np.maximum(distance, 1e-9, out=distance)
+        unit = offset / distance[:, None]
+        residual = distance - radius
+        if fixed_radius:
+            normal = unit.T @ unit
+            right = unit.T @ residual
+        else:
+            total = unit.sum(axis=0)
+            normal = np.empty((3, 3))
+            normal[:2, :2] = unit.T @ unit
+            normal[:2, 2] = normal[2, :2] = total
+            normal[2, 2] = n
+            right = np.append(unit.T @ residual, residual.sum())
+        try:
+            step = np.linalg.solve(normal, right)
+        except np.linalg.LinAlgError:  # all points in one spot: nothing to refine
+            break
+        centre = centre + step[:2]
+        if not fixed_radius:
+            radius = float(radius + step[2])
+        if float(step @ step) < 1e-6:
+            break
+    return centre, radius
+
+
+def fit_sphere_circle(blob: Blob, expected_radius: float | None = None) -> Circle | None:
+    r"""The circle of a sphere's silhouette from the parts of the blob's outline that are its own.
+
+    An occluder in front of a sphere (a link, another sphere, the arm's base) or the image border
+    only ever removes pixels, so the outline it leaves lies *inside* the sphere's circle, while
+    the uncut outline lies on it. Starting from the least-squares circle through every edge point
+    (:func:`edge_points`), each round drops the points more than a trimming distance inside the
+    current circle and refits to the rest (:func:`fit_circle`); the trimming distance halves from
+    half the radius down to :data:`TRIM_PX` and stays there until the kept points no longer
+    change, so the fit moves out onto the uncut arc and stays there. Points outside the circle
+    are never dropped: nothing in front of a sphere can add to it. Two Gauss–Newton steps on
+    the geometric distances of the kept points finish it (Kåsa's fit is biased on short arcs).
+    With ``expected_radius`` those last rounds fit the centre alone at that radius, which holds
+    the fit on arcs much shorter than a semicircle: on synthetic discs with a chord, a link or
+    another disc cut away (up to 60 %), the free fit's centre is within 0.1–0.35 px (median;
+    larger for smaller discs), the fixed-radius fit's within 0.07–0.12 px.
+
+    This works from the geometry alone, not from what colour borders the blob, because one
+    occluder, the grey base under the yellow sphere, looks just like the background.
+
+    Returns:
+        The circle, or ``None`` when the outline is too short to fit (fewer than
+        :data:`MIN_ARC_POINTS` edge points).
+    """
+    return fit_arc(edge_points(blob.contour), expected_radius)
+
+
+def fit_arc(points: FloatArray, expected_radius: float | None = None) -> Circle | None:
+    """:func:`fit_sphere_circle` on given edge points (M, 2), px: the trimmed circle fit."""
+    if len(points) < MIN_ARC_POINTS:
+        return None
+    fixed = expected_radius is not None and math.isfinite(expected_radius) and expected_radius > 0
+    centre, radius = fit_circle(points)
+    if not radius > 0:
+        return None
+    keep = np.ones(len(points), dtype=bool)
+    kept = len(points)
+    coarse = []
+    trim = radius / 2
+    while trim > TRIM_PX:
+        coarse.append(trim)
+        trim /= 2
+    for round_, trim in enumerate([*coarse, *[TRIM_PX] * FINAL_ROUNDS]):
+        final = round_ >= len(coarse)
+        offset = points - centre
+        candidate = np.einsum("ij,ij->i", offset, offset) >= max(radius - trim, 0.0) ** 2
+        count = int(np.count_nonzero(candidate))
+        if count < MIN_ARC_POINTS:
+            break
+        if count == kept and not (candidate ^ keep).any():
+            if final:
+                break  # converged: the same points give the same circle
+            continue
+        keep, kept = candidate, count
+        if final and fixed:
+            assert expected_radius is not None
+            centre, radius = _geometric_refinement(
+                points[keep], centre, float(expected_radius), 2, fixed_radius=True
+            )
+        else:
+            centre, radius = fit_circle(points[keep])
+        if not radius > 0:
+            return None
+    if fixed:
+        assert expected_radius is not None
+        radius = float(expected_radius)
+    centre, radius = _geometric_refinement(points[keep], centre, radius, 2, fixed_radius=fixed)
+    if not (np.all(np.isfinite(centre)) and math.isfinite(radius) and radius > 0):
+        return None
+    offset = points - centre
+    distance = np.sqrt(np.einsum("ij,ij->i", offset, offset))
+    keep = distance - radius >= -TRIM_PX
+    residual = distance[keep] - radius
+    angles = np.arctan2(offset[keep, 1], offset[keep, 0])
+    covered = np.zeros(ARC_BINS, dtype=bool)
+    covered[((angles + np.pi) * (ARC_BINS / (2 * np.pi))).astype(int) % ARC_BINS] = True
+    centre.flags.writeable = False
+    return Circle(
+        centre=centre,
+        radius=float(radius),
+        cut_fraction=float(1.0 - np.count_nonzero(keep) / len(keep)),
+        rms=float(np.sqrt(np.mean(residual * residual))) if residual.size else math.nan,
+        arc=float(np.count_nonzero(covered)) / ARC_BINS,
+        longest_arc=float(longest_runs(covered[None, :])[0]) / ARC_BINS,
+    )
+
+
+def longest_runs(covered: BoolArray) -> npt.NDArray[np.int_]:
+    """The longest circular run of True in each row of a (C, B) boolean array, (C,).
+
+    Twice round each row (so a run across the end counts whole), the run ending at column j is
+    j minus the index of the last False at or before j.
+    """
+    length = covered.shape[1]
+    doubled = np.concatenate([covered, covered], axis=1)
+    index = np.arange(2 * length)
+    last_gap = np.maximum.accumulate(np.where(doubled, -1, index), axis=1)
+    longest: npt.NDArray[np.int_] = np.minimum((index - last_gap).max(axis=1), length)
+    return longest
+
+
+def sphere_centre(blob: Blob, expected_radius: float | None = None) -> FloatArray:
+    """The best estimate of the image of a sphere's centre from its blob, (2,) ``(u, v)`` px.
+
+    The centre of :func:`fit_sphere_circle`'s circle when that fit is sound (at least
+    :data:`MIN_ARC_POINTS` edge points kept, covering at least :data:`MIN_ARC` of the circle),
+    otherwise the blob's centroid. The fit is used whether or not the blob is visibly cut,
+    because it is the better centre even for a whole sphere: image moments weigh every pixel,
+    so the thin cuts of the links leaving a sphere (which the segmentation counts as the
+    sphere's own) and any limb pixels lost in the dark pull them off centre, while the trimmed
+    circle ignores both. Against the cameras' projections of the true centres, over random
+    poses and the whole light sweep, 800 × 800: median 0.06 px, worst 0.21 px for unoccluded
+    spheres (the centroid: 0.09 and 0.33 px); 0.07 and 0.3 px for spheres with up to half
+    hidden (the centroid: 0.8 and 6 px). For a cut sphere (a link across it, another sphere in
+    front, the base under the yellow one) only the fit is usable.
+
+    Both estimate the centre of the sphere's image; under perspective that lies a little
+    outwards from the image of its 3-D centre, by about ``f tanθ (r/d)²`` (θ the angle off the
+    optical axis): up to 0.1–0.3 px for the joint spheres in these cameras.
+
+    Args:
+        blob: a blob of the sphere's colour.
+        expected_radius: the sphere's radius in the image, px, when known (e.g. from a tracker):
+            steadies the fit of short arcs (see :func:`fit_sphere_circle`).
+    """
+    circle = fit_sphere_circle(blob, expected_radius)
+    if circle is None or circle.arc < MIN_ARC:
+        return blob.centroid
+    return circle.centre
+
+
+def observe_spheres(
+    blobs: Mapping[str, Sequence[Blob]],
+    expected_radius_px: Mapping[str, float] | None = None,
+) -> dict[str, SphereObservation]:
+    """What one image shows of the four joint spheres, from :func:`find_blobs`'s blobs.
+
+    Each sphere is the largest blob of its colour (there is one sphere of each joint colour;
+    smaller blobs are pieces of it cut off by a link, or noise). Its centre is
+    :func:`sphere_centre`'s. With ``expected_radius_px`` (a sphere's predicted radius in px) a
+    sphere is visible only when its blob shows at least :data:`MIN_QUALITY` (15 %) of the
+    expected area ``π r²``: a smaller sliver has too short an outline to place the centre within
+    a fraction of the radius. Without it every blob of at least ``min_area`` counts.
+
+    Raises:
+        InputError: an expected radius that is not a number > 0 (NaN means unknown, as does a
+            missing one).
+    """
+    observations = {}
+    for name in JOINT_SPHERE_COLOURS:
+        expected = expected_radius_of(expected_radius_px, name)
+        candidates = blobs.get(name, ())
+        if not candidates:
+            quality = 0.0 if expected is not None else float("nan")
+            observations[name] = SphereObservation(name, None, False, quality, None)
+            continue
+        blob = max(candidates, key=lambda b: b.area)
+        quality = float("nan") if expected is None else blob.area / (np.pi * expected**2)
+        visible = expected is None or quality >= MIN_QUALITY
+        centre = sphere_centre(blob, expected) if visible else None
+        observations[name] = SphereObservation(name, centre, visible, quality, blob)
+    return observations
+
+
+# -- input checks -------------------------------------------------------------------------
+
+
+def expected_radius_of(radii: Mapping[str, float] | None, name: str) -> float | None:
+    """``radii[name]`` as a radius in px, or ``None`` when not given or NaN (unknown).
+
+    Raises:
+        InputError: a radius that is not a number, or ≤ 0, or infinite.
+    """
+    if radii is None or radii.get(name) is None:
+        return None
+    try:
+        radius = float(radii[name])
+    except (TypeError, ValueError):
+        radius = -1.0
+    if math.isnan(radius):
+        return None
+    if not (math.isfinite(radius) and radius > 0):
+        raise InputError(
+            f"expected radius of {name!r} must be a number of px > 0 (NaN: unknown); "
+            f"got {radii[name]!r}"
+        )
+    return radius
+
+
+def _checked_image(image: object) -> npt.NDArray[np.uint8]:
+    if not isinstance(image, np.ndarray):
+        raise InputError(
+            f"image must be an (H, W, 3) uint8 RGB numpy array; got {type(image).__name__}"
+        )
+    if image.dtype != np.uint8:
+        raise InputError(f"image must be an (H, W, 3) uint8 RGB array; got dtype {image.dtype}")
+    if image.ndim != 3 or image.shape[2] != 3 or image.shape[0] < 1 or image.shape[1] < 1:
+        raise InputError(f"image must be an (H, W, 3) uint8 RGB array; got shape {image.shape}")
+    if image.strides[2] != 1 or image.strides[1] != 3 or image.strides[0] < 0:
+        image = np.ascontiguousarray(image)  # OpenCV takes row strides only, not flipped views
+    rgb: npt.NDArray[np.uint8] = image
+    return rgb
+
+
+def _checked_colours(colours: Iterable[str]) -> list[str]:
+    if isinstance(colours, str):
+        colours = (colours,)
+    wanted = list(dict.fromkeys(colours))
+    unknown = [c for c in wanted if c not in BLOB_COLOURS]
+    if unknown:
+        raise InputError(f"unknown colour(s) {unknown}; the colours are {list(BLOB_COLOURS)}")
+    return wanted
+
+
+def _checked_regions(
+    regions: Sequence[tuple[int, int, int, int]], width: int, height: int
+) -> list[tuple[int, int, int, int]]:
+    """The regions clipped to the image as (x, y, w, h), empty ones dropped."""
+    clipped = []
+    for region in regions:
+        try:
+            x, y, w, h = (int(v) for v in region)
+        except (TypeError, ValueError):
+            raise InputError(f"each region must be (x, y, w, h) in px; got {region!r}") from None
+        if w < 0 or h < 0:
+            raise InputError(f"a region's width and height must be ≥ 0; got {region!r}")
+        x1, y1 = max(x, 0), max(y, 0)
+        x2, y2 = min(x + w, width), min(y + h, height)
+        if x2 > x1 and y2 > y1:
+            clipped.append((x1, y1, x2 - x1, y2 - y1))
+    return clipped
+
+
+def _merged_rectangles(
+    rectangles: list[tuple[int, int, int, int]], width: int, height: int
+) -> list[tuple[int, int, int, int]]:
+    """Rectangles (inside a width × height image) with overlapping or touching ones replaced by
+    their bounding box, until none overlap or touch."""
+    if len(rectangles) > _MANY_RECTANGLES:
+        return _merged_by_drawing(rectangles, width, height)
+    boxes = [(x, y, x + w, y + h) for x, y, w, h in rectangles if w > 0 and h > 0]
+    changed = True
+    while changed:
+        changed = False
+        merged: list[tuple[int, int, int, int]] = []
+        for box in boxes:
+            i = 0
+            while i < len(merged):
+                other = merged[i]
+                if (
+                    box[0] <= other[2]
+                    and other[0] <= box[2]
+                    and box[1] <= other[3]
+                    and other[1] <= box[3]
+                ):
+                    merged.pop(i)
+                    box = (
+                        min(box[0], other[0]),
+                        min(box[1], other[1]),
+                        max(box[2], other[2]),
+                        max(box[3], other[3]),
+                    )
+                    changed, i = True, 0  # the grown box may now meet one already passed
+                else:
+                    i += 1
+            merged.append(box)
+        boxes = merged
+    return [(x1, y1, x2 - x1, y2 - y1) for x1, y1, x2, y2 in boxes]
+
+
+def _merged_by_drawing(
+    rectangles: list[tuple[int, int, int, int]], width: int, height: int
+) -> list[tuple[int, int, int, int]]:
+    """:func:`_merged_rectangles` for many rectangles: fill them in, take the bounding boxes of
+    the connected unions, and again until that changes nothing (O(image) a round, not O(n²))."""
+    current = sorted(set(rectangles))
+    while True:
+        canvas = np.zeros((height + 1, width + 1), dtype=np.uint8)  # + 1: touching at the edge
+        for x, y, w, h in current:
+            if w > 0 and h > 0:
+                canvas[y : y + h + 1, x : x + w + 1] = 1  # one more px: touching ones connect
+        outlines, _ = cv2.findContours(canvas, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        unions = []
+        for outline in outlines:
+            x, y, w, h = cv2.boundingRect(outline)
+            unions.append((x, y, min(w - 1, width - x), min(h - 1, height - y)))
+        unions.sort()
+        if unions == current:
+            return unions
+        current = unions

@@ -1,0 +1,274 @@
+"""Perception: two camera images in, the arm's joint angles and both targets out.
+
+One frame pair goes through: colour blobs per view (:mod:`~ivr_pin.vision.blobs`) → the four
+joint spheres and the two orange targets told apart (:mod:`~ivr_pin.vision.targets`) → the
+joint angles fitted to every visible sphere with the robot model
+(:class:`~ivr_pin.vision.joint_state.JointStateEstimator`) → the targets triangulated
+(:mod:`~ivr_pin.vision.triangulation`) and filtered over time
+(:class:`~ivr_pin.vision.tracking.ConstantVelocityFilter`). Beside it runs the 2020 report's
+pipeline as the baseline: orthographic fusion of the two views and arctan2 joint angles.
+
+Positions are in the base frame (joint 1), metres; angles in radians; pixels in OpenCV's
+convention. Nothing here reads ground truth or imports mujoco.
+"""
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from ivr_pin.camera import CameraModel
+from ivr_pin.errors import InputError
+from ivr_pin.joint_vectors import FloatArray
+from ivr_pin.model import ArmModel
+from ivr_pin.vision.blobs import find_blobs, observe_spheres
+from ivr_pin.vision.joint_state import JointStateEstimator, joint_angles_arctan2
+from ivr_pin.vision.targets import TargetObservation, classify_targets
+from ivr_pin.vision.tracking import ConstantVelocityFilter, TrackedTarget
+from ivr_pin.vision.triangulation import orthographic_fusion, triangulate
+
+JOINT_SPHERES = ("yellow", "blue", "green", "red")
+SPHERE_RADII = {"yellow": 0.7, "blue": 0.6, "green": 0.4, "red": 0.3}
+"""Radii of the arm's joint spheres, m (urdf/ivr_arm.urdf)."""
+TARGET_RADIUS = 0.4
+"""Radius of the orange target sphere, m."""
+BOX_HALF_DIAGONAL = float(np.linalg.norm([0.2, 0.2, 0.4]))
+"""Half the diagonal of the orange box, m: the radius of the sphere that encloses it."""
+
+Image = npt.NDArray[np.uint8]
+
+REACQUIRE_EVERY = 10
+"""While something expected is missing, search a camera's whole frame every this many frames
+(the other frames search only the regions of interest around the predictions)."""
+ROI_MARGIN_PX = 12.0
+"""Margin around a predicted blob's circle, px: a frame's motion and the prediction's error."""
+
+
+@dataclass(frozen=True, eq=False)
+class Estimate:
+    """What perception makes of one frame pair at time ``t`` (s).
+
+    Attributes:
+        t: the frames' time, s.
+        q: joint angles fitted with the robot model, rad.
+        q_baseline: the report's arctan2 joint angles from orthographic fusion (joint1 = 0),
+            NaN where a sphere needed for them was not seen.
+        joint1_observable: False while the arm stands so nearly vertical that joint 1 cannot be
+            seen; q[0] then holds its last value.
+        reprojection_rms_px: how well the fitted arm explains the sphere blobs, px.
+        sphere: the orange sphere's filtered position and velocity.
+        box: the orange box's filtered position and velocity.
+        sphere_baseline: the report's orthographic-fusion position of the sphere (NaN if unseen).
+        hidden: (camera, object) pairs not seen in this frame pair.
+        views: each camera's target observation (which blob is the sphere, which the box).
+    """
+
+    t: float
+    q: FloatArray
+    q_baseline: FloatArray
+    joint1_observable: bool
+    reprojection_rms_px: float
+    sphere: TrackedTarget
+    box: TrackedTarget
+    sphere_baseline: FloatArray
+    hidden: tuple[tuple[str, str], ...]
+    views: Mapping[str, TargetObservation] = field(repr=False)
+
+
+class Perception:
+    """The vision pipeline, with the state it carries from frame to frame.
+
+    Args:
+        cameras: the calibrated cameras by name (two or more), as the world exports them.
+        arm: the robot model; ``None`` loads the bundled arm.
+    """
+
+    def __init__(self, cameras: Mapping[str, CameraModel], arm: ArmModel | None = None) -> None:
+        if len(cameras) < 2:
+            raise InputError(f"perception needs at least two cameras; got {list(cameras)}")
+        self.cameras = dict(cameras)
+        self.arm = ArmModel() if arm is None else arm
+        self.joint_state = JointStateEstimator(self.arm, self.cameras)
+        self.sphere_track = ConstantVelocityFilter()
+        self.box_track = ConstantVelocityFilter()
+        self._q = np.zeros(self.arm.nq)
+        self._frames_since_full: dict[str, int] = {}
+
+    def reset(self, q: npt.ArrayLike | None = None) -> None:
+        """Forget everything: the next frame starts from ``q`` (default: the stretched pose)."""
+        self._q = np.zeros(self.arm.nq) if q is None else np.array(q, dtype=np.float64)
+        self.joint_state.reset(self._q)
+        self.sphere_track.reset()
+        self.box_track.reset()
+        self._frames_since_full = {}
+
+    def perceive(self, images: Mapping[str, Image], t: float) -> Estimate:
+        """Estimate the arm and the targets from one image per camera taken at time ``t`` (s).
+
+        Raises:
+            InputError: an image is missing for a camera, or is not an H×W×3 uint8 array.
+        """
+        missing = [name for name in self.cameras if name not in images]
+        if missing:
+            raise InputError(f"no image from camera(s) {missing}; got images from {list(images)}")
+        sphere_pixels: dict[str, dict[str, FloatArray | None]] = {}
+        views: dict[str, TargetObservation] = {}
+        hidden: list[tuple[str, str]] = []
+        expected = self._expected_pixels(t)
+        for name, camera in self.cameras.items():
+            radii = self._expected_radii_px(camera)
+            regions = self._regions(name, camera, radii, expected.get(name, {}))
+            blobs = find_blobs(images[name], regions=regions)
+            spheres = observe_spheres(blobs, radii)
+            targets_seen = len(blobs.get("orange", []))
+            if regions is not None and (
+                not all(o.visible for o in spheres.values()) or targets_seen < 2
+            ):
+                # something expected is missing: look at the whole frame now and then
+                since = self._frames_since_full.get(name, 0) + 1
+                if since >= REACQUIRE_EVERY:
+                    blobs = find_blobs(images[name])
+                    spheres = observe_spheres(blobs, radii)
+                    since = 0
+                self._frames_since_full[name] = since
+            elif regions is None:
+                self._frames_since_full[name] = 0
+            sphere_pixels[name] = {
+                sphere: (obs.centroid if obs.visible else None) for sphere, obs in spheres.items()
+            }
+            views[name] = classify_targets(
+                blobs.get("orange", []), expected.get(name), self._target_radii_px(camera)
+            )
+            hidden += [(name, s) for s, obs in spheres.items() if not obs.visible]
+            hidden += [
+                (name, obj) for obj in ("sphere", "box") if _centre(views[name], obj) is None
+            ]
+
+        fit = self.joint_state.update(sphere_pixels)
+        self._q = fit.q
+        sphere = self.sphere_track.update(t, self._triangulate(views, "sphere"))
+        box = self.box_track.update(t, self._triangulate(views, "box"))
+        return Estimate(
+            t=t,
+            q=fit.q,
+            q_baseline=self._baseline_joints(sphere_pixels),
+            joint1_observable=fit.joint1_observable,
+            reprojection_rms_px=fit.reprojection_rms_px,
+            sphere=sphere,
+            box=box,
+            sphere_baseline=self._baseline_sphere(sphere_pixels, views),
+            hidden=tuple(hidden),
+            views=views,
+        )
+
+    # -- internals ------------------------------------------------------------------------
+
+    def _regions(
+        self,
+        name: str,
+        camera: CameraModel,
+        sphere_radii: Mapping[str, float],
+        target_pixels: Mapping[str, FloatArray],
+    ) -> list[tuple[int, int, int, int]] | None:
+        """Rectangles around every predicted blob, or None for the whole frame.
+
+        The whole frame is searched until both targets have a track (the first frames).
+        """
+        if name not in self._frames_since_full or len(target_pixels) < 2:
+            return None
+        centres = camera.project(np.array(list(self.arm.frame_positions(self._q).values())[:4]))
+        circles = list(zip(centres, sphere_radii.values(), strict=True))
+        target_radii = self._target_radii_px(camera) or {}
+        circles += [(target_pixels[o], target_radii.get(o, 20.0)) for o in ("sphere", "box")]
+        regions = []
+        for centre, radius in circles:
+            if not (np.all(np.isfinite(centre)) and np.isfinite(radius)):
+                return None
+            half = 1.5 * radius + ROI_MARGIN_PX
+            x0, y0 = int(centre[0] - half), int(centre[1] - half)
+            regions.append((x0, y0, int(2 * half) + 1, int(2 * half) + 1))
+        return regions
+
+    def _expected_radii_px(self, camera: CameraModel) -> dict[str, float]:
+        """Image radius of each joint sphere at its last estimated position, px."""
+        positions = self.arm.frame_positions(self._q)
+        return {
+            name: _image_radius(camera, positions[name], radius)
+            for name, radius in SPHERE_RADII.items()
+        }
+
+    def _target_radii_px(self, camera: CameraModel) -> dict[str, float] | None:
+        """Image radius of the target sphere and of the box's enclosing circle, px."""
+        radii = {}
+        for obj, track, radius in (
+            ("sphere", self.sphere_track, TARGET_RADIUS),
+            ("box", self.box_track, BOX_HALF_DIAGONAL),
+        ):
+            if track.t is not None:
+                radii[obj] = _image_radius(camera, track.predict(track.t), radius)
+        return radii or None
+
+    def _expected_pixels(self, t: float) -> dict[str, dict[str, FloatArray]]:
+        """Where each camera should see the targets at ``t``, from the tracks' predictions."""
+        expected: dict[str, dict[str, FloatArray]] = {}
+        for name, camera in self.cameras.items():
+            pixels = {}
+            for obj, track in (("sphere", self.sphere_track), ("box", self.box_track)):
+                if track.initialised:
+                    pixels[obj] = camera.project(track.predict(t))
+            expected[name] = pixels
+        return expected
+
+    def _triangulate(self, views: Mapping[str, TargetObservation], obj: str) -> FloatArray | None:
+        seen = [(self.cameras[name], _centre(view, obj)) for name, view in views.items()]
+        pairs = [(camera, pixel) for camera, pixel in seen if pixel is not None]
+        if len(pairs) < 2:
+            return None
+        return triangulate([c for c, _ in pairs], [pixel for _, pixel in pairs]).point
+
+    def _baseline_joints(self, pixels: Mapping[str, Mapping[str, FloatArray | None]]) -> FloatArray:
+        points = self._fused(pixels)
+        if any(points[name] is None for name in JOINT_SPHERES):
+            return np.full(self.arm.nq, np.nan)
+        return joint_angles_arctan2({name: p for name, p in points.items() if p is not None})
+
+    def _baseline_sphere(
+        self,
+        pixels: Mapping[str, Mapping[str, FloatArray | None]],
+        views: Mapping[str, TargetObservation],
+    ) -> FloatArray:
+        first, second = list(self.cameras)[:2]
+        origin1, origin2 = pixels[first]["yellow"], pixels[second]["yellow"]
+        seen1, seen2 = _centre(views[first], "sphere"), _centre(views[second], "sphere")
+        if origin1 is None or origin2 is None or seen1 is None or seen2 is None:
+            return np.full(3, np.nan)
+        return orthographic_fusion(seen1, seen2, origin1, origin2)
+
+    def _fused(
+        self, pixels: Mapping[str, Mapping[str, FloatArray | None]]
+    ) -> dict[str, FloatArray | None]:
+        """The report's orthographic fusion of every joint sphere seen in the first two views."""
+        first, second = list(self.cameras)[:2]
+        origin1, origin2 = pixels[first]["yellow"], pixels[second]["yellow"]
+        fused: dict[str, FloatArray | None] = {}
+        for name in JOINT_SPHERES:
+            a, b = pixels[first][name], pixels[second][name]
+            fused[name] = (
+                None
+                if a is None or b is None or origin1 is None or origin2 is None
+                else orthographic_fusion(a, b, origin1, origin2)
+            )
+        return fused
+
+
+def _centre(view: TargetObservation, obj: str) -> FloatArray | None:
+    """The image of the target's centre in one view, px, or None where it was not seen."""
+    centre: FloatArray | None = view.sphere_centre if obj == "sphere" else view.box_centre
+    return centre
+
+
+def _image_radius(camera: CameraModel, centre: FloatArray, radius: float) -> float:
+    """Radius in pixels of the image of a sphere of ``radius`` (m) centred at ``centre``."""
+    depth = float(camera.to_camera(centre)[2])
+    return float(camera.K[1, 1] * radius / depth) if depth > radius else float("nan")

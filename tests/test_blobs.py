@@ -1,0 +1,479 @@
+"""Colour blobs: synthetic images with known answers, bad input, and rendered views of the world.
+
+Synthetic shapes are rasterised as the renderer does (a pixel is in when its centre is), shaded
+and noised, so the answers are exact; the rendered views are checked against the cameras'
+projections of the true centres, with occlusion decided from a segmentation render.
+"""
+
+from collections.abc import Iterator
+
+import mujoco
+import numpy as np
+import numpy.typing as npt
+import pytest
+
+from ivr_pin.errors import InputError
+from ivr_pin.sim import JOINT_SPHERES, World
+from ivr_pin.vision.blobs import (
+    BLOB_COLOURS,
+    Blob,
+    edge_points,
+    find_blobs,
+    fit_sphere_circle,
+    observe_spheres,
+    sphere_centre,
+)
+
+Image = npt.NDArray[np.uint8]
+RGB = {
+    "yellow": (1.0, 1.0, 0.0),
+    "blue": (0.0, 0.0, 1.0),
+    "green": (0.0, 1.0, 0.0),
+    "red": (1.0, 0.0, 0.0),
+    "orange": (1.0, 0.5, 0.0),
+}
+FLOOR_GREYS = (0.85, 0.75)  # the checker's two greys
+
+
+# -- synthetic images ----------------------------------------------------------------------
+
+
+def background(height: int, width: int, level: float = 0.5) -> npt.NDArray[np.float64]:
+    """A grey checker floor (the world's two greys) dimmed by ``level``, as floats 0..255."""
+    yy, xx = np.mgrid[:height, :width]
+    checker = np.where((xx // 40 + yy // 40) % 2 == 0, *FLOOR_GREYS)
+    return np.repeat((255 * level * checker)[..., None], 3, axis=2)
+
+
+def paint(
+    canvas: npt.NDArray[np.float64],
+    mask: npt.NDArray[np.bool_],
+    colour: str,
+    low: float = 0.35,
+    high: float = 1.0,
+    angle: float = 0.6,
+) -> None:
+    """Fill ``mask`` with ``colour`` shaded linearly from ``low`` to ``high`` across it."""
+    v, u = np.nonzero(mask)
+    along = u * np.cos(angle) + v * np.sin(angle)
+    span = max(float(np.ptp(along)), 1.0)
+    shade = low + (high - low) * (along - along.min()) / span
+    canvas[v, u] = 255 * shade[:, None] * np.array(RGB[colour])
+
+
+def disc_mask(
+    shape: tuple[int, int], centre: npt.ArrayLike, radius: float
+) -> npt.NDArray[np.bool_]:
+    yy, xx = np.mgrid[: shape[0], : shape[1]]
+    cx, cy = np.asarray(centre, dtype=float)
+    inside: npt.NDArray[np.bool_] = (xx - cx) ** 2 + (yy - cy) ** 2 <= radius**2
+    return inside
+
+
+def box_mask(
+    shape: tuple[int, int], centre: npt.ArrayLike, size: tuple[float, float], angle: float
+) -> npt.NDArray[np.bool_]:
+    """A w × h rectangle turned by ``angle`` degrees, rasterised by pixel centres."""
+    yy, xx = np.mgrid[: shape[0], : shape[1]]
+    cx, cy = np.asarray(centre, dtype=float)
+    c, s = np.cos(np.radians(angle)), np.sin(np.radians(angle))
+    along = (xx - cx) * c + (yy - cy) * s
+    across = -(xx - cx) * s + (yy - cy) * c
+    inside: npt.NDArray[np.bool_] = (np.abs(along) <= size[0] / 2) & (np.abs(across) <= size[1] / 2)
+    return inside
+
+
+def finish(canvas: npt.NDArray[np.float64], rng: np.random.Generator, noise: float = 3.0) -> Image:
+    noisy = canvas + rng.normal(0.0, noise, canvas.shape)
+    image: Image = np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
+    return image
+
+
+def true_centroid(mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.float64]:
+    v, u = np.nonzero(mask)
+    return np.array([u.mean(), v.mean()])
+
+
+@pytest.fixture
+def scene(rng: np.random.Generator) -> tuple[Image, dict[str, npt.NDArray[np.float64]]]:
+    """All five colours on the floor, with a black link across the image: (image, centres)."""
+    shape = (240, 320)
+    canvas = background(*shape)
+    centres = {}
+    for k, colour in enumerate(BLOB_COLOURS):
+        centre = np.array([40.0 + 60 * k, 80.0 + 30 * (k % 2)]) + rng.uniform(-0.5, 0.5, 2)
+        paint(canvas, disc_mask(shape, centre, 9.0 + 2 * k), colour)
+        centres[colour] = centre
+    canvas[190:196, 10:310] = 0.0  # a black link: not a colour
+    return finish(canvas, rng), centres
+
+
+def test_every_colour_is_found_once_at_its_centre(
+    scene: tuple[Image, dict[str, npt.NDArray[np.float64]]],
+) -> None:
+    image, centres = scene
+    blobs = find_blobs(image)
+    assert list(blobs) == list(BLOB_COLOURS)
+    for colour, centre in centres.items():
+        (blob,) = blobs[colour]
+        assert blob.colour == colour
+        assert np.linalg.norm(blob.centroid - centre) < 0.2
+        assert blob.circle_fill > 0.85
+        x, y, w, h = blob.bbox
+        assert x <= centre[0] <= x + w and y <= centre[1] <= y + h
+        assert blob.contour.shape[1] == 2 and blob.contour.dtype == np.int32
+
+
+def test_centroids_are_the_drawn_centres_within_a_tenth_of_a_pixel(
+    rng: np.random.Generator,
+) -> None:
+    """Discs of radius 20–30 px and boxes turned 5–85°, shaded from 35 % to full and noised.
+
+    The blob is the rasterised shape pixel for pixel, so its centroid is the shape's exactly;
+    that is within 0.1 px of the drawn centre but for the rasterisation's own error (up to
+    0.11 px for these discs, 0.15 px for these boxes).
+    """
+    shape = (160, 160)
+    errors = []
+    for trial in range(60):
+        centre = np.array([80.0, 80.0]) + rng.uniform(-0.5, 0.5, 2)
+        canvas = background(*shape, level=rng.uniform(0.15, 0.8))
+        colour = BLOB_COLOURS[trial % 5]
+        if trial % 2:
+            mask = disc_mask(shape, centre, rng.uniform(20, 30))
+        else:
+            size = (rng.uniform(16, 30), rng.uniform(30, 50))
+            mask = box_mask(shape, centre, size, rng.uniform(5, 85))
+        paint(canvas, mask, colour, angle=rng.uniform(0, 2 * np.pi))
+        (blob,) = find_blobs(finish(canvas, rng), [colour])[colour]
+        assert blob.area == mask.sum()
+        np.testing.assert_allclose(blob.centroid, true_centroid(mask), atol=1e-9)
+        errors.append(np.linalg.norm(blob.centroid - centre))
+    assert np.median(errors) < 0.05
+    assert np.percentile(errors, 90) < 0.1 and max(errors) < 0.15
+
+
+def test_small_discs_centres_and_radii(rng: np.random.Generator) -> None:
+    """Radii 6–20 px: the digital disc itself is off its drawn centre by up to 0.17 px."""
+    shape = (64, 64)
+    errors, radius_errors = [], []
+    for _ in range(60):
+        centre = np.array([32.0, 32.0]) + rng.uniform(-0.5, 0.5, 2)
+        radius = rng.uniform(6, 20)
+        canvas = background(*shape)
+        paint(canvas, disc_mask(shape, centre, radius), "red")
+        (blob,) = find_blobs(finish(canvas, rng), ["red"])["red"]
+        errors.append(np.linalg.norm(sphere_centre(blob) - centre))
+        radius_errors.append(blob.radius - radius)
+        assert 0.84 < blob.circle_fill <= 1.0
+    assert np.median(errors) < 0.1 and max(errors) < 0.2
+    assert abs(np.mean(radius_errors)) < 0.05 and max(np.abs(radius_errors)) < 0.2
+
+
+def test_edge_points_lie_on_the_cracks_around_the_pixels() -> None:
+    contour = np.array([[5, 7]], dtype=np.int32)  # a single pixel
+    edges = edge_points(contour)
+    assert sorted(map(tuple, edges)) == [(4.5, 7.0), (5.0, 6.5), (5.0, 7.5), (5.5, 7.0)]
+    square = np.array([[0, 0], [2, 0], [2, 2], [0, 2]], dtype=np.int32) + 10
+    points = edge_points(square)  # 3 × 3 pixels: 12 cracks, half a pixel outside
+    assert len(points) == 12
+    assert np.abs(points - 11).max() == 1.5
+
+
+def test_links_floor_and_backdrop_are_not_colours(rng: np.random.Generator) -> None:
+    shape = (120, 160)
+    for level in (0.1, 0.4, 0.7, 1.0):
+        canvas = background(*shape, level=level)
+        canvas[:40] = 255 * level * np.array([0.7, 0.72, 0.75])  # the bluish backdrop
+        canvas[50:58, :] = 0.0  # a link
+        canvas[70:110, 100:104] = 255 * level * 0.1  # a link with a little ambient light
+        blobs = find_blobs(finish(canvas, rng, noise=3.0))
+        assert all(not found for found in blobs.values()), (level, blobs)
+
+
+@pytest.mark.parametrize(
+    "image",
+    [
+        np.zeros((50, 60, 3), np.uint8),
+        np.full((50, 60, 3), 255, np.uint8),
+        np.full((1, 1, 3), 128, np.uint8),
+        np.random.default_rng(0).integers(0, 256, (60, 80, 3), dtype=np.uint8),
+    ],
+    ids=["black", "white", "one pixel", "random"],
+)
+def test_images_without_blobs_give_empty_lists(image: Image) -> None:
+    blobs = find_blobs(image, min_area=30)
+    assert set(blobs) == set(BLOB_COLOURS)
+    assert all(found == [] for found in blobs.values())
+
+
+@pytest.mark.parametrize(
+    ("image", "message"),
+    [
+        (None, "numpy array; got NoneType"),
+        ([[[0, 0, 0]]], "numpy array; got list"),
+        (np.zeros((10, 10, 3), np.float64), "dtype float64"),
+        (np.zeros((10, 10), np.uint8), r"shape \(10, 10\)"),
+        (np.zeros((10, 10, 4), np.uint8), r"shape \(10, 10, 4\)"),
+        (np.zeros((0, 10, 3), np.uint8), r"shape \(0, 10, 3\)"),
+        (np.zeros((10, 10, 3, 1), np.uint8), "shape"),
+    ],
+)
+def test_bad_images_raise_input_error(image: object, message: str) -> None:
+    with pytest.raises(InputError, match=message):
+        find_blobs(image)  # type: ignore[arg-type]
+
+
+def test_bad_arguments_raise_input_error() -> None:
+    image = np.zeros((10, 10, 3), np.uint8)
+    with pytest.raises(InputError, match="unknown colour"):
+        find_blobs(image, ["purple"])
+    with pytest.raises(InputError, match="min_area"):
+        find_blobs(image, min_area=float("nan"))
+    with pytest.raises(InputError, match=r"\(x, y, w, h\)"):
+        find_blobs(image, regions=[(1, 2, 3)])  # type: ignore[list-item]
+    with pytest.raises(InputError, match="≥ 0"):
+        find_blobs(image, regions=[(1, 2, -3, 4)])
+    with pytest.raises(InputError, match="expected radius of 'red'"):
+        observe_spheres({}, {"red": 0.0})
+
+
+def test_flipped_views_and_one_colour_are_accepted(
+    scene: tuple[Image, dict[str, npt.NDArray[np.float64]]],
+) -> None:
+    image, _ = scene
+    stored_bgr = np.ascontiguousarray(image[..., ::-1])
+    rgb_view = stored_bgr[..., ::-1]  # negative strides: OpenCV cannot take it as it is
+    assert rgb_view.strides[2] < 0
+    assert same_blob(find_blobs(rgb_view, "green")["green"][0], find_blobs(image)["green"][0])
+    assert list(find_blobs(image, ["red"])) == ["red"]
+
+
+def same_blob(a: Blob, b: Blob) -> bool:
+    return (
+        a.colour == b.colour
+        and a.area == b.area
+        and a.bbox == b.bbox
+        and np.array_equal(a.centroid, b.centroid)
+        and np.array_equal(a.contour, b.contour)
+        and a.radius == b.radius
+        and a.circle_fill == b.circle_fill
+    )
+
+
+def test_regions_give_the_full_frame_blobs_in_full_frame_pixels(
+    scene: tuple[Image, dict[str, npt.NDArray[np.float64]]],
+) -> None:
+    image, _ = scene
+    full = find_blobs(image)
+    rectangles = [
+        (b.bbox[0] - 4, b.bbox[1] - 4, b.bbox[2] + 8, b.bbox[3] + 8)
+        for found in full.values()
+        for b in found
+    ]
+    searched = find_blobs(image, regions=rectangles)
+    for colour in BLOB_COLOURS:
+        assert len(searched[colour]) == len(full[colour]) == 1
+        assert same_blob(searched[colour][0], full[colour][0])
+    # overlapping and partly outside: merged, clipped, each blob once
+    everything = find_blobs(image, regions=[(-50, -50, 200, 400), (100, 0, 400, 400)])
+    assert all(same_blob(everything[c][0], full[c][0]) for c in BLOB_COLOURS)
+    assert all(len(everything[c]) == 1 for c in BLOB_COLOURS)
+    # only the regions are searched
+    red = full["red"][0]
+    only_red = find_blobs(image, regions=[rectangles[BLOB_COLOURS.index("red")]])
+    assert [len(only_red[c]) for c in BLOB_COLOURS] == [0, 0, 0, 1, 0]
+    assert same_blob(only_red["red"][0], red)
+    assert all(not b for b in find_blobs(image, regions=[]).values())
+    assert all(not b for b in find_blobs(image, regions=[(1000, 1000, 5, 5)]).values())
+
+
+def test_many_blobs_and_many_regions(rng: np.random.Generator) -> None:
+    """A hundred blobs, a hundred regions (merged by drawing them), the whole frame: the same."""
+    shape = (220, 220)
+    canvas = background(*shape)
+    for row in range(10):
+        for column in range(10):
+            centre = (12 + 20 * column + rng.uniform(-0.5, 0.5), 12 + 20 * row)
+            paint(canvas, disc_mask(shape, centre, rng.uniform(3, 6)), BLOB_COLOURS[row % 5])
+    image = finish(canvas, rng)
+    full = find_blobs(image)
+    assert sum(len(found) for found in full.values()) == 100
+    rectangles = [
+        (b.bbox[0] - 5, b.bbox[1] - 5, b.bbox[2] + 10, b.bbox[3] + 10)
+        for found in full.values()
+        for b in found
+    ]
+    searched = find_blobs(image, regions=rectangles)
+    whole = find_blobs(image, regions=[(0, 0, 220, 220)])  # no coarse search
+    for colour in BLOB_COLOURS:
+        assert len(searched[colour]) == len(whole[colour]) == len(full[colour]) == 20
+        for a, b, c in zip(full[colour], searched[colour], whole[colour], strict=True):
+            assert same_blob(a, b) and same_blob(a, c)
+
+
+def test_blobs_are_sorted_largest_first_and_small_ones_dropped(rng: np.random.Generator) -> None:
+    shape = (100, 200)
+    canvas = background(*shape)
+    for x, radius in ((30, 4.0), (80, 12.0), (140, 8.0), (180, 1.0)):
+        paint(canvas, disc_mask(shape, (x, 50), radius), "blue")
+    blobs = find_blobs(finish(canvas, rng), ["blue"], min_area=20)["blue"]
+    assert [round(b.centroid[0]) for b in blobs] == [80, 140, 30]
+    assert all(b.area >= 20 for b in blobs)
+
+
+def test_a_cut_sphere_is_centred_by_its_outline(rng: np.random.Generator) -> None:
+    """Links across the disc, another sphere in front, a chord off: the arc still knows."""
+    shape = (96, 96)
+    yy, xx = np.mgrid[: shape[0], : shape[1]]
+    moments, free, fixed = [], [], []
+    for trial in range(60):
+        centre = np.array([48.0, 48.0]) + rng.uniform(-0.5, 0.5, 2)
+        radius = rng.uniform(8, 16)
+        mask = disc_mask(shape, centre, radius)
+        direction = rng.uniform(0, 2 * np.pi)
+        normal = np.array([np.cos(direction), np.sin(direction)])
+        along = (xx - centre[0]) * normal[0] + (yy - centre[1]) * normal[1]
+        if trial % 3 == 0:  # a link across, off centre
+            mask &= np.abs(along - rng.uniform(-0.5, 0.5) * radius) > rng.uniform(1.5, 3.5)
+        elif trial % 3 == 1:  # a sphere in front
+            mask &= ~disc_mask(shape, centre + 1.3 * radius * normal, 0.8 * radius)
+        else:  # a chord off (the image border, the base)
+            mask &= along < rng.uniform(0.0, 0.6) * radius
+        canvas = background(*shape)
+        paint(canvas, mask, "green")
+        blob = find_blobs(finish(canvas, rng), ["green"])["green"][0]
+        if blob.area < 0.4 * np.pi * radius**2:
+            continue
+        moments.append(np.linalg.norm(blob.centroid - centre))
+        free.append(np.linalg.norm(sphere_centre(blob) - centre))
+        fixed.append(np.linalg.norm(sphere_centre(blob, radius) - centre))
+        circle = fit_sphere_circle(blob, radius)
+        assert circle is not None and circle.radius == radius
+    assert len(fixed) >= 30
+    assert np.median(moments) > 1.0  # the centroid is far off: the test is not vacuous
+    assert np.median(free) < 0.3 and max(free) < 1.5
+    assert np.median(fixed) < 0.15 and max(fixed) < 0.4
+
+
+def test_observe_spheres_picks_the_largest_and_judges_visibility(rng: np.random.Generator) -> None:
+    shape = (100, 200)
+    canvas = background(*shape)
+    paint(canvas, disc_mask(shape, (40, 50), 10.0), "yellow")
+    paint(canvas, disc_mask(shape, (90, 50), 2.5), "yellow")  # a piece: smaller
+    paint(canvas, disc_mask(shape, (150, 50), 3.0), "green")  # a sliver of a hidden sphere
+    blobs = find_blobs(finish(canvas, rng))
+    seen = observe_spheres(blobs, {"yellow": 10.0, "green": 10.0, "red": 6.0})
+    assert list(seen) == list(JOINT_SPHERES)
+    assert seen["yellow"].visible and seen["yellow"].centroid is not None
+    assert np.linalg.norm(seen["yellow"].centroid - (40, 50)) < 0.2
+    assert seen["yellow"].quality == pytest.approx(1.0, abs=0.05)
+    assert not seen["green"].visible and seen["green"].centroid is None
+    assert seen["green"].blob is not None and 0 < seen["green"].quality < 0.15
+    assert not seen["red"].visible and seen["red"].quality == 0.0 and seen["red"].blob is None
+    assert not seen["blue"].visible and np.isnan(seen["blue"].quality)
+    unexpected = observe_spheres(blobs)
+    assert unexpected["green"].visible and np.isnan(unexpected["green"].quality)
+
+
+# -- rendered views ------------------------------------------------------------------------
+
+RADII = {"yellow": 0.7, "blue": 0.6, "green": 0.4, "red": 0.3}
+
+
+@pytest.fixture(scope="module")
+def segmenter() -> Iterator[tuple[World, mujoco.Renderer]]:
+    with World(image_noise_std=3.0, seed=7) as world:
+        renderer = mujoco.Renderer(world.model, 800, 800)
+        renderer.enable_segmentation_rendering()
+        try:
+            yield world, renderer
+        finally:
+            renderer.close()
+
+
+def sphere_geoms(model: mujoco.MjModel) -> dict[str, int]:
+    """The visible geom of each joint sphere."""
+    geoms = {}
+    for name in JOINT_SPHERES:
+        body = model.body("arm/" + name).id
+        (geom,) = [
+            g
+            for g in range(model.ngeom)
+            if model.geom_bodyid[g] == body and model.geom_group[g] < 3
+        ]
+        geoms[name] = geom
+    return geoms
+
+
+def geom_ids(
+    renderer: mujoco.Renderer, world: World, camera: str, only: int | None = None
+) -> npt.NDArray[np.int32]:
+    """The geom seen at every pixel (-1: none); with ``only``, that geom drawn alone."""
+    option = mujoco.MjvOption()
+    saved = world.model.geom_group.copy()
+    if only is not None:
+        world.model.geom_group[:] = 5
+        world.model.geom_group[only] = 0
+        option.geomgroup[:] = [1, 0, 0, 0, 0, 0]
+    try:
+        renderer.update_scene(world.data, camera=camera, scene_option=option)
+        ids = renderer.render()
+    finally:
+        world.model.geom_group[:] = saved
+    geoms: npt.NDArray[np.int32] = np.where(
+        ids[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM), ids[..., 0], -1
+    ).astype(np.int32)
+    return geoms
+
+
+def test_rendered_joint_spheres_are_found_at_their_projected_centres(
+    segmenter: tuple[World, mujoco.Renderer], rng: np.random.Generator
+) -> None:
+    """Random poses over the whole light sweep (t in 0..40 s), image noise σ = 3.
+
+    A sphere counts as unoccluded when it shows at least 97 % of the pixels it has when drawn
+    alone (the links leaving it hide a thin rim) and does not touch the image border. The
+    yellow sphere is always half inside the base: it is checked at its expected radius.
+    """
+    world, renderer = segmenter
+    geoms = sphere_geoms(world.model)
+    times = [0.0, 20.0, 40.0, *rng.uniform(0, 40, 7)]  # darkest, brightest, darkest again
+    errors: dict[str, list[float]] = {name: [] for name in JOINT_SPHERES}
+    for t in times:
+        world.reset(rng.uniform(world.arm.lower, world.arm.upper), t=float(t))
+        truth = world.truth()
+        images = world.render()
+        for name, camera in world.camera_models().items():
+            seen = geom_ids(renderer, world, name)
+            blobs = find_blobs(images[name], JOINT_SPHERES)
+            # the coarse search finds what a search of every row finds
+            every_row = find_blobs(images[name], JOINT_SPHERES, regions=[(0, 0, 800, 800)])
+            for sphere in JOINT_SPHERES:
+                assert len(blobs[sphere]) == len(every_row[sphere])
+                assert all(map(same_blob, blobs[sphere], every_row[sphere]))
+            expected = {
+                sphere: camera.K[0, 0] * RADII[sphere] / camera.to_camera(centre)[2]
+                for sphere, centre in truth.joint_spheres.items()
+            }
+            observed = observe_spheres(blobs, expected)
+            for sphere, geom in geoms.items():
+                alone = geom_ids(renderer, world, name, only=geom) == geom
+                border = alone[[0, -1]].any() or alone[:, [0, -1]].any()
+                visible = (seen == geom).sum()
+                if border or alone.sum() < 20:
+                    continue
+                if sphere != "yellow" and visible < 0.97 * alone.sum():
+                    continue
+                observation = observed[sphere]
+                assert observation.visible and observation.centroid is not None, (t, sphere)
+                projected = camera.project(truth.joint_spheres[sphere])
+                errors[sphere].append(float(np.linalg.norm(observation.centroid - projected)))
+                if sphere != "yellow":  # without the expected radius too
+                    free = sphere_centre(blobs[sphere][0])
+                    errors[sphere].append(float(np.linalg.norm(free - projected)))
+    counted = sum(len(e) for name, e in errors.items() if name != "yellow")
+    assert counted >= 40, errors  # not vacuous
+    worst = {name: max(e) for name, e in errors.items() if e}
+    assert all(error <= 0.5 for error in worst.values()), worst
+    assert np.median(np.concatenate([e for e in errors.values() if e])) < 0.15
