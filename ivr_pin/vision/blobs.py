@@ -24,8 +24,9 @@ and an external-contour trace: a third of the full cost, and any blob that survi
 morphology spans three rows); then each rectangle around what was found is converted and
 thresholded in full, and hue classes, morphology and connected components run in the small
 bounding box of each coloured region. ``find_blobs(..., regions=...)`` searches only the
-rectangles given. Measured on 800 × 800 views of the world with six blobs (two cores shared with
-other work): about 1.2 ms for the whole image, 0.75 ms for six 40 × 40 px regions.
+rectangles given. Measured on 800 × 800 views of the world with six blobs, on two cores shared
+with other work: 1.2–1.6 ms for the whole image (the part that visits every pixel: 0.3 ms),
+0.7–0.8 ms for five 40 × 40 px regions (about 0.1 ms a blob, mostly its outline and circle).
 
 Centres of spheres come from a circle fitted to the outline (:func:`sphere_centre`), which is
 better than the centroid even for a whole sphere and the only usable centre for a cut one.

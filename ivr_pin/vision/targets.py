@@ -416,10 +416,14 @@ def classify_targets(
     to break ties between shapes but not to overrule a clear one (a whole disc and a whole box
     swapped lose 7.8).
 
-    Measured over the standard run (30 s of the original motion, both cameras, light sweeping):
-    correct (each centre nearer its own target's projection) in all 302 views at 5 Hz, in 1203
-    of 1204 at 10 Hz with and without joint 1 moving, the one miss a sphere mostly hidden by both
-    a link and the box.
+    Measured over the standard run (30 s of the original motion, both targets moving, light
+    sweeping, both cameras at 30 Hz: 1802 views, 106 of them merged): correct (each centre
+    nearer its own target's projection than the other's) in all 1802 by shape alone, and in
+    1801 with a tracker-like prediction (true positions plus 2 px noise): the miss is a sphere
+    mostly hidden behind the box and a link. With joint 1 moving too: all 1802 both ways.
+    Centres there: a separate whole sphere within 0.22 px (median 0.06), a whole box within
+    0.65 px (median 0.27) but for that same view, a merged sphere within 0.5 px (median 0.08)
+    and its box within 0.7 px median, a few px where the sphere hides much of it.
 
     Args:
         orange: the orange blobs of one image (:func:`~ivr_pin.vision.blobs.find_blobs`).
