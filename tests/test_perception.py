@@ -1,0 +1,125 @@
+"""Perception on rendered frames: occlusions, hidden targets, bad or missing images."""
+
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+
+from ivr_pin import InputError
+from ivr_pin.sim import World
+from ivr_pin.trajectories import Scenario, WaypointTrajectory
+from ivr_pin.vision.perception import Perception
+
+
+def still(x: float, y: float, z: float) -> WaypointTrajectory:
+    return WaypointTrajectory(times=(0.0,), positions=((x, y, z),))
+
+
+@pytest.fixture(scope="module")
+def world() -> Iterator[World]:
+    with World(light_sweep=False) as world:
+        yield world
+
+
+def perceive_for(world: World, perception: Perception, q: np.ndarray, frames: int = 3):  # type: ignore[no-untyped-def]
+    """Place the arm at q and perceive a few frames of it standing still."""
+    world.reset(q)
+    perception.reset(q + 0.05)
+    estimate = None
+    for _ in range(frames):
+        world.step(q, 1 / 30)
+        estimate = perception.perceive(world.render(), world.t)
+    return estimate
+
+
+def test_a_sphere_hidden_behind_another_is_estimated_from_the_rest(world: World) -> None:
+    # the arm lying straight away from camera2: red behind green, green partly behind blue
+    q = np.array([0.0, -1.2, 0.0, -0.452])
+    camera = world.camera_models()["camera2"]
+    truth_spheres = world.arm.frame_positions(q)
+    green, red = camera.project(truth_spheres["green"]), camera.project(truth_spheres["red"])
+    green_radius = camera.K[0, 0] * 0.4 / camera.to_camera(truth_spheres["green"])[2]
+    assert np.linalg.norm(green - red) < green_radius  # the premise: red hidden in camera2
+    perception = Perception(world.camera_models(), world.arm)
+    estimate = perceive_for(world, perception, q)
+    assert estimate is not None
+    assert ("camera2", "red") in estimate.hidden
+    # red seen by camera1 alone, along whose optical axis joint 3 moves it: less precise
+    np.testing.assert_allclose(estimate.q[1:], q[1:], atol=0.08)
+
+
+def test_the_target_sphere_hidden_behind_the_arm_coasts_and_is_flagged() -> None:
+    # behind the blue sphere as camera1 sees it, in plain view of camera2
+    scenario = Scenario(sphere=still(-2.0, 0.0, 2.5 - 2.0 * 3.0 / 18.0), box=still(3.0, 3.0, 6.0))
+    with World(scenario, light_sweep=False) as world:
+        perception = Perception(world.camera_models(), world.arm)
+        estimate = perceive_for(world, perception, np.zeros(4), frames=4)
+    assert estimate is not None
+    assert ("camera1", "sphere") in estimate.hidden
+    assert ("camera2", "sphere") not in estimate.hidden
+    assert estimate.sphere.coasting  # two views are needed to fix it: it is predicted
+    np.testing.assert_allclose(estimate.box.position, [3.0, 3.0, 6.0], atol=0.03)
+
+
+def test_overlapping_targets_are_still_both_estimated() -> None:
+    # the sphere just in front of the box as camera1 sees it
+    scenario = Scenario(sphere=still(3.0, 1.8, 6.2), box=still(1.5, 2.4, 6.0))
+    with World(scenario, light_sweep=False) as world:
+        camera = world.camera_models()["camera1"]
+        sphere_px = camera.project(np.array([3.0, 1.8, 6.2]))
+        box_px = camera.project(np.array([1.5, 2.4, 6.0]))
+        assert np.linalg.norm(sphere_px - box_px) < 20  # overlapping in camera1
+        perception = Perception(world.camera_models(), world.arm)
+        estimate = perceive_for(world, perception, np.zeros(4), frames=5)
+    assert estimate is not None
+    assert estimate.views["camera1"].merged
+    np.testing.assert_allclose(estimate.sphere.position, [3.0, 1.8, 6.2], atol=0.05)
+    np.testing.assert_allclose(estimate.box.position, [1.5, 2.4, 6.0], atol=0.15)
+
+
+def test_a_black_or_blank_frame_keeps_the_last_estimate(world: World) -> None:
+    q = np.array([0.3, 0.4, -0.2, 0.5])
+    perception = Perception(world.camera_models(), world.arm)
+    good = perceive_for(world, perception, q)
+    assert good is not None
+    images = world.render()
+    for fill in (0, 255):
+        blank = {"camera1": np.full_like(images["camera1"], fill), "camera2": images["camera2"]}
+        estimate = perception.perceive(blank, world.t + 1 / 30)
+        assert {("camera1", name) for name in ("yellow", "blue", "green", "red")} <= set(
+            estimate.hidden
+        )
+        # camera2 alone still constrains the arm: no jump
+        assert np.abs(estimate.q - good.q).max() < 0.05
+        assert np.all(np.isfinite(estimate.q))
+    both_black = {name: np.zeros_like(image) for name, image in images.items()}
+    estimate = perception.perceive(both_black, world.t + 2 / 30)
+    np.testing.assert_array_equal(estimate.q, perception.perceive(both_black, world.t + 3 / 30).q)
+    assert estimate.sphere.coasting and estimate.box.coasting
+
+
+@pytest.mark.parametrize(
+    ("images", "message"),
+    [
+        ({"camera1": np.zeros((8, 8, 3), np.uint8)}, r"no image from camera\(s\) \['camera2'\]"),
+        (
+            {"camera1": np.zeros((8, 8, 3), np.float64), "camera2": np.zeros((8, 8, 3), np.uint8)},
+            "uint8",
+        ),
+        (
+            {"camera1": np.zeros((8, 8), np.uint8), "camera2": np.zeros((8, 8, 3), np.uint8)},
+            "H, W, 3",
+        ),
+    ],
+    ids=["missing camera", "wrong dtype", "wrong shape"],
+)
+def test_bad_images_are_refused(world: World, images: dict[str, np.ndarray], message: str) -> None:
+    perception = Perception(world.camera_models(), world.arm)
+    with pytest.raises(InputError, match=message):
+        perception.perceive(images, 0.0)
+
+
+def test_perception_needs_two_cameras(world: World) -> None:
+    cameras = world.camera_models()
+    with pytest.raises(InputError, match="at least two cameras"):
+        Perception({"camera1": cameras["camera1"]}, world.arm)
