@@ -28,13 +28,19 @@ rectangles given. Measured on 800 × 800 views of the world with six blobs, on t
 with other work: 1.2–1.6 ms for the whole image (the part that visits every pixel: 0.3 ms),
 0.7–0.8 ms for five 40 × 40 px regions (about 0.1 ms a blob, mostly its outline and circle).
 
+Each blob keeps its outline's edge points (:attr:`Blob.edges`), which every later circle fit
+reuses, and the trimmed circle fit (:func:`fit_arc`) refits each round from nine sums over
+them (one product with the kept mask) with the small solves in scalars: the same circles to
+1e-13 px at 0.55–0.65 of the former cost on the world's blobs (≈ 0.2 ms → 0.13 ms on this
+loaded two-core machine; an uncut outline skips the trimming rounds altogether).
+
 Centres of spheres come from a circle fitted to the outline (:func:`sphere_centre`), which is
 better than the centroid even for a whole sphere and the only usable centre for a cut one.
 """
 
 import math
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -120,6 +126,9 @@ class Blob:
             cut sphere is :func:`fit_sphere_circle`'s.
         contour: (N, 2) ``(u, v)`` the outline's pixels, in order (OpenCV's external contour,
             every pixel: ``CHAIN_APPROX_NONE``).
+        edges: the contour's :func:`edge_points` (read-only), kept from segmentation so that
+            every later circle fit reuses them; ``None`` when built without them (see
+            :func:`blob_edges`).
     """
 
     colour: str
@@ -129,6 +138,7 @@ class Blob:
     circle_fill: float
     radius: float
     contour: IntArray
+    edges: FloatArray | None = field(default=None, repr=False)
 
 
 @dataclass(frozen=True)
@@ -366,6 +376,7 @@ def _blob(
     (_, _), enclosing = cv2.minEnclosingCircle(edges.astype(np.float32))
     _, radius = fit_circle(edges)
     contour.flags.writeable = False
+    edges.flags.writeable = False
     centre = np.asarray(centroid, dtype=np.float64)
     centre.flags.writeable = False
     return Blob(
@@ -376,7 +387,13 @@ def _blob(
         circle_fill=float(area / (np.pi * max(enclosing, 0.5) ** 2)),
         radius=radius,
         contour=contour,
+        edges=edges,
     )
+
+
+def blob_edges(blob: Blob) -> FloatArray:
+    """The :func:`edge_points` of a blob's outline (M, 2), px: its kept ones when it has them."""
+    return blob.edges if blob.edges is not None else edge_points(blob.contour)
 
 
 # -- outlines and circles -----------------------------------------------------------------
@@ -460,35 +477,55 @@ def _geometric_refinement(
     :math:`\begin{pmatrix} \sum u_i u_i^T & \sum u_i \\ \sum u_i^T & M \end{pmatrix}
     \begin{pmatrix} \delta c \\ \delta r \end{pmatrix} =
     \begin{pmatrix} \sum u_i e_i \\ \sum e_i \end{pmatrix}` (the upper-left block alone
-    when the radius is fixed).
+    when the radius is fixed). The 3 × 3 (2 × 2) system is solved by Cramer's rule in scalars:
+    a LAPACK call costs more than the arithmetic here.
     """
-    n = len(points)
+    cu, cv = float(centre[0]), float(centre[1])
+    design = np.empty((len(points), 3))
+    design[:, 2] = 1.0
     for _ in range(steps):
-        offset = points - centre
+        offset = points - (cu, cv)
         distance = np.sqrt(np.einsum("ij,ij->i", offset, offset))
         np.maximum(distance, 1e-9, out=distance)
-        unit = offset / distance[:, None]
+        np.divide(offset, distance[:, None], out=design[:, :2])
         residual = distance - radius
-        if fixed_radius:
-            normal = unit.T @ unit
-            right = unit.T @ residual
-        else:
-            total = unit.sum(axis=0)
-            normal = np.empty((3, 3))
-            normal[:2, :2] = unit.T @ unit
-            normal[:2, 2] = normal[2, :2] = total
-            normal[2, 2] = n
-            right = np.append(unit.T @ residual, residual.sum())
-        try:
-            step = np.linalg.solve(normal, right)
-        except np.linalg.LinAlgError:  # all points in one spot: nothing to refine
-            break
-        centre = centre + step[:2]
+        normal = (design.T @ design).tolist()
+        right = (design.T @ residual).tolist()
+        step: tuple[float, ...] | None = (
+            _solve2(normal, right) if fixed_radius else _solve3(normal, right)
+        )
+        if step is None:
+            break  # all points in one spot: nothing to refine
+        cu, cv = cu + step[0], cv + step[1]
         if not fixed_radius:
             radius = float(radius + step[2])
-        if float(step @ step) < 1e-6:
+        if sum(s * s for s in step) < 1e-6:
             break
-    return centre, radius
+    return np.array([cu, cv]), radius
+
+
+def _solve2(matrix: list[list[float]], right: list[float]) -> tuple[float, float] | None:
+    """The solution of the upper-left 2 × 2 block of ``matrix`` against ``right[:2]``."""
+    (a, b, _), (c, d, _) = matrix[0], matrix[1]
+    determinant = a * d - b * c
+    if determinant == 0 or not math.isfinite(determinant):
+        return None
+    return (right[0] * d - b * right[1]) / determinant, (a * right[1] - c * right[0]) / determinant
+
+
+def _solve3(matrix: list[list[float]], right: list[float]) -> tuple[float, float, float] | None:
+    """The solution of a 3 × 3 system by Cramer's rule (``None`` when singular)."""
+    (a, b, c), (d, e, f), (g, h, i) = matrix
+    x, y, z = right
+    minor_a, minor_b, minor_c = e * i - f * h, d * i - f * g, d * h - e * g
+    determinant = a * minor_a - b * minor_b + c * minor_c
+    if determinant == 0 or not math.isfinite(determinant):
+        return None
+    return (
+        (x * minor_a - b * (y * i - f * z) + c * (y * h - e * z)) / determinant,
+        (a * (y * i - f * z) - x * minor_b + c * (d * z - y * g)) / determinant,
+        (a * (e * z - y * h) - b * (d * z - y * g) + x * minor_c) / determinant,
+    )
 
 
 def fit_sphere_circle(blob: Blob, expected_radius: float | None = None) -> Circle | None:
@@ -515,28 +552,56 @@ def fit_sphere_circle(blob: Blob, expected_radius: float | None = None) -> Circl
         The circle, or ``None`` when the outline is too short to fit (fewer than
         :data:`MIN_ARC_POINTS` edge points).
     """
-    return fit_arc(edge_points(blob.contour), expected_radius)
+    return fit_arc(blob_edges(blob), expected_radius)
 
 
 def fit_arc(points: FloatArray, expected_radius: float | None = None) -> Circle | None:
-    """:func:`fit_sphere_circle` on given edge points (M, 2), px: the trimmed circle fit."""
-    if len(points) < MIN_ARC_POINTS:
+    r""":func:`fit_sphere_circle` on given edge points (M, 2), px: the trimmed circle fit.
+
+    Speed: every round's Kåsa fit comes from nine sums over the kept points, one product of
+    the kept mask with a table of monomials made once (:func:`_kasa`), and every round's
+    trimming test from one product too (:math:`\lVert p - c\rVert^2 = z - 2 a u - 2 b v +
+    a^2 + b^2`), in coordinates relative to the points' mean; a round costs a few µs.
+    """
+    m = len(points)
+    if m < MIN_ARC_POINTS:
         return None
     fixed = expected_radius is not None and math.isfinite(expected_radius) and expected_radius > 0
-    centre, radius = fit_circle(points)
-    if not radius > 0:
+    origin = points.sum(axis=0) / m
+    local = points - origin
+    # monomials 1, u, v, u², uv, v², zu, zv, z (z = u² + v²): their sums give Kåsa's fit
+    features = np.empty((m, 9))
+    features[:, 0] = 1.0
+    features[:, 1:3] = local
+    u, v = features[:, 1], features[:, 2]
+    np.multiply(u, u, out=features[:, 3])
+    np.multiply(u, v, out=features[:, 4])
+    np.multiply(v, v, out=features[:, 5])
+    np.add(features[:, 3], features[:, 5], out=features[:, 8])
+    np.multiply(features[:, 8], u, out=features[:, 6])
+    np.multiply(features[:, 8], v, out=features[:, 7])
+    squared_distance = np.ascontiguousarray(features[:, (1, 2, 8)])  # u, v, z
+    fitted = _kasa(features.sum(axis=0))
+    if fitted is None:
         return None
-    keep = np.ones(len(points), dtype=bool)
-    kept = len(points)
+    a, b, radius = fitted
+    keep = np.ones(m, dtype=bool)
+    kept = m
     coarse = []
     trim = radius / 2
     while trim > TRIM_PX:
         coarse.append(trim)
         trim /= 2
-    for round_, trim in enumerate([*coarse, *[TRIM_PX] * FINAL_ROUNDS]):
+    rounds = [*coarse, *[TRIM_PX] * FINAL_ROUNDS]
+    distance2 = squared_distance @ (-2.0 * a, -2.0 * b, 1.0)
+    if bool(np.all(distance2 >= max(radius - TRIM_PX, 0.0) ** 2 - (a * a + b * b))):
+        # no point is cut at the finest trim, so none is at any coarser one either: an uncut
+        # outline, whose every round would keep every point (the usual case)
+        rounds = []
+    for round_, trim in enumerate(rounds):
         final = round_ >= len(coarse)
-        offset = points - centre
-        candidate = np.einsum("ij,ij->i", offset, offset) >= max(radius - trim, 0.0) ** 2
+        distance2 = squared_distance @ (-2.0 * a, -2.0 * b, 1.0)
+        candidate = distance2 >= max(radius - trim, 0.0) ** 2 - (a * a + b * b)
         count = int(np.count_nonzero(candidate))
         if count < MIN_ARC_POINTS:
             break
@@ -548,34 +613,78 @@ def fit_arc(points: FloatArray, expected_radius: float | None = None) -> Circle 
         if final and fixed:
             assert expected_radius is not None
             centre, radius = _geometric_refinement(
-                points[keep], centre, float(expected_radius), 2, fixed_radius=True
+                local[keep], np.array([a, b]), float(expected_radius), 2, fixed_radius=True
             )
+            a, b = float(centre[0]), float(centre[1])
         else:
-            centre, radius = fit_circle(points[keep])
-        if not radius > 0:
-            return None
+            fitted = _kasa(candidate.astype(np.float64) @ features)
+            if fitted is None:
+                return None
+            a, b, radius = fitted
     if fixed:
         assert expected_radius is not None
         radius = float(expected_radius)
-    centre, radius = _geometric_refinement(points[keep], centre, radius, 2, fixed_radius=fixed)
+    centre, radius = _geometric_refinement(
+        local[keep], np.array([a, b]), radius, 2, fixed_radius=fixed
+    )
     if not (np.all(np.isfinite(centre)) and math.isfinite(radius) and radius > 0):
         return None
-    offset = points - centre
+    offset = local - centre
     distance = np.sqrt(np.einsum("ij,ij->i", offset, offset))
     keep = distance - radius >= -TRIM_PX
     residual = distance[keep] - radius
     angles = np.arctan2(offset[keep, 1], offset[keep, 0])
     covered = np.zeros(ARC_BINS, dtype=bool)
     covered[((angles + np.pi) * (ARC_BINS / (2 * np.pi))).astype(int) % ARC_BINS] = True
+    centre += origin
     centre.flags.writeable = False
+    kept = int(np.count_nonzero(keep))
     return Circle(
         centre=centre,
         radius=float(radius),
-        cut_fraction=float(1.0 - np.count_nonzero(keep) / len(keep)),
-        rms=float(np.sqrt(np.mean(residual * residual))) if residual.size else math.nan,
+        cut_fraction=float(1.0 - kept / len(keep)),
+        rms=float(np.sqrt(residual @ residual / kept)) if kept else math.nan,
         arc=float(np.count_nonzero(covered)) / ARC_BINS,
-        longest_arc=float(longest_runs(covered[None, :])[0]) / ARC_BINS,
+        longest_arc=float(_longest_run(covered.tolist())) / ARC_BINS,
     )
+
+
+def _kasa(sums: FloatArray) -> tuple[float, float, float] | None:
+    r"""Kåsa's circle from the sums of :func:`_arc_features` over some points: (a, b, r) px.
+
+    The least-squares fit of :math:`z = A u + B v + C` (:math:`z = u^2 + v^2`, so
+    :math:`(a, b) = (A, B)/2`, :math:`r^2 = C + a^2 + b^2`) has the normal equations
+    :math:`\begin{pmatrix} c_{uu} & c_{uv} \\ c_{uv} & c_{vv} \end{pmatrix}
+    \begin{pmatrix} A \\ B \end{pmatrix} = \begin{pmatrix} c_{zu} \\ c_{zv} \end{pmatrix}` in
+    the central sums :math:`c_{xy} = S_{xy} - S_x S_y / n` and :math:`C = (S_z - A S_u - B S_v)/n`:
+    :func:`fit_circle`'s fit, from nine sums that one product gives for any subset of the points.
+    ``None`` for fewer than three or collinear points.
+    """
+    n, su, sv, suu, suv, svv, szu, szv, sz = sums.tolist()
+    if n < 3:
+        return None
+    mu, mv = su / n, sv / n
+    cuu, cuv, cvv = suu - su * mu, suv - su * mv, svv - sv * mv
+    czu, czv = szu - sz * mu, szv - sz * mv
+    determinant = cuu * cvv - cuv * cuv
+    if not determinant > 1e-12 * cuu * cvv:
+        return None
+    big_a = (czu * cvv - czv * cuv) / determinant
+    big_b = (czv * cuu - czu * cuv) / determinant
+    a, b = 0.5 * big_a, 0.5 * big_b
+    squared = (sz - big_a * su - big_b * sv) / n + a * a + b * b
+    return (a, b, math.sqrt(squared)) if squared > 0 else None
+
+
+def _longest_run(covered: list[bool]) -> int:
+    """:func:`longest_runs` of one row, in plain Python (cheaper than numpy for 36 bins)."""
+    if all(covered):
+        return len(covered)
+    best = run = 0
+    for value in covered + covered:
+        run = run + 1 if value else 0
+        best = max(best, run)
+    return min(best, len(covered))
 
 
 def longest_runs(covered: BoolArray) -> npt.NDArray[np.int_]:
