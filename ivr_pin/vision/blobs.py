@@ -332,7 +332,8 @@ def _region_blobs(
     cv2.drawContours(region, [outline], 0, 255, thickness=cv2.FILLED, offset=(-x1, -y1))
     labels = cv2.LUT(cv2.extractChannel(hsv[y1:y2, x1:x2], 0), _HUE_CLASS)
     labels = cv2.bitwise_and(labels, region)
-    counts = np.bincount(labels.ravel(), minlength=256)
+    # pixels of each class (the labels are 0..5): a histogram, cheaper than np.bincount
+    counts = cv2.calcHist([labels], [0], None, [8], [0, 8]).ravel()
     ox, oy = origin[0] + x1, origin[1] + y1
     for k in classes:
         if counts[k] < min_area:
@@ -342,6 +343,19 @@ def _region_blobs(
         # (a box's corners) comes back, isolated specks and thin slivers do not
         kept = cv2.dilate(cv2.morphologyEx(mask, cv2.MORPH_OPEN, _CROSS), _SQUARE) & mask
         mask = cv2.morphologyEx(kept, cv2.MORPH_CLOSE, _CROSS) & region
+        colour = BLOB_COLOURS[k - 1]
+        # the usual case, one component without holes: its only contour and its moments give
+        # what the connected-components pass would (same pixels, so the same sums), for less
+        outlines, _ = cv2.findContours(mask, cv2.RETR_LIST, cv2.CHAIN_APPROX_NONE, offset=(ox, oy))
+        if len(outlines) == 1:
+            moments = cv2.moments(mask, binaryImage=True)
+            area = int(moments["m00"])
+            if area >= min_area:
+                outline = outlines[0]
+                x, y, w, h = cv2.boundingRect(outline)
+                centroid = np.array([moments["m10"], moments["m01"]]) / area + (ox, oy)
+                _add_blob(found, colour, centroid, area, (x, y, w, h), outline)
+            continue
         n, components, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
         for i in range(1, n):
             area = int(stats[i, cv2.CC_STAT_AREA])
@@ -351,18 +365,27 @@ def _region_blobs(
             contours, _ = cv2.findContours(
                 component, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE, offset=(ox, oy)
             )
-            colour = BLOB_COLOURS[k - 1]
             bbox = (
                 int(stats[i, cv2.CC_STAT_LEFT]) + ox,
                 int(stats[i, cv2.CC_STAT_TOP]) + oy,
                 int(stats[i, cv2.CC_STAT_WIDTH]),
                 int(stats[i, cv2.CC_STAT_HEIGHT]),
             )
-            key = (colour, bbox, float(area))
-            if key in found:
-                continue  # the same region, reached from a second rectangle
-            contour = max(contours, key=len).reshape(-1, 2).astype(np.int32)
-            found[key] = _blob(colour, centroids[i] + (ox, oy), area, bbox, contour)
+            _add_blob(found, colour, centroids[i] + (ox, oy), area, bbox, max(contours, key=len))
+
+
+def _add_blob(
+    found: dict[tuple[str, tuple[int, int, int, int], float], Blob],
+    colour: str,
+    centroid: FloatArray,
+    area: int,
+    bbox: tuple[int, int, int, int],
+    outline: IntArray,
+) -> None:
+    """Add the blob to ``found`` unless it is there already (reached from a second rectangle)."""
+    key = (colour, bbox, float(area))
+    if key not in found:
+        found[key] = _blob(colour, centroid, area, bbox, outline.reshape(-1, 2).astype(np.int32))
 
 
 def _blob(
@@ -456,14 +479,15 @@ def fit_circle(points: FloatArray) -> tuple[FloatArray, float]:
     mean = points.sum(axis=0) / n
     local = points - mean
     squares = np.einsum("ij,ij->i", local, local)
-    (suu, suv), (_, svv) = local.T @ local
-    rhs_u, rhs_v = 0.5 * (squares @ local)
+    # the small solve in Python floats: numpy scalars cost more than the arithmetic
+    (suu, suv), (_, svv) = (local.T @ local).tolist()
+    rhs_u, rhs_v = (0.5 * (squares @ local)).tolist()
     determinant = suu * svv - suv * suv
     if not determinant > 1e-12 * suu * svv:
         return mean, 0.0  # collinear points: no circle
     a = (rhs_u * svv - rhs_v * suv) / determinant
     b = (rhs_v * suu - rhs_u * suv) / determinant
-    radius = float(np.sqrt(a * a + b * b + (suu + svv) / n))
+    radius = math.sqrt(a * a + b * b + (suu + svv) / n)
     return mean + np.array([a, b]), radius
 
 
@@ -481,16 +505,20 @@ def _geometric_refinement(
     a LAPACK call costs more than the arithmetic here.
     """
     cu, cv = float(centre[0]), float(centre[1])
-    design = np.empty((len(points), 3))
+    # columns: the unit vectors, 1, and the residuals; one product gives both the normal
+    # matrix (the first three columns) and the right-hand side (the fourth)
+    design = np.empty((len(points), 4))
     design[:, 2] = 1.0
+    offset = np.empty_like(points)
+    distance = np.empty(len(points))
     for _ in range(steps):
-        offset = points - (cu, cv)
-        distance = np.sqrt(np.einsum("ij,ij->i", offset, offset))
+        np.subtract(points, (cu, cv), out=offset)
+        np.sqrt(np.einsum("ij,ij->i", offset, offset), out=distance)
         np.maximum(distance, 1e-9, out=distance)
         np.divide(offset, distance[:, None], out=design[:, :2])
-        residual = distance - radius
+        np.subtract(distance, radius, out=design[:, 3])
         normal = (design.T @ design).tolist()
-        right = (design.T @ residual).tolist()
+        right = normal[3]
         step: tuple[float, ...] | None = (
             _solve2(normal, right) if fixed_radius else _solve3(normal, right)
         )
@@ -506,7 +534,7 @@ def _geometric_refinement(
 
 def _solve2(matrix: list[list[float]], right: list[float]) -> tuple[float, float] | None:
     """The solution of the upper-left 2 × 2 block of ``matrix`` against ``right[:2]``."""
-    (a, b, _), (c, d, _) = matrix[0], matrix[1]
+    (a, b), (c, d) = matrix[0][:2], matrix[1][:2]
     determinant = a * d - b * c
     if determinant == 0 or not math.isfinite(determinant):
         return None
@@ -514,9 +542,10 @@ def _solve2(matrix: list[list[float]], right: list[float]) -> tuple[float, float
 
 
 def _solve3(matrix: list[list[float]], right: list[float]) -> tuple[float, float, float] | None:
-    """The solution of a 3 × 3 system by Cramer's rule (``None`` when singular)."""
-    (a, b, c), (d, e, f), (g, h, i) = matrix
-    x, y, z = right
+    """The solution of the upper-left 3 × 3 block of ``matrix`` against ``right[:3]`` by
+    Cramer's rule (``None`` when singular)."""
+    (a, b, c), (d, e, f), (g, h, i) = matrix[0][:3], matrix[1][:3], matrix[2][:3]
+    x, y, z = right[:3]
     minor_a, minor_b, minor_c = e * i - f * h, d * i - f * g, d * h - e * g
     determinant = a * minor_a - b * minor_b + c * minor_c
     if determinant == 0 or not math.isfinite(determinant):
@@ -594,13 +623,16 @@ def fit_arc(points: FloatArray, expected_radius: float | None = None) -> Circle 
         trim /= 2
     rounds = [*coarse, *[TRIM_PX] * FINAL_ROUNDS]
     distance2 = squared_distance @ (-2.0 * a, -2.0 * b, 1.0)
-    if bool(np.all(distance2 >= max(radius - TRIM_PX, 0.0) ** 2 - (a * a + b * b))):
+    if bool((distance2 >= max(radius - TRIM_PX, 0.0) ** 2 - (a * a + b * b)).all()):
         # no point is cut at the finest trim, so none is at any coarser one either: an uncut
         # outline, whose every round would keep every point (the usual case)
         rounds = []
+    moved = False  # whether the circle changed since distance2 was computed
     for round_, trim in enumerate(rounds):
         final = round_ >= len(coarse)
-        distance2 = squared_distance @ (-2.0 * a, -2.0 * b, 1.0)
+        if moved:
+            distance2 = squared_distance @ (-2.0 * a, -2.0 * b, 1.0)
+            moved = False
         candidate = distance2 >= max(radius - trim, 0.0) ** 2 - (a * a + b * b)
         count = int(np.count_nonzero(candidate))
         if count < MIN_ARC_POINTS:
@@ -610,6 +642,7 @@ def fit_arc(points: FloatArray, expected_radius: float | None = None) -> Circle 
                 break  # converged: the same points give the same circle
             continue
         keep, kept = candidate, count
+        moved = True
         if final and fixed:
             assert expected_radius is not None
             centre, radius = _geometric_refinement(
@@ -627,13 +660,15 @@ def fit_arc(points: FloatArray, expected_radius: float | None = None) -> Circle 
     centre, radius = _geometric_refinement(
         local[keep], np.array([a, b]), radius, 2, fixed_radius=fixed
     )
-    if not (np.all(np.isfinite(centre)) and math.isfinite(radius) and radius > 0):
+    if not (math.isfinite(centre[0]) and math.isfinite(centre[1]) and math.isfinite(radius)):
+        return None
+    if not radius > 0:
         return None
     offset = local - centre
     distance = np.sqrt(np.einsum("ij,ij->i", offset, offset))
     keep = distance - radius >= -TRIM_PX
     residual = distance[keep] - radius
-    angles = np.arctan2(offset[keep, 1], offset[keep, 0])
+    angles = np.arctan2(offset[:, 1], offset[:, 0])[keep]
     covered = np.zeros(ARC_BINS, dtype=bool)
     covered[((angles + np.pi) * (ARC_BINS / (2 * np.pi))).astype(int) % ARC_BINS] = True
     centre += origin
@@ -645,7 +680,7 @@ def fit_arc(points: FloatArray, expected_radius: float | None = None) -> Circle 
         cut_fraction=float(1.0 - kept / len(keep)),
         rms=float(np.sqrt(residual @ residual / kept)) if kept else math.nan,
         arc=float(np.count_nonzero(covered)) / ARC_BINS,
-        longest_arc=float(_longest_run(covered.tolist())) / ARC_BINS,
+        longest_arc=float(_longest_run(covered.tobytes())) / ARC_BINS,
     )
 
 
@@ -676,15 +711,11 @@ def _kasa(sums: FloatArray) -> tuple[float, float, float] | None:
     return (a, b, math.sqrt(squared)) if squared > 0 else None
 
 
-def _longest_run(covered: list[bool]) -> int:
-    """:func:`longest_runs` of one row, in plain Python (cheaper than numpy for 36 bins)."""
-    if all(covered):
-        return len(covered)
-    best = run = 0
-    for value in covered + covered:
-        run = run + 1 if value else 0
-        best = max(best, run)
-    return min(best, len(covered))
+def _longest_run(covered: bytes) -> int:
+    """:func:`longest_runs` of one row given as bytes 0/1 (``ndarray.tobytes`` of a boolean
+    row): the longest piece between zeros, twice round, by ``bytes.split`` (a single C call,
+    cheaper than a Python loop or numpy for 36 bins)."""
+    return min(max(map(len, (covered + covered).split(b"\x00"))), len(covered))
 
 
 def longest_runs(covered: BoolArray) -> npt.NDArray[np.int_]:

@@ -12,6 +12,7 @@ Positions are in the base frame (joint 1), metres; angles in radians; pixels in 
 convention. Nothing here reads ground truth or imports mujoco.
 """
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -76,6 +77,25 @@ class Estimate:
     views: Mapping[str, TargetObservation] = field(repr=False)
 
 
+@dataclass(frozen=True, eq=False)
+class _FrameGeometry:
+    """What one camera should see in a frame, from the last estimates (see
+    :meth:`Perception._frame_geometry`).
+
+    Attributes:
+        sphere_radii: each joint sphere's image radius, px (NaN where unknown).
+        sphere_pixels: (4, 2) the joint spheres' centres, px, in :data:`JOINT_SPHERES` order.
+        target_radii: the image radius of the target sphere and of the box's enclosing circle
+            for each target with a track, px, or None for neither.
+        target_pixels: each tracked target's predicted centre, px.
+    """
+
+    sphere_radii: dict[str, float]
+    sphere_pixels: FloatArray
+    target_radii: dict[str, float] | None
+    target_pixels: dict[str, FloatArray]
+
+
 class Perception:
     """The vision pipeline, with the state it carries from frame to frame.
 
@@ -115,10 +135,10 @@ class Perception:
         sphere_pixels: dict[str, dict[str, FloatArray | None]] = {}
         views: dict[str, TargetObservation] = {}
         hidden: list[tuple[str, str]] = []
-        expected = self._expected_pixels(t)
-        for name, camera in self.cameras.items():
-            radii = self._expected_radii_px(camera)
-            regions = self._regions(name, camera, radii, expected.get(name, {}))
+        geometry = self._frame_geometry(t)
+        for name, frame in geometry.items():
+            radii = frame.sphere_radii
+            regions = self._regions(name, frame)
             blobs = find_blobs(images[name], regions=regions)
             spheres = observe_spheres(blobs, radii)
             targets_seen = len(blobs.get("orange", []))
@@ -138,7 +158,7 @@ class Perception:
                 sphere: (obs.centroid if obs.visible else None) for sphere, obs in spheres.items()
             }
             views[name] = classify_targets(
-                blobs.get("orange", []), expected.get(name), self._target_radii_px(camera)
+                blobs.get("orange", []), frame.target_pixels, frame.target_radii
             )
             hidden += [(name, s) for s, obs in spheres.items() if not obs.visible]
             hidden += [
@@ -164,61 +184,72 @@ class Perception:
 
     # -- internals ------------------------------------------------------------------------
 
-    def _regions(
-        self,
-        name: str,
-        camera: CameraModel,
-        sphere_radii: Mapping[str, float],
-        target_pixels: Mapping[str, FloatArray],
-    ) -> list[tuple[int, int, int, int]] | None:
+    def _frame_geometry(self, t: float) -> dict[str, _FrameGeometry]:
+        """What each camera should see at ``t``: the joint spheres at the last estimate, the
+        targets at their tracks' predictions.
+
+        One kinematics pass and one projection per camera for everything a frame needs (the
+        regions of interest, the expected radii, the targets' expected pixels and radii):
+        computed once here instead of again by each use.
+        """
+        positions = self.arm.frame_positions(self._q)
+        points = [positions[name] for name in SPHERE_RADII]
+        radii = list(SPHERE_RADII.values())
+        sized: list[str] = []  # targets with a track: their radius at the last update's position
+        predicted: list[str] = []  # targets with a track: their position predicted for t
+        tracks = (
+            ("sphere", self.sphere_track, TARGET_RADIUS),
+            ("box", self.box_track, BOX_HALF_DIAGONAL),
+        )
+        for obj, track, radius in tracks:
+            if track.t is not None:
+                points.append(track.predict(track.t))
+                radii.append(radius)
+                sized.append(obj)
+        for obj, track, _ in tracks:
+            if track.initialised:
+                points.append(track.predict(t))
+                radii.append(math.nan)  # a position only: no radius wanted
+                predicted.append(obj)
+        xyz, sizes = np.array(points), np.array(radii)
+        spheres, targets = len(SPHERE_RADII), len(SPHERE_RADII) + len(sized)
+        geometry = {}
+        for name, camera in self.cameras.items():
+            local = xyz @ camera.R.T + camera.t
+            depth = local[:, 2]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                # a sphere's image radius, as long as the camera is outside it
+                image_radii = np.where(depth > sizes, camera.K[1, 1] * sizes / depth, np.nan)
+                pixels = (local @ camera.K.T)[:, :2] / depth[:, None]
+            pixels = np.where(depth[:, None] > 0, pixels, np.nan)  # behind the camera: no image
+            target_radii = image_radii[spheres:targets].tolist()
+            geometry[name] = _FrameGeometry(
+                sphere_radii=dict(zip(SPHERE_RADII, image_radii[:spheres].tolist(), strict=True)),
+                sphere_pixels=pixels[:spheres],
+                target_radii=dict(zip(sized, target_radii, strict=True)) or None,
+                target_pixels=dict(zip(predicted, pixels[targets:], strict=True)),
+            )
+        return geometry
+
+    def _regions(self, name: str, frame: _FrameGeometry) -> list[tuple[int, int, int, int]] | None:
         """Rectangles around every predicted blob, or None for the whole frame.
 
         The whole frame is searched until both targets have a track (the first frames).
         """
+        target_pixels = frame.target_pixels
         if name not in self._frames_since_full or len(target_pixels) < 2:
             return None
-        centres = camera.project(np.array(list(self.arm.frame_positions(self._q).values())[:4]))
-        circles = list(zip(centres, sphere_radii.values(), strict=True))
-        target_radii = self._target_radii_px(camera) or {}
+        circles = list(zip(frame.sphere_pixels, frame.sphere_radii.values(), strict=True))
+        target_radii = frame.target_radii or {}
         circles += [(target_pixels[o], target_radii.get(o, 20.0)) for o in ("sphere", "box")]
         regions = []
         for centre, radius in circles:
-            if not (np.all(np.isfinite(centre)) and np.isfinite(radius)):
+            if not (np.all(np.isfinite(centre)) and math.isfinite(radius)):
                 return None
             half = 1.5 * radius + ROI_MARGIN_PX
             x0, y0 = int(centre[0] - half), int(centre[1] - half)
             regions.append((x0, y0, int(2 * half) + 1, int(2 * half) + 1))
         return regions
-
-    def _expected_radii_px(self, camera: CameraModel) -> dict[str, float]:
-        """Image radius of each joint sphere at its last estimated position, px."""
-        positions = self.arm.frame_positions(self._q)
-        return {
-            name: _image_radius(camera, positions[name], radius)
-            for name, radius in SPHERE_RADII.items()
-        }
-
-    def _target_radii_px(self, camera: CameraModel) -> dict[str, float] | None:
-        """Image radius of the target sphere and of the box's enclosing circle, px."""
-        radii = {}
-        for obj, track, radius in (
-            ("sphere", self.sphere_track, TARGET_RADIUS),
-            ("box", self.box_track, BOX_HALF_DIAGONAL),
-        ):
-            if track.t is not None:
-                radii[obj] = _image_radius(camera, track.predict(track.t), radius)
-        return radii or None
-
-    def _expected_pixels(self, t: float) -> dict[str, dict[str, FloatArray]]:
-        """Where each camera should see the targets at ``t``, from the tracks' predictions."""
-        expected: dict[str, dict[str, FloatArray]] = {}
-        for name, camera in self.cameras.items():
-            pixels = {}
-            for obj, track in (("sphere", self.sphere_track), ("box", self.box_track)):
-                if track.initialised:
-                    pixels[obj] = camera.project(track.predict(t))
-            expected[name] = pixels
-        return expected
 
     def _triangulate(self, views: Mapping[str, TargetObservation], obj: str) -> FloatArray | None:
         seen = [(self.cameras[name], _centre(view, obj)) for name, view in views.items()]
@@ -251,14 +282,24 @@ class Perception:
         """The report's orthographic fusion of every joint sphere seen in the first two views."""
         first, second = list(self.cameras)[:2]
         origin1, origin2 = pixels[first]["yellow"], pixels[second]["yellow"]
-        fused: dict[str, FloatArray | None] = {}
-        for name in JOINT_SPHERES:
-            a, b = pixels[first][name], pixels[second][name]
-            fused[name] = (
-                None
-                if a is None or b is None or origin1 is None or origin2 is None
-                else orthographic_fusion(a, b, origin1, origin2)
+        fused: dict[str, FloatArray | None] = dict.fromkeys(JOINT_SPHERES)
+        if origin1 is None or origin2 is None:
+            return fused
+        seen = [
+            name
+            for name in JOINT_SPHERES
+            if pixels[first][name] is not None and pixels[second][name] is not None
+        ]
+        if seen:
+            # one call for every sphere seen: the fusion is elementwise, so batching the spheres
+            # changes nothing but the number of times the inputs are checked
+            points = orthographic_fusion(
+                np.array([pixels[first][name] for name in seen]),
+                np.array([pixels[second][name] for name in seen]),
+                origin1,
+                origin2,
             )
+            fused.update(zip(seen, points, strict=True))
         return fused
 
 
@@ -266,9 +307,3 @@ def _centre(view: TargetObservation, obj: str) -> FloatArray | None:
     """The image of the target's centre in one view, px, or None where it was not seen."""
     centre: FloatArray | None = view.sphere_centre if obj == "sphere" else view.box_centre
     return centre
-
-
-def _image_radius(camera: CameraModel, centre: FloatArray, radius: float) -> float:
-    """Radius in pixels of the image of a sphere of ``radius`` (m) centred at ``centre``."""
-    depth = float(camera.to_camera(centre)[2])
-    return float(camera.K[1, 1] * radius / depth) if depth > radius else float("nan")

@@ -308,11 +308,17 @@ def _require_in_front(views: _Views, point: FloatArray, what: str) -> None:
 
 def _cost(views: _Views, point: FloatArray) -> float:
     """The sum of squared reprojection errors of ``point``, px² (inf if behind a camera)."""
+    return _projected_cost(views, point)[0]
+
+
+def _projected_cost(views: _Views, point: FloatArray) -> tuple[float, FloatArray]:
+    """:func:`_cost` and the homogeneous images ``h`` (V, 3) it came from, so that an accepted
+    step's images serve the next Gauss–Newton iteration instead of being projected again."""
     h = views.projections[:, :, :3] @ point + views.projections[:, :, 3]
     if (h[:, 2] <= 0).any():
-        return math.inf
+        return math.inf, h
     residual = (h[:, :2] / h[:, 2:] - views.pixels).ravel()
-    return float(residual @ residual)
+    return float(residual @ residual), h
 
 
 def _refine(views: _Views, start: FloatArray, iterations: int) -> tuple[FloatArray, float]:
@@ -320,14 +326,9 @@ def _refine(views: _Views, start: FloatArray, iterations: int) -> tuple[FloatArr
     _require_in_front(views, start, "initial")
     point = start.astype(np.float64, copy=True)
     projections = views.projections
-    rotation, translation, third = (
-        projections[:, :, :3],
-        projections[:, :, 3],
-        projections[:, 2:3, :3],
-    )
-    cost = _cost(views, point)
+    rotation, third = projections[:, :, :3], projections[:, 2:3, :3]
+    cost, h = _projected_cost(views, point)
     for _ in range(iterations):
-        h = rotation @ point + translation
         image = h[:, :2] / h[:, 2:]
         residual = (image - views.pixels).ravel()
         # ∂π/∂X = (P[:2, :3] − π P[2, :3]) / h₃, one (2, 3) block per view
@@ -341,19 +342,19 @@ def _refine(views: _Views, start: FloatArray, iterations: int) -> tuple[FloatArr
         small = math.sqrt(float(step @ step)) <= _STEP_TOLERANCE * (
             1.0 + math.sqrt(float(point @ point))
         )
-        trial_cost = _cost(views, point + step)
+        trial_cost, trial_h = _projected_cost(views, point + step)
         if trial_cost > cost:
             if small:
                 break  # at the minimum the cost only changes by rounding: keep the point
             for _ in range(4):
                 step *= 0.5
-                trial_cost = _cost(views, point + step)
+                trial_cost, trial_h = _projected_cost(views, point + step)
                 if trial_cost <= cost:
                     break
             else:
                 break  # no step lowers the error: already at the (numerical) minimum
         point += step
-        cost = trial_cost
+        cost, h = trial_cost, trial_h
         if small:
             break
     return point, cost
