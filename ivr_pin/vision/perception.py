@@ -165,7 +165,14 @@ class Perception:
                 (name, obj) for obj in ("sphere", "box") if _centre(views[name], obj) is None
             ]
 
-        fit = self.joint_state.update(sphere_pixels)
+        # yellow sits on the base and never moves: it says nothing about q, and the base
+        # hides part of it, so its centre is the least precise (it still anchors the baseline)
+        fit = self.joint_state.update(
+            {
+                name: {s: px for s, px in seen.items() if s != "yellow"}
+                for name, seen in sphere_pixels.items()
+            }
+        )
         self._q = fit.q
         sphere = self.sphere_track.update(t, self._triangulate(views, "sphere"))
         box = self.box_track.update(t, self._triangulate(views, "box"))
