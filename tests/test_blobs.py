@@ -23,6 +23,7 @@ from ivr_pin.vision.blobs import (
     observe_spheres,
     sphere_centre,
 )
+from segmentation import geom_ids, object_geoms
 
 Image = npt.NDArray[np.uint8]
 RGB = {
@@ -392,41 +393,6 @@ def segmenter() -> Iterator[tuple[World, mujoco.Renderer]]:
             renderer.close()
 
 
-def sphere_geoms(model: mujoco.MjModel) -> dict[str, int]:
-    """The visible geom of each joint sphere."""
-    geoms = {}
-    for name in JOINT_SPHERES:
-        body = model.body("arm/" + name).id
-        (geom,) = [
-            g
-            for g in range(model.ngeom)
-            if model.geom_bodyid[g] == body and model.geom_group[g] < 3
-        ]
-        geoms[name] = geom
-    return geoms
-
-
-def geom_ids(
-    renderer: mujoco.Renderer, world: World, camera: str, only: int | None = None
-) -> npt.NDArray[np.int32]:
-    """The geom seen at every pixel (-1: none); with ``only``, that geom drawn alone."""
-    option = mujoco.MjvOption()
-    saved = world.model.geom_group.copy()
-    if only is not None:
-        world.model.geom_group[:] = 5
-        world.model.geom_group[only] = 0
-        option.geomgroup[:] = [1, 0, 0, 0, 0, 0]
-    try:
-        renderer.update_scene(world.data, camera=camera, scene_option=option)
-        ids = renderer.render()
-    finally:
-        world.model.geom_group[:] = saved
-    geoms: npt.NDArray[np.int32] = np.where(
-        ids[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM), ids[..., 0], -1
-    ).astype(np.int32)
-    return geoms
-
-
 def test_rendered_joint_spheres_are_found_at_their_projected_centres(
     segmenter: tuple[World, mujoco.Renderer], rng: np.random.Generator
 ) -> None:
@@ -437,7 +403,7 @@ def test_rendered_joint_spheres_are_found_at_their_projected_centres(
     yellow sphere is always half inside the base: it is checked at its expected radius.
     """
     world, renderer = segmenter
-    geoms = sphere_geoms(world.model)
+    geoms = {n: g for n, g in object_geoms(world.model).items() if n in JOINT_SPHERES}
     times = [0.0, 20.0, 40.0, *rng.uniform(0, 40, 7)]  # darkest, brightest, darkest again
     errors: dict[str, list[float]] = {name: [] for name in JOINT_SPHERES}
     for t in times:

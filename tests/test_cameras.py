@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from ivr_pin.camera import CameraModel
-from ivr_pin.sim import JOINT_SPHERES, World
+from ivr_pin.sim import World
+from segmentation import geom_ids, object_geoms
 
 # OpenCV hue (0..180) of each colour, for the colour-threshold check of the RGB images
 HUES = {"yellow": 30, "blue": 120, "green": 60, "red": 0, "sphere": 15, "box": 15}
@@ -53,40 +54,6 @@ def test_projection_of_points_behind_a_camera_is_nan(world: World) -> None:
     assert np.all(np.isfinite(pixels[0])) and np.all(np.isnan(pixels[1]))
 
 
-def object_geoms(model: mujoco.MjModel) -> dict[str, int]:
-    """The visible geom of each joint sphere and of both targets."""
-    geoms = {}
-    for name in JOINT_SPHERES:
-        body = model.body("arm/" + name).id
-        (visual,) = [
-            g
-            for g in range(model.ngeom)
-            if model.geom_bodyid[g] == body and model.geom_group[g] < 3
-        ]
-        geoms[name] = visual
-    geoms["sphere"] = model.geom("sphere").id
-    geoms["box"] = model.geom("box").id
-    return geoms
-
-
-def segmentation(
-    renderer: mujoco.Renderer, world: World, camera: str, only: int | None = None
-) -> np.ndarray:
-    """Geom id of every pixel (-1: background); with ``only``, that geom alone is drawn."""
-    option = mujoco.MjvOption()
-    saved = world.model.geom_group.copy()
-    if only is not None:
-        world.model.geom_group[:] = 5
-        world.model.geom_group[only] = 0
-        option.geomgroup[:] = [1, 0, 0, 0, 0, 0]
-    try:
-        renderer.update_scene(world.data, camera=camera, scene_option=option)
-        ids = renderer.render()
-    finally:
-        world.model.geom_group[:] = saved
-    return np.where(ids[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM), ids[..., 0], -1)
-
-
 def centroid(mask: np.ndarray) -> np.ndarray:
     moments = cv2.moments(mask.astype(np.uint8), binaryImage=True)
     return np.array([moments["m10"] / moments["m00"], moments["m01"] / moments["m00"]])
@@ -113,9 +80,9 @@ def test_rendered_blobs_are_where_the_camera_models_project_them(
             centres = {**truth.joint_spheres, "sphere": truth.sphere, "box": truth.box}
             images = world.render()
             for name, camera in world.camera_models().items():
-                visible = segmentation(renderer, world, name)
+                visible = geom_ids(renderer, world, name)
                 for obj, geom in geoms.items():
-                    alone = segmentation(renderer, world, name, only=geom) == geom
+                    alone = geom_ids(renderer, world, name, only=geom) == geom
                     seen = visible == geom
                     touches_border = alone[[0, -1]].any() or alone[:, [0, -1]].any()
                     # the links leaving a sphere hide a thin rim of it: up to 3 % is not occlusion
