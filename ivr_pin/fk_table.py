@@ -4,7 +4,7 @@ and the end effector estimated from the two camera images of the simulated world
 import json
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -91,8 +91,7 @@ def compute_fk_table(
         return rows
     estimates = estimate_end_effector_from_images(model, [row.q for row in rows])
     return [
-        FkTableRow(row.label, row.q, row.analytic, row.pinocchio, row.report_fk, row.note, estimate)
-        for row, estimate in zip(rows, estimates, strict=True)
+        replace(row, from_images=estimate) for row, estimate in zip(rows, estimates, strict=True)
     ]
 
 

@@ -24,6 +24,7 @@ from ivr_pin.vision.blobs import (
     sphere_centre,
 )
 from segmentation import geom_ids, object_geoms
+from shapes import box_mask, disc_mask
 
 Image = npt.NDArray[np.uint8]
 RGB = {
@@ -60,28 +61,6 @@ def paint(
     span = max(float(np.ptp(along)), 1.0)
     shade = low + (high - low) * (along - along.min()) / span
     canvas[v, u] = 255 * shade[:, None] * np.array(RGB[colour])
-
-
-def disc_mask(
-    shape: tuple[int, int], centre: npt.ArrayLike, radius: float
-) -> npt.NDArray[np.bool_]:
-    yy, xx = np.mgrid[: shape[0], : shape[1]]
-    cx, cy = np.asarray(centre, dtype=float)
-    inside: npt.NDArray[np.bool_] = (xx - cx) ** 2 + (yy - cy) ** 2 <= radius**2
-    return inside
-
-
-def box_mask(
-    shape: tuple[int, int], centre: npt.ArrayLike, size: tuple[float, float], angle: float
-) -> npt.NDArray[np.bool_]:
-    """A w × h rectangle turned by ``angle`` degrees, rasterised by pixel centres."""
-    yy, xx = np.mgrid[: shape[0], : shape[1]]
-    cx, cy = np.asarray(centre, dtype=float)
-    c, s = np.cos(np.radians(angle)), np.sin(np.radians(angle))
-    along = (xx - cx) * c + (yy - cy) * s
-    across = -(xx - cx) * s + (yy - cy) * c
-    inside: npt.NDArray[np.bool_] = (np.abs(along) <= size[0] / 2) & (np.abs(across) <= size[1] / 2)
-    return inside
 
 
 def finish(canvas: npt.NDArray[np.float64], rng: np.random.Generator, noise: float = 3.0) -> Image:

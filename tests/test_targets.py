@@ -20,6 +20,7 @@ from ivr_pin.vision.targets import (
     split_merged,
     target_shape,
 )
+from shapes import box_mask, disc_mask
 
 Image = npt.NDArray[np.uint8]
 ORANGE = np.array([1.0, 0.5, 0.0])
@@ -31,21 +32,11 @@ def canvas(level: float = 0.5) -> npt.NDArray[np.float64]:
 
 
 def disc(centre: npt.ArrayLike, radius: float) -> npt.NDArray[np.bool_]:
-    yy, xx = np.mgrid[: SHAPE[0], : SHAPE[1]]
-    cx, cy = np.asarray(centre, dtype=float)
-    inside: npt.NDArray[np.bool_] = (xx - cx) ** 2 + (yy - cy) ** 2 <= radius**2
-    return inside
+    return disc_mask(SHAPE, centre, radius)
 
 
 def box(centre: npt.ArrayLike, size: tuple[float, float], angle: float) -> npt.NDArray[np.bool_]:
-    """A w × h rectangle turned by ``angle`` degrees (as cv2.boxPoints turns one)."""
-    yy, xx = np.mgrid[: SHAPE[0], : SHAPE[1]]
-    cx, cy = np.asarray(centre, dtype=float)
-    c, s = math.cos(math.radians(angle)), math.sin(math.radians(angle))
-    along = (xx - cx) * c + (yy - cy) * s
-    across = -(xx - cx) * s + (yy - cy) * c
-    inside: npt.NDArray[np.bool_] = (np.abs(along) <= size[0] / 2) & (np.abs(across) <= size[1] / 2)
-    return inside
+    return box_mask(SHAPE, centre, size, angle)
 
 
 def link(start: npt.ArrayLike, angle: float, width: float) -> npt.NDArray[np.bool_]:
