@@ -7,6 +7,7 @@ projections of the true centres, with occlusion decided from a segmentation rend
 
 from collections.abc import Iterator
 
+import cv2
 import mujoco
 import numpy as np
 import numpy.typing as npt
@@ -15,10 +16,18 @@ import pytest
 from ivr_pin.errors import InputError
 from ivr_pin.sim import JOINT_SPHERES, World
 from ivr_pin.vision.blobs import (
+    ARC_BINS,
     BLOB_COLOURS,
+    FINAL_ROUNDS,
+    MIN_ARC_POINTS,
+    TRIM_PX,
     Blob,
+    Circle,
+    _hsv,
+    blob_edges,
     edge_points,
     find_blobs,
+    fit_arc,
     fit_sphere_circle,
     observe_spheres,
     sphere_centre,
@@ -334,6 +343,128 @@ def test_a_cut_sphere_is_centred_by_its_outline(rng: np.random.Generator) -> Non
     assert np.median(moments) > 1.0  # the centroid is far off: the test is not vacuous
     assert np.median(free) < 0.3 and max(free) < 1.5
     assert np.median(fixed) < 0.15 and max(fixed) < 0.4
+
+
+def cut_blob_scene(rng: np.random.Generator) -> Image:
+    """Discs and turned boxes of every colour, cut by black links, noisy: outlines of any kind."""
+    shape = (160, 200)
+    canvas = background(*shape)
+    yy, xx = np.mgrid[: shape[0], : shape[1]]
+    for k in range(8):
+        colour = BLOB_COLOURS[k % len(BLOB_COLOURS)]
+        centre = rng.uniform((20, 20), (180, 140))
+        if k % 2:
+            mask = box_mask(shape, centre, tuple(rng.uniform(6, 30, 2)), rng.uniform(0, 180))
+        else:
+            mask = disc_mask(shape, centre, rng.uniform(3, 20))
+        paint(canvas, mask, colour)
+    for _ in range(3):
+        angle = rng.uniform(0, np.pi)
+        offset = (xx - 100) * np.cos(angle) + (yy - 80) * np.sin(angle) - rng.uniform(-60, 60)
+        canvas[np.abs(offset) < rng.uniform(0.8, 3.0)] = 0.0
+    return finish(canvas, rng)
+
+
+def test_kept_edge_points_are_those_of_the_outline(rng: np.random.Generator) -> None:
+    """Segmentation reads a blob's edge points off its mask: the same as from its outline."""
+    blobs = 0
+    for _ in range(25):
+        image = cut_blob_scene(rng)
+        for regions in (None, [(0, 0, 200, 160)], [(10, 10, 90, 70), (95, 60, 100, 90)]):
+            for found in find_blobs(image, regions=regions).values():
+                for blob in found:
+                    assert blob.edges is not None
+                    assert np.array_equal(blob.edges, edge_points(blob.contour))
+                    blobs += 1
+    assert blobs > 300
+
+
+def test_narrow_rectangles_convert_to_hsv_like_the_whole_image(rng: np.random.Generator) -> None:
+    """A rectangle narrower than OpenCV's vector width is converted over a wider one."""
+    for width in (1, 5, 63, 64, 200):
+        image = rng.integers(0, 256, (30, width, 3), dtype=np.uint8)
+        whole = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
+        for _ in range(40):
+            x = int(rng.integers(0, width))
+            y = int(rng.integers(0, 30))
+            rectangle = (x, y, int(rng.integers(1, width - x + 1)), int(rng.integers(1, 31 - y)))
+            expected = whole[y : y + rectangle[3], x : x + rectangle[2]]
+            assert np.array_equal(_hsv(image, rectangle), expected), rectangle
+
+
+def reference_arc_fit(points: npt.NDArray[np.float64], expected_radius: float | None) -> Circle:
+    """:func:`fit_arc` written plainly (2-D arithmetic, least squares by numpy): what the fast
+    version (complex numbers, sums, skipped repeats) must agree with."""
+
+    def kasa(p: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float64], float]:
+        design = np.column_stack([2 * p, np.ones(len(p))])
+        (a, b, c), *_ = np.linalg.lstsq(design, (p * p).sum(axis=1), rcond=None)
+        return np.array([a, b]), float(np.sqrt(c + a * a + b * b))
+
+    def refine(
+        p: npt.NDArray[np.float64], centre: npt.NDArray[np.float64], radius: float
+    ) -> tuple[npt.NDArray[np.float64], float]:
+        for _ in range(2):
+            offset = p - centre
+            distance = np.linalg.norm(offset, axis=1)
+            unit = offset / distance[:, None]
+            design = unit if expected_radius else np.column_stack([unit, np.ones(len(p))])
+            step, *_ = np.linalg.lstsq(design, distance - radius, rcond=None)
+            centre = centre + step[:2]
+            radius = radius if expected_radius else radius + step[2]
+            if step @ step < 1e-6:
+                break
+        return centre, radius
+
+    centre, radius = kasa(points)
+    keep = np.ones(len(points), dtype=bool)
+    trims, trim = [], radius / 2
+    while trim > TRIM_PX:
+        trims.append(trim)
+        trim /= 2
+    rounds = [*trims, *[TRIM_PX] * FINAL_ROUNDS]
+    for index, trim in enumerate(rounds):
+        final = index >= len(trims)
+        candidate = np.linalg.norm(points - centre, axis=1) >= max(radius - trim, 0.0)
+        if candidate.sum() < MIN_ARC_POINTS:
+            break
+        if np.array_equal(candidate, keep):
+            if final:
+                break
+            continue
+        keep = candidate
+        if final and expected_radius:
+            centre, radius = refine(points[keep], centre, expected_radius)
+        else:
+            centre, radius = kasa(points[keep])
+    centre, radius = refine(points[keep], centre, expected_radius or radius)
+    distance = np.linalg.norm(points - centre, axis=1)
+    kept = distance - radius >= -TRIM_PX
+    angles = np.arctan2(*(points[kept] - centre).T[::-1])
+    bins = np.unique(((angles + np.pi) * ARC_BINS / (2 * np.pi)).astype(int) % ARC_BINS)
+    return Circle(centre, radius, 1 - kept.mean(), 0.0, len(bins) / ARC_BINS, 0.0)
+
+
+def test_the_fast_arc_fit_is_the_plain_one(rng: np.random.Generator) -> None:
+    """Over the outlines of cut discs, boxes and slivers, with and without a radius."""
+    fits = 0
+    for _ in range(25):
+        for found in find_blobs(cut_blob_scene(rng)).values():
+            for blob in found:
+                edges = blob_edges(blob)
+                if len(edges) < MIN_ARC_POINTS:
+                    continue
+                for expected in (None, blob.radius * rng.uniform(0.9, 1.2)):
+                    fast = fit_arc(edges, expected)
+                    if fast is None:
+                        continue
+                    plain = reference_arc_fit(edges, expected)
+                    assert np.abs(fast.centre - plain.centre).max() < 1e-3, (fast, plain)
+                    assert abs(fast.radius - plain.radius) < 1e-3
+                    assert abs(fast.cut_fraction - plain.cut_fraction) <= 2 / len(edges)
+                    assert abs(fast.arc - plain.arc) <= 1 / ARC_BINS + 1e-9  # a bin edge
+                    fits += 1
+    assert fits > 300
 
 
 def test_observe_spheres_picks_the_largest_and_judges_visibility(rng: np.random.Generator) -> None:

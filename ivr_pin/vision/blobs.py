@@ -41,6 +41,7 @@ better than the centroid even for a whole sphere and the only usable centre for 
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import cv2
 import numpy as np
@@ -51,6 +52,7 @@ from ivr_pin.joint_vectors import FloatArray
 
 IntArray = npt.NDArray[np.int32]
 BoolArray = npt.NDArray[np.bool_]
+ComplexArray = npt.NDArray[np.complex128]
 
 BLOB_COLOURS = ("yellow", "blue", "green", "red", "orange")
 JOINT_SPHERE_COLOURS = ("yellow", "blue", "green", "red")
@@ -82,6 +84,7 @@ _PAD = 2  # px around a region: room for the 3 × 3 morphology
 _MARGIN = 4  # px every region keeps from the edge of a searched rectangle (> _PAD)
 _ROW_STEP = 3  # the coarse search looks at every third row
 _MANY_RECTANGLES = 64  # more than this many are merged by drawing them
+_FAST_WIDTH = 64  # px: OpenCV converts rows at least this wide to HSV with vector code
 _LOWER = np.array([0, MIN_SATURATION, MIN_VALUE], dtype=np.uint8)
 _UPPER = np.array([255, 255, 255], dtype=np.uint8)
 
@@ -129,16 +132,28 @@ class Blob:
         edges: the contour's :func:`edge_points` (read-only), kept from segmentation so that
             every later circle fit reuses them; ``None`` when built without them (see
             :func:`blob_edges`).
+
+    ``circle_fill`` and ``radius`` are computed when first read (most blobs, the joint
+    spheres', never need them: their centres come from :func:`fit_sphere_circle`).
     """
 
     colour: str
     centroid: FloatArray
     area: float
     bbox: tuple[int, int, int, int]
-    circle_fill: float
-    radius: float
     contour: IntArray
     edges: FloatArray | None = field(default=None, repr=False)
+
+    @cached_property
+    def circle_fill(self) -> float:
+        """``area / (π r²)``, r the minimum enclosing circle's radius of the edge points."""
+        (_, _), enclosing = cv2.minEnclosingCircle(blob_edges(self).astype(np.float32))
+        return float(self.area / (np.pi * max(enclosing, 0.5) ** 2))
+
+    @cached_property
+    def radius(self) -> float:
+        """Of Kåsa's circle through all the edge points, px (:func:`fit_circle`)."""
+        return fit_circle(blob_edges(self))[1]
 
 
 @dataclass(frozen=True)
@@ -286,7 +301,7 @@ def _coloured_regions(
     height, width = rgb.shape[:2]
     x0, y0, w0, h0 = rectangle
     while True:
-        hsv = np.asarray(cv2.cvtColor(rgb[y0 : y0 + h0, x0 : x0 + w0], cv2.COLOR_RGB2HSV), np.uint8)
+        hsv = _hsv(rgb, (x0, y0, w0, h0))
         coloured = cv2.inRange(hsv, _LOWER, _UPPER)
         found, _ = cv2.findContours(coloured, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
         outlines: list[IntArray] = [np.asarray(outline, dtype=np.int32) for outline in found]
@@ -304,6 +319,24 @@ def _coloured_regions(
             break
         x0, y0, w0, h0 = wider
     return hsv, outlines, (x0, y0)
+
+
+def _hsv(rgb: npt.NDArray[np.uint8], rectangle: tuple[int, int, int, int]) -> npt.NDArray[np.uint8]:
+    """OpenCV's HSV of the rectangle (x, y, w, h) of an RGB image (a view of a wider result).
+
+    Rows narrower than :data:`_FAST_WIDTH` px take OpenCV's scalar conversion, 3–5 times
+    slower per call than its vector one (measured: 12–17 µs for 30–62 px wide rectangles of
+    40 rows, 2.6–5 µs at 64 px or more), so a narrow rectangle is converted over a wider one
+    and cut out of it: every pixel converts alone, so its values are the same.
+    """
+    x, y, w, h = rectangle
+    width = rgb.shape[1]
+    if w >= _FAST_WIDTH or w >= width:
+        return np.asarray(cv2.cvtColor(rgb[y : y + h, x : x + w], cv2.COLOR_RGB2HSV), np.uint8)
+    wide = min(_FAST_WIDTH, width)
+    left = min(max(x - (wide - w) // 2, 0), width - wide)
+    hsv = np.asarray(cv2.cvtColor(rgb[y : y + h, left : left + wide], cv2.COLOR_RGB2HSV), np.uint8)
+    return hsv[:, x - left : x - left + w]
 
 
 def _clipped(
@@ -354,7 +387,7 @@ def _region_blobs(
                 outline = outlines[0]
                 x, y, w, h = cv2.boundingRect(outline)
                 centroid = np.array([moments["m10"], moments["m01"]]) / area + (ox, oy)
-                _add_blob(found, colour, centroid, area, (x, y, w, h), outline)
+                _add_blob(found, colour, centroid, area, (x, y, w, h), outline, (mask, ox, oy))
             continue
         n, components, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
         for i in range(1, n):
@@ -381,11 +414,26 @@ def _add_blob(
     area: int,
     bbox: tuple[int, int, int, int],
     outline: IntArray,
+    mask: tuple[npt.NDArray[np.uint8], int, int] | None = None,
 ) -> None:
-    """Add the blob to ``found`` unless it is there already (reached from a second rectangle)."""
+    """Add the blob to ``found`` unless it is there already (reached from a second rectangle).
+
+    ``mask``: the blob's pixels (1) and nothing else within its bounding box, as an array with
+    its top-left pixel's (u, v): its edge points are then read off it (:func:`_crack_midpoints`)
+    instead of drawing the outline again, the same points (for a region without holes, filling
+    its outline gives back its pixels).
+    """
     key = (colour, bbox, float(area))
-    if key not in found:
-        found[key] = _blob(colour, centroid, area, bbox, outline.reshape(-1, 2).astype(np.int32))
+    if key in found:
+        return
+    edges = None
+    if mask is not None:
+        pixels, mx, my = mask
+        x, y, w, h = bbox
+        inside = np.zeros((h + 2, w + 2), dtype=np.uint8)
+        inside[1:-1, 1:-1] = pixels[y - my : y - my + h, x - mx : x - mx + w]
+        edges = _crack_midpoints(inside, x, y)
+    found[key] = _blob(colour, centroid, area, bbox, outline.reshape(-1, 2).astype(np.int32), edges)
 
 
 def _blob(
@@ -394,23 +442,18 @@ def _blob(
     area: float,
     bbox: tuple[int, int, int, int],
     contour: IntArray,
+    edges: FloatArray | None = None,
 ) -> Blob:
-    edges = edge_points(contour)
-    (_, _), enclosing = cv2.minEnclosingCircle(edges.astype(np.float32))
-    _, radius = fit_circle(edges)
+    """A read-only :class:`Blob`; ``edges`` (the contour's :func:`edge_points`) made if not
+    given."""
+    if edges is None:
+        edges = edge_points(contour)
     contour.flags.writeable = False
     edges.flags.writeable = False
     centre = np.asarray(centroid, dtype=np.float64)
     centre.flags.writeable = False
     return Blob(
-        colour=colour,
-        centroid=centre,
-        area=float(area),
-        bbox=bbox,
-        circle_fill=float(area / (np.pi * max(enclosing, 0.5) ** 2)),
-        radius=radius,
-        contour=contour,
-        edges=edges,
+        colour=colour, centroid=centre, area=float(area), bbox=bbox, contour=contour, edges=edges
     )
 
 
@@ -440,6 +483,12 @@ def edge_points(contour: IntArray) -> FloatArray:
     x, y, w, h = cv2.boundingRect(points)
     inside = np.zeros((h + 2, w + 2), dtype=np.uint8)
     cv2.drawContours(inside, [points], 0, 1, thickness=cv2.FILLED, offset=(1 - x, 1 - y))
+    return _crack_midpoints(inside, x, y)
+
+
+def _crack_midpoints(inside: npt.NDArray[np.uint8], x: int, y: int) -> FloatArray:
+    """:func:`edge_points` of a filled region: ``inside`` (h + 2, w + 2) holds the region's
+    pixels (non-zero) with a border of zeros around it, its pixel (1, 1) at (x, y) px."""
     # a crack lies between horizontal (vertical) neighbours of which one is inside: at u + ½
     # (v + ½) of the left (upper) one; the filled outline has no holes, so these are its edge
     across_v, across_u = np.nonzero(inside[:, :-1] != inside[:, 1:])
@@ -492,9 +541,13 @@ def fit_circle(points: FloatArray) -> tuple[FloatArray, float]:
 
 
 def _geometric_refinement(
-    points: FloatArray, centre: FloatArray, radius: float, steps: int, fixed_radius: bool = False
-) -> tuple[FloatArray, float]:
-    r"""Gauss–Newton on :math:`\sum_i (\lVert p_i - c \rVert - r)^2` (over c alone if fixed).
+    points: ComplexArray, centre: complex, radius: float, steps: int, fixed_radius: bool = False
+) -> tuple[complex, float, bool]:
+    r"""Gauss–Newton on :math:`\sum_i (\lvert p_i - c \rvert - r)^2` (over c alone if fixed).
+
+    Points and centre are complex, :math:`u + i v` px: the offsets, their lengths and their
+    directions are then one numpy call each on a 1-D array, which for the hundred-odd edge
+    points of a blob costs less than the (M, 2) arithmetic (the calls, not the flops, dominate).
 
     With :math:`u_i` the unit vector from c to :math:`p_i` and :math:`e_i` the residual, the
     step :math:`(\delta c, \delta r)` solves
@@ -503,19 +556,22 @@ def _geometric_refinement(
     \begin{pmatrix} \sum u_i e_i \\ \sum e_i \end{pmatrix}` (the upper-left block alone
     when the radius is fixed). The 3 × 3 (2 × 2) system is solved by Cramer's rule in scalars:
     a LAPACK call costs more than the arithmetic here.
+
+    Returns:
+        The centre, the radius, and whether the last step was shorter than 1e-3 px (so that
+        another round would move the circle by far less than that: it has converged).
     """
-    cu, cv = float(centre[0]), float(centre[1])
+    cu, cv = centre.real, centre.imag
     # columns: the unit vectors, 1, and the residuals; one product gives both the normal
     # matrix (the first three columns) and the right-hand side (the fourth)
     design = np.empty((len(points), 4))
     design[:, 2] = 1.0
-    offset = np.empty_like(points)
-    distance = np.empty(len(points))
+    unit = design[:, :2].view(np.complex128)[:, 0]  # the first two columns as u + i v
     for _ in range(steps):
-        np.subtract(points, (cu, cv), out=offset)
-        np.sqrt(np.einsum("ij,ij->i", offset, offset), out=distance)
+        offset = points - complex(cu, cv)
+        distance = np.abs(offset)
         np.maximum(distance, 1e-9, out=distance)
-        np.divide(offset, distance[:, None], out=design[:, :2])
+        np.divide(offset, distance, out=unit)
         np.subtract(distance, radius, out=design[:, 3])
         normal = (design.T @ design).tolist()
         right = normal[3]
@@ -528,8 +584,8 @@ def _geometric_refinement(
         if not fixed_radius:
             radius = float(radius + step[2])
         if sum(s * s for s in step) < 1e-6:
-            break
-    return np.array([cu, cv]), radius
+            return complex(cu, cv), radius, True
+    return complex(cu, cv), radius, False
 
 
 def _solve2(matrix: list[list[float]], right: list[float]) -> tuple[float, float] | None:
@@ -587,115 +643,122 @@ def fit_sphere_circle(blob: Blob, expected_radius: float | None = None) -> Circl
 def fit_arc(points: FloatArray, expected_radius: float | None = None) -> Circle | None:
     r""":func:`fit_sphere_circle` on given edge points (M, 2), px: the trimmed circle fit.
 
-    Speed: every round's Kåsa fit comes from nine sums over the kept points, one product of
-    the kept mask with a table of monomials made once (:func:`_kasa`), and every round's
-    trimming test from one product too (:math:`\lVert p - c\rVert^2 = z - 2 a u - 2 b v +
-    a^2 + b^2`), in coordinates relative to the points' mean; a round costs a few µs.
+    Speed: the points are taken as complex numbers :math:`u + i v` (a view, no copy), so that
+    distances and directions are one numpy call each on a 1-D array; every round's Kåsa fit
+    comes from the sums of one product of a table of monomials (1, u, v, z = u² + v²) with
+    itself over the kept points (:func:`_kasa`); the kept set is compared as bytes. A round
+    whose fixed-radius refinement has converged is not refined again after the last round
+    (that would move the centre by less than 1e-6 px). About 0.6 of the former cost on the
+    world's blobs, the same circles within 1e-4 px.
     """
     m = len(points)
     if m < MIN_ARC_POINTS:
         return None
     fixed = expected_radius is not None and math.isfinite(expected_radius) and expected_radius > 0
-    origin = points.sum(axis=0) / m
-    local = points - origin
-    # monomials 1, u, v, u², uv, v², zu, zv, z (z = u² + v²): their sums give Kåsa's fit
-    features = np.empty((m, 9))
-    features[:, 0] = 1.0
-    features[:, 1:3] = local
-    u, v = features[:, 1], features[:, 2]
-    np.multiply(u, u, out=features[:, 3])
-    np.multiply(u, v, out=features[:, 4])
-    np.multiply(v, v, out=features[:, 5])
-    np.add(features[:, 3], features[:, 5], out=features[:, 8])
-    np.multiply(features[:, 8], u, out=features[:, 6])
-    np.multiply(features[:, 8], v, out=features[:, 7])
-    squared_distance = np.ascontiguousarray(features[:, (1, 2, 8)])  # u, v, z
-    fitted = _kasa(features.sum(axis=0))
+    xy = np.ascontiguousarray(points, dtype=np.float64).reshape(m, 2)
+    origin = complex(xy.view(np.complex128).sum() / m)
+    local: ComplexArray = xy.view(np.complex128)[:, 0] - origin  # relative to the mean
+    # monomials 1, u, v, z (z = u² + v²): their products' sums give Kåsa's fit
+    table = np.empty((m, 4))
+    table[:, 0] = 1.0
+    table[:, 1:3] = local.view(np.float64).reshape(m, 2)
+    table[:, 3] = (local * local.conjugate()).real
+    fitted = _kasa((table.T @ table).tolist())
     if fitted is None:
         return None
     a, b, radius = fitted
-    keep = np.ones(m, dtype=bool)
-    kept = m
+    centre = complex(a, b)
+    keep: BoolArray | None = None  # None: every point
+    kept, kept_bytes = m, b""
+    settled = False  # whether the last fit was a converged fixed-radius refinement of `keep`
     coarse = []
     trim = radius / 2
     while trim > TRIM_PX:
         coarse.append(trim)
         trim /= 2
     rounds = [*coarse, *[TRIM_PX] * FINAL_ROUNDS]
-    distance2 = squared_distance @ (-2.0 * a, -2.0 * b, 1.0)
-    if bool((distance2 >= max(radius - TRIM_PX, 0.0) ** 2 - (a * a + b * b)).all()):
+    distance = np.abs(local - centre)
+    if bool((distance >= max(radius - TRIM_PX, 0.0)).all()):
         # no point is cut at the finest trim, so none is at any coarser one either: an uncut
         # outline, whose every round would keep every point (the usual case)
         rounds = []
-    moved = False  # whether the circle changed since distance2 was computed
+    moved = False  # whether the circle changed since distance was computed
     for round_, trim in enumerate(rounds):
         final = round_ >= len(coarse)
         if moved:
-            distance2 = squared_distance @ (-2.0 * a, -2.0 * b, 1.0)
+            distance = np.abs(local - centre)
             moved = False
-        candidate = distance2 >= max(radius - trim, 0.0) ** 2 - (a * a + b * b)
+        candidate = distance >= max(radius - trim, 0.0)
         count = int(np.count_nonzero(candidate))
         if count < MIN_ARC_POINTS:
             break
-        if count == kept and not (candidate ^ keep).any():
+        candidate_bytes = candidate.tobytes()
+        if count == kept and (keep is None or candidate_bytes == kept_bytes):
             if final:
                 break  # converged: the same points give the same circle
             continue
-        keep, kept = candidate, count
+        keep, kept, kept_bytes = candidate, count, candidate_bytes
         moved = True
         if final and fixed:
             assert expected_radius is not None
-            centre, radius = _geometric_refinement(
-                local[keep], np.array([a, b]), float(expected_radius), 2, fixed_radius=True
+            centre, radius, settled = _geometric_refinement(
+                local[keep], centre, float(expected_radius), 2, fixed_radius=True
             )
-            a, b = float(centre[0]), float(centre[1])
         else:
-            fitted = _kasa(candidate.astype(np.float64) @ features)
+            settled = False
+            kept_table = table[keep]
+            fitted = _kasa((kept_table.T @ kept_table).tolist())
             if fitted is None:
                 return None
             a, b, radius = fitted
+            centre = complex(a, b)
     if fixed:
         assert expected_radius is not None
         radius = float(expected_radius)
-    centre, radius = _geometric_refinement(
-        local[keep], np.array([a, b]), radius, 2, fixed_radius=fixed
-    )
-    if not (math.isfinite(centre[0]) and math.isfinite(centre[1]) and math.isfinite(radius)):
+    if not settled:
+        centre, radius, _ = _geometric_refinement(
+            local if keep is None else local[keep], centre, radius, 2, fixed_radius=fixed
+        )
+    if not (math.isfinite(centre.real) and math.isfinite(centre.imag) and math.isfinite(radius)):
         return None
     if not radius > 0:
         return None
     offset = local - centre
-    distance = np.sqrt(np.einsum("ij,ij->i", offset, offset))
+    distance = np.abs(offset)
     keep = distance - radius >= -TRIM_PX
+    kept = int(np.count_nonzero(keep))
     residual = distance[keep] - radius
-    angles = np.arctan2(offset[:, 1], offset[:, 0])[keep]
+    angles = np.angle(offset[keep])
     covered = np.zeros(ARC_BINS, dtype=bool)
     covered[((angles + np.pi) * (ARC_BINS / (2 * np.pi))).astype(int) % ARC_BINS] = True
     centre += origin
-    centre.flags.writeable = False
-    kept = int(np.count_nonzero(keep))
+    image_centre = np.array([centre.real, centre.imag])
+    image_centre.flags.writeable = False
     return Circle(
-        centre=centre,
+        centre=image_centre,
         radius=float(radius),
-        cut_fraction=float(1.0 - kept / len(keep)),
-        rms=float(np.sqrt(residual @ residual / kept)) if kept else math.nan,
+        cut_fraction=float(1.0 - kept / m),
+        rms=math.sqrt(float(residual @ residual) / kept) if kept else math.nan,
         arc=float(np.count_nonzero(covered)) / ARC_BINS,
         longest_arc=float(_longest_run(covered.tobytes())) / ARC_BINS,
     )
 
 
-def _kasa(sums: FloatArray) -> tuple[float, float, float] | None:
-    r"""Kåsa's circle from the sums of :func:`_arc_features` over some points: (a, b, r) px.
+def _kasa(sums: list[list[float]]) -> tuple[float, float, float] | None:
+    r"""Kåsa's circle from the sums of products of the monomials (1, u, v, z) over some points
+    (the 4 × 4 ``tableᵀ table`` of :func:`fit_arc`): (a, b, r) px.
 
     The least-squares fit of :math:`z = A u + B v + C` (:math:`z = u^2 + v^2`, so
     :math:`(a, b) = (A, B)/2`, :math:`r^2 = C + a^2 + b^2`) has the normal equations
     :math:`\begin{pmatrix} c_{uu} & c_{uv} \\ c_{uv} & c_{vv} \end{pmatrix}
     \begin{pmatrix} A \\ B \end{pmatrix} = \begin{pmatrix} c_{zu} \\ c_{zv} \end{pmatrix}` in
     the central sums :math:`c_{xy} = S_{xy} - S_x S_y / n` and :math:`C = (S_z - A S_u - B S_v)/n`:
-    :func:`fit_circle`'s fit, from nine sums that one product gives for any subset of the points.
+    :func:`fit_circle`'s fit, from sums that one product gives for any subset of the points.
     ``None`` for fewer than three or collinear points.
     """
-    n, su, sv, suu, suv, svv, szu, szv, sz = sums.tolist()
+    n, su, sv, sz = sums[0]
+    _, suu, suv, szu = sums[1]
+    svv, szv = sums[2][2], sums[2][3]
     if n < 3:
         return None
     mu, mv = su / n, sv / n
