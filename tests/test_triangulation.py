@@ -12,6 +12,7 @@ from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.vision.triangulation import (
     REPORT_METRES_PER_PIXEL,
     Triangulation,
+    _two_views,
     orthographic_fusion,
     refine_point,
     triangulate,
@@ -203,3 +204,32 @@ def test_bad_input_is_refused_with_a_message() -> None:
         orthographic_fusion(pixels[0], [pixels[1], pixels[1]], origin, origin)
     with pytest.raises(InputError, match=r"origin1 must have shape \(2,\)"):
         orthographic_fusion(pixels[0], pixels[1], [origin, origin], origin)
+
+
+def test_two_views_in_floats_give_the_general_paths_point(rng: np.random.Generator) -> None:
+    """The two-view fast path reaches the point DLT + Gauss–Newton (numpy) reaches."""
+    above = CameraModel.from_vertical_fov(
+        "above", 640, 480, FOVY, [1, 2, 30], [[1, 0, 0], [0, -1, 0], [0, 0, -1]]
+    )
+    camera1, camera2 = world_cameras()
+    taken = 0
+    for cameras in ((camera1, camera2), (camera2, camera1), (camera1, above)):
+        for point in random_points(rng, 200):
+            noise = rng.choice([0.0, 0.3, 3.0])
+            pixels = [p + rng.normal(0.0, noise, 2) for p in views(cameras, point)]
+            general = refine_point(cameras, pixels, triangulate_dlt(cameras, pixels))
+            fast = _two_views(cameras, pixels)
+            if fast is None:
+                continue
+            taken += 1
+            assert np.linalg.norm(fast.point - general) <= 1e-7  # where each one stops
+            assert fast.reprojection_rms_px**2 * 2 == pytest.approx(
+                reprojection_cost(cameras, pixels, general), rel=1e-9, abs=1e-18
+            )
+            assert triangulate(cameras, pixels).point.tolist() == fast.point.tolist()
+    assert taken >= 590  # the fast path is the one taken
+    # tuples and lists of numbers take it too; anything else is left to the checks
+    pixels = views((camera1, camera2), [1.0, 2.0, 3.0])
+    assert _two_views((camera1, camera2), [tuple(p) for p in pixels]) is not None
+    assert _two_views((camera1, camera2), [p[None, :] for p in pixels]) is None
+    assert _two_views((camera1, camera2), [pixels[0], [np.nan, 1.0]]) is None

@@ -142,6 +142,10 @@ def triangulate(
 ) -> Triangulation:
     """One point from two or more views: :func:`triangulate_dlt`, then :func:`refine_point`.
 
+    Two views (the pipeline's case) are solved in Python floats by :func:`_two_views`, the
+    same point to 1e-7 m at a seventh of the cost (about 28 µs instead of 200 µs here); it
+    hands anything unusual (input to check, degenerate rays) to the general path.
+
     Args:
         cameras: two or more calibrated cameras.
         pixels: the point's pixel (u, v) in each camera, px.
@@ -154,6 +158,10 @@ def triangulate(
     Raises:
         InputError: as :func:`triangulate_dlt`.
     """
+    if refine and len(cameras) == 2 and len(pixels) == 2:
+        fast = _two_views(cameras, pixels)
+        if fast is not None:
+            return fast
     views = _validate(cameras, pixels)
     point = _dlt(views)
     if refine:
@@ -226,6 +234,160 @@ def orthographic_fusion(
 
 
 # -- internals ---------------------------------------------------------------------------------
+
+
+def _two_views(
+    cameras: Sequence[CameraModel], pixels: Sequence[npt.ArrayLike]
+) -> Triangulation | None:
+    r""":func:`triangulate` of two views in Python floats, or ``None`` to leave it to the
+    general path (anything unusual: input to check, rays nearly parallel, a point behind a
+    camera, no convergence).
+
+    For two views numpy's per-call cost is most of the general path's (about 0.15 ms a point
+    here); in scalars it is a sixth of that. The start is the linear least-squares point of
+    the four DLT rows :math:`(u P_3 - P_1) [X; 1] = 0`, :math:`(v P_3 - P_2) [X; 1] = 0`, each
+    scaled to a unit normal (the inhomogeneous form of :func:`triangulate_dlt`'s system: for
+    exact views the same point); then Gauss–Newton on the reprojection error exactly as
+    :func:`refine_point` (same steps, the same halving and stopping rules), so both reach the
+    same minimum, within 1e-7 m (where each stops on the flat bottom).
+    """
+    first, second = cameras
+    if not (isinstance(first, CameraModel) and isinstance(second, CameraModel)):
+        return None
+    observed = []
+    for pixel in pixels:
+        if isinstance(pixel, np.ndarray) and pixel.shape == (2,) and pixel.dtype.kind == "f":
+            u, v = pixel.tolist()
+        elif isinstance(pixel, tuple | list) and len(pixel) == 2:
+            try:
+                u, v = float(pixel[0]), float(pixel[1])
+            except (TypeError, ValueError):
+                return None
+        else:
+            return None
+        if not (math.isfinite(u) and math.isfinite(v)):
+            return None
+        observed.append((u, v))
+    projections = [first.P.tolist(), second.P.tolist()]
+    # normal equations of the four unit rows n·X = −d
+    a11 = a12 = a13 = a22 = a23 = a33 = b1 = b2 = b3 = 0.0
+    for (u, v), (p1, p2, p3) in zip(observed, projections, strict=True):
+        for coordinate, row in ((u, p1), (v, p2)):
+            n1 = coordinate * p3[0] - row[0]
+            n2 = coordinate * p3[1] - row[1]
+            n3 = coordinate * p3[2] - row[2]
+            d = coordinate * p3[3] - row[3]
+            scale = 1.0 / (n1 * n1 + n2 * n2 + n3 * n3)
+            w1, w2, w3 = n1 * scale, n2 * scale, n3 * scale
+            a11 += w1 * n1
+            a12 += w1 * n2
+            a13 += w1 * n3
+            a22 += w2 * n2
+            a23 += w2 * n3
+            a33 += w3 * n3
+            b1 -= w1 * d
+            b2 -= w2 * d
+            b3 -= w3 * d
+    normal = (a11, a12, a13, a22, a23, a33)
+    determinant = _det_symmetric(normal)
+    if not determinant > _DEGENERATE_RATIO * (a11 + a22 + a33) ** 3:
+        return None  # nearly parallel rays: the general path says why
+    point = _solve_symmetric(normal, determinant, b1, b2, b3)
+    cost = _cost2(projections, observed, point)
+    if not math.isfinite(cost):
+        return None  # behind a camera
+    for _ in range(10):
+        x, y, z = point
+        j11 = j12 = j13 = j22 = j23 = j33 = g1 = g2 = g3 = 0.0
+        for (u, v), (p1, p2, p3) in zip(observed, projections, strict=True):
+            hz = p3[0] * x + p3[1] * y + p3[2] * z + p3[3]
+            for observed_coordinate, p in ((u, p1), (v, p2)):
+                image = (p[0] * x + p[1] * y + p[2] * z + p[3]) / hz
+                r = image - observed_coordinate
+                # a row of ∂π/∂X = (P[:2, :3] − π P[2, :3]) / h₃
+                x1 = (p[0] - image * p3[0]) / hz
+                x2 = (p[1] - image * p3[1]) / hz
+                x3 = (p[2] - image * p3[2]) / hz
+                j11 += x1 * x1
+                j12 += x1 * x2
+                j13 += x1 * x3
+                j22 += x2 * x2
+                j23 += x2 * x3
+                j33 += x3 * x3
+                g1 -= x1 * r
+                g2 -= x2 * r
+                g3 -= x3 * r
+        jtj = (j11, j12, j13, j22, j23, j33)
+        determinant = _det_symmetric(jtj)
+        if not determinant > 0:
+            return None
+        s1, s2, s3 = _solve_symmetric(jtj, determinant, g1, g2, g3)
+        small = math.sqrt(s1 * s1 + s2 * s2 + s3 * s3) <= _STEP_TOLERANCE * (
+            1.0 + math.sqrt(x * x + y * y + z * z)
+        )
+        trial = (x + s1, y + s2, z + s3)
+        trial_cost = _cost2(projections, observed, trial)
+        if trial_cost > cost:
+            if small:
+                break
+            for _ in range(4):
+                s1, s2, s3 = 0.5 * s1, 0.5 * s2, 0.5 * s3
+                trial = (x + s1, y + s2, z + s3)
+                trial_cost = _cost2(projections, observed, trial)
+                if trial_cost <= cost:
+                    break
+            else:
+                break
+        point, cost = trial, trial_cost
+        if small:
+            break
+    else:
+        return None  # not converged in 10 steps: the general path takes as many
+    result = np.array(point)
+    return Triangulation(result, math.sqrt(cost / 2), 2)
+
+
+def _cost2(
+    projections: list[list[list[float]]],
+    observed: list[tuple[float, float]],
+    point: tuple[float, float, float],
+) -> float:
+    """:func:`_cost` in floats: the sum of squared reprojection errors, px² (inf if behind)."""
+    x, y, z = point
+    total = 0.0
+    for (u, v), (p1, p2, p3) in zip(observed, projections, strict=True):
+        hz = p3[0] * x + p3[1] * y + p3[2] * z + p3[3]
+        if not hz > 0:
+            return math.inf
+        du = (p1[0] * x + p1[1] * y + p1[2] * z + p1[3]) / hz - u
+        dv = (p2[0] * x + p2[1] * y + p2[2] * z + p2[3]) / hz - v
+        total += du * du + dv * dv
+    return total
+
+
+def _det_symmetric(m: tuple[float, float, float, float, float, float]) -> float:
+    """The determinant of the symmetric 3 × 3 matrix with upper triangle (a, b, c, d, e, f)."""
+    a, b, c, d, e, f = m
+    return a * (d * f - e * e) - b * (b * f - e * c) + c * (b * e - d * c)
+
+
+def _solve_symmetric(
+    m: tuple[float, float, float, float, float, float],
+    determinant: float,
+    r1: float,
+    r2: float,
+    r3: float,
+) -> tuple[float, float, float]:
+    """Cramer's rule for the symmetric 3 × 3 system ``m x = r`` (upper triangle of m given,
+    its non-zero determinant too): the adjugate's rows times r."""
+    a, b, c, d, e, f = m
+    i11, i12, i13 = d * f - e * e, c * e - b * f, b * e - c * d
+    i22, i23, i33 = a * f - c * c, b * c - a * e, a * d - b * b
+    return (
+        (i11 * r1 + i12 * r2 + i13 * r3) / determinant,
+        (i12 * r1 + i22 * r2 + i23 * r3) / determinant,
+        (i13 * r1 + i23 * r2 + i33 * r3) / determinant,
+    )
 
 
 def _pixel_array(value: npt.ArrayLike, name: str, batch: bool) -> FloatArray:
