@@ -77,3 +77,37 @@ def test_time_must_not_go_backwards_and_settings_must_be_positive() -> None:
         track.update(0.5, np.zeros(3))
     with pytest.raises(InputError, match="measurement_noise"):
         ConstantVelocityFilter(measurement_noise=0.0)
+
+
+def test_the_per_axis_filter_is_the_six_by_six_kalman_filter() -> None:
+    """Three 2 × 2 filters sharing a covariance give what the full 6 × 6 matrices give."""
+    rng = np.random.default_rng(7)
+    q, sigma, velocity_std = 0.05, 0.03, 1.5
+    track = ConstantVelocityFilter(q, sigma, velocity_std)
+    t, x, P = 0.0, np.zeros(6), np.eye(6)
+    started = False
+    for _ in range(300):
+        t += rng.choice([1 / 30, 1 / 15, 0.2])
+        z = rng.normal(0.0, 3.0, 3) if rng.random() > 0.3 else None
+        estimate = track.update(t, z)
+        if not started:
+            if z is None:
+                continue
+            started, last = True, t
+            x = np.concatenate([z, np.zeros(3)])
+            P = np.diag([sigma**2] * 3 + [velocity_std**2] * 3)
+            continue
+        dt, last = t - last, t
+        F = np.eye(6)
+        F[:3, 3:] = dt * np.eye(3)
+        Q = q * np.kron([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]], np.eye(3))
+        x, P = F @ x, F @ P @ F.T + Q
+        if z is not None:
+            H = np.hstack([np.eye(3), np.zeros((3, 3))])
+            R = sigma**2 * np.eye(3)
+            K = P @ H.T @ np.linalg.inv(H @ P @ H.T + R)
+            x = x + K @ (z - H @ x)
+            P = (np.eye(6) - K @ H) @ P @ (np.eye(6) - K @ H).T + K @ R @ K.T
+        np.testing.assert_allclose(estimate.position, x[:3], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(estimate.velocity, x[3:], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(track.covariance, P, rtol=1e-10, atol=1e-15)

@@ -10,6 +10,12 @@ density :math:`q` (m²/s³) and observed through :math:`z = p + w`, :math:`w \si
 
 A frame without a measurement (the target hidden in a view) coasts on the prediction and is
 flagged; the first measurement initialises the position with an unknown velocity.
+
+F, Q, H, the measurement noise and the first fix's covariance are all Kronecker products of a
+2 × 2 (or 1 × 2) matrix with :math:`I_3`, so the 6 × 6 covariance stays :math:`P_2 \otimes I_3`:
+the filter is three identical filters of (position, velocity), one per axis, sharing one 2 × 2
+covariance. It is run that way, in Python floats (three numbers for the covariance): the same
+numbers as the 6 × 6 matrices, without the dozen numpy calls on tiny arrays per frame.
 """
 
 import math
@@ -72,8 +78,10 @@ class ConstantVelocityFilter:
 
     def reset(self) -> None:
         """Forget the target: the next measurement starts the track again."""
-        self._state = np.full(6, np.nan)
-        self._covariance = np.eye(6)
+        self._position = [math.nan] * 3
+        self._velocity = [math.nan] * 3
+        # the per-axis covariance of (position, velocity): [[p00, p01], [p01, p11]]
+        self._p00, self._p01, self._p11 = 1.0, 0.0, 1.0
         self._t: float | None = None
         self._last_seen = -math.inf
 
@@ -87,12 +95,19 @@ class ConstantVelocityFilter:
         """Whether the filter has had a measurement since the last reset."""
         return self._t is not None
 
+    @property
+    def covariance(self) -> FloatArray:
+        r"""(6, 6) covariance of [p, v] (m², m²/s, m²/s²): :math:`P_2 \otimes I_3`."""
+        per_axis = np.array([[self._p00, self._p01], [self._p01, self._p11]])
+        covariance: FloatArray = np.kron(per_axis, np.eye(3))
+        return covariance
+
     def predict(self, t: float) -> FloatArray:
         """The predicted position at ``t`` (s), without changing the filter; NaN if never seen."""
         if self._t is None:
             return np.full(3, np.nan)
-        position: FloatArray = self._state[:3] + (t - self._t) * self._state[3:]
-        return position
+        dt = t - self._t
+        return np.array([p + dt * v for p, v in zip(self._position, self._velocity, strict=True)])
 
     def update(self, t: float, measurement: npt.ArrayLike | None) -> TrackedTarget:
         """Advance to time ``t`` (s) and fuse ``measurement`` ((3,) m), or coast if it is None.
@@ -106,46 +121,49 @@ class ConstantVelocityFilter:
         if self._t is None:
             if z is None:
                 return self._estimate(t, coasting=True)
-            self._state = np.concatenate([z, np.zeros(3)])
-            self._covariance = np.diag(
-                [self.measurement_noise**2] * 3 + [self.initial_velocity_std**2] * 3
-            )
+            self._position = z.tolist()
+            self._velocity = [0.0] * 3
+            self._p00, self._p01 = self.measurement_noise**2, 0.0
+            self._p11 = self.initial_velocity_std**2
             self._t = self._last_seen = t
             return self._estimate(t, coasting=False)
         self._propagate(t - self._t)
         self._t = t
         if z is not None:
-            self._correct(z)
+            self._correct(z.tolist())
             self._last_seen = t
         return self._estimate(t, coasting=z is None)
 
     def _propagate(self, dt: float) -> None:
-        F = np.eye(6)
-        F[:3, 3:] = dt * np.eye(3)
+        """x ← F x, P ← F P Fᵀ + Q, per axis with F = [[1, dt], [0, 1]]."""
         q = self.acceleration_noise
-        Q = np.zeros((6, 6))
-        Q[:3, :3] = q * dt**3 / 3 * np.eye(3)
-        Q[:3, 3:] = Q[3:, :3] = q * dt**2 / 2 * np.eye(3)
-        Q[3:, 3:] = q * dt * np.eye(3)
-        self._state = F @ self._state
-        self._covariance = F @ self._covariance @ F.T + Q
+        self._position = [p + dt * v for p, v in zip(self._position, self._velocity, strict=True)]
+        p00, p01, p11 = self._p00, self._p01, self._p11
+        self._p00 = p00 + 2 * dt * p01 + dt * dt * p11 + q * dt**3 / 3
+        self._p01 = p01 + dt * p11 + q * dt**2 / 2
+        self._p11 = p11 + q * dt
 
-    def _correct(self, z: FloatArray) -> None:
-        P = self._covariance
-        S = P[:3, :3] + self.measurement_noise**2 * np.eye(3)
-        gain = np.linalg.solve(S, P[:3, :]).T  # P Hᵀ S⁻¹, S symmetric
-        self._state = self._state + gain @ (z - self._state[:3])
-        # Joseph form keeps P symmetric positive definite over long runs
-        I_KH = np.eye(6)
-        I_KH[:, :3] -= gain
-        R = self.measurement_noise**2 * np.eye(3)
-        self._covariance = I_KH @ P @ I_KH.T + gain @ R @ gain.T
+    def _correct(self, z: list[float]) -> None:
+        """The Kalman update with H = [1, 0] per axis; Joseph form for the covariance."""
+        r = self.measurement_noise**2
+        p00, p01, p11 = self._p00, self._p01, self._p11
+        innovation = p00 + r
+        k1, k2 = p00 / innovation, p01 / innovation  # the gain P Hᵀ S⁻¹
+        residuals = [m - p for m, p in zip(z, self._position, strict=True)]
+        self._position = [p + k1 * e for p, e in zip(self._position, residuals, strict=True)]
+        self._velocity = [v + k2 * e for v, e in zip(self._velocity, residuals, strict=True)]
+        # Joseph form (I − K H) P (I − K H)ᵀ + K R Kᵀ keeps P positive definite over long runs
+        a00, a01 = (1 - k1) * p00, (1 - k1) * p01
+        a10, a11 = p01 - k2 * p00, p11 - k2 * p01
+        self._p00 = a00 * (1 - k1) + r * k1 * k1
+        self._p01 = a01 - a00 * k2 + r * k1 * k2
+        self._p11 = a11 - a10 * k2 + r * k2 * k2
 
     def _estimate(self, t: float, coasting: bool) -> TrackedTarget:
         return TrackedTarget(
             t=t,
-            position=self.predict(t) if coasting else self._state[:3].copy(),
-            velocity=self._state[3:].copy(),
+            position=self.predict(t) if coasting else np.array(self._position),
+            velocity=np.array(self._velocity),
             coasting=coasting,
             seconds_since_seen=t - self._last_seen,
         )
