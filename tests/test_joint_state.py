@@ -178,33 +178,48 @@ def test_residual_jacobian_matches_central_differences(
         assert residual[14:16] == pytest.approx([u, v])
 
 
+# After a reset the fit is the maximum a posteriori pose under a weak prior: σ_px/σ₀ = 0.3 px/rad
+# towards the warm start, against the tens to hundreds of px/rad of a joint that shows well. So
+# exact pixels give q to within about (0.3/σᵢ)² of the warm start's offset: ≤ 1e-3 rad for
+# σᵢ ≥ 5 px/rad and offsets ≤ 0.2 rad (measured ≤ 2e-4).
+PRIOR_BIAS = 1e-3
+
+
 def test_exact_pixels_give_q_from_a_perturbed_warm_start(
     arm: ArmModel, estimator: JointStateEstimator, rng: np.random.Generator
 ) -> None:
     qs = random_configurations(arm, rng, 400)
-    held = 0
+    weak = 0
     for q in qs:
         start = warm_start(arm, q, rng, 0.2)
         estimator.reset(start)
         fit = estimator.update(observe(arm, q))
         assert fit.converged and fit.observations == 8 and within_limits(arm, fit)
-        if abs(abs(q[1]) - math.pi / 2) < 1e-9 and fit.joint1_observable:
-            # gimbal lock (the corners of the range): R_x(±π/2) R_y(q3) = R_z(±q3) R_x(±π/2),
-            # so only q1 ± q3 shows; the pose is found exactly, if not q1 and q3 apart
-            assert sphere_error(arm, fit.q, q) <= 1e-6
-        elif fit.joint1_observable:
-            assert np.max(np.abs(angle_error(fit.q, q))) <= 1e-6
-            assert fit.reprojection_rms_px <= 1e-6
-        else:
-            # joint 1 hardly shows in this pose: it stays at the warm start, and the rest of the
-            # arm explains the pixels within the hold tolerance (1 px in residual norm)
-            held += 1
-            assert fit.q[0] == start[0]
+        if not fit.joint1_observable:
+            # joint 1 hardly shows in this pose (σ₁ < 1 px/rad): it is held at its prediction
+            # (the warm start, or the closed-form restart's pose when that was too far off),
+            # and the rest of the arm explains the pixels within a pixel
+            weak += 1
             assert fit.reprojection_rms_px * math.sqrt(fit.observations) <= 1.0
+        elif abs(abs(q[1]) - math.pi / 2) < 1e-9:
+            # gimbal lock (the corners of the range): R_x(±π/2) R_y(q3) = R_z(±q3) R_x(±π/2),
+            # so only q1 ± q3 shows; the pose is found, if not q1 and q3 apart
+            assert sphere_error(arm, fit.q, q) <= 1e-3
+        else:
+            # the maximum a posteriori pose, to first order: q + (JᵀJ + w²I)⁻¹ w² (start − q)
+            _, jacobian = estimator.residual_and_jacobian(q, observe(arm, q))
+            w2 = (estimator.pixel_noise_px / estimator.joint_filter.initial_angle_std) ** 2
+            normal = jacobian.T @ jacobian + w2 * np.eye(arm.nq)
+            bias = np.linalg.solve(normal, w2 * angle_error(start, q))
+            # (to 5 % of it: the second-order terms), or exact where a warm start too far off
+            # was replaced by the closed-form restart, on which the prior then sits
+            error = angle_error(fit.q, q)
+            tolerance = 1e-6 + 0.05 * np.abs(bias).max()
+            assert np.max(np.abs(error - bias)) <= tolerance or np.max(np.abs(error)) <= 1e-9
+            assert fit.reprojection_rms_px <= 0.01
         assert np.array_equal(estimator.q, fit.q)  # the next warm start
-    # a weak joint 1 (at the truth or at the warm start) needs links 2 and 3 nearly in line or
-    # q2 near ±π/2: a minority (measured 16–23 % over 12 seeds)
-    assert held < 0.3 * len(qs)
+    # a weak joint 1 needs links 2 and 3 nearly in line or q2 near ±π/2: a minority
+    assert weak < 0.2 * len(qs)
 
 
 def test_well_conditioned_poses_are_always_recovered(
@@ -218,7 +233,7 @@ def test_well_conditioned_poses_are_always_recovered(
         estimator.reset(warm_start(arm, q, rng, 0.2))
         fit = estimator.update(observe(arm, q))
         assert fit.joint1_observable and fit.converged
-        assert np.max(np.abs(angle_error(fit.q, q))) <= 1e-6
+        assert np.max(np.abs(angle_error(fit.q, q))) <= PRIOR_BIAS
 
 
 def test_pixel_noise_gives_small_joint_errors(
@@ -278,34 +293,36 @@ def test_hidden_spheres_and_views(
             fit = estimator.update(observe(arm, q, hidden=hidden))
             assert fit.observations == 8 - len(hidden) and fit.converged
             if fit.joint1_observable:
-                assert fit.reprojection_rms_px <= 1e-5
+                assert fit.reprojection_rms_px <= 0.01
                 # seen by one camera a sphere lies on a ray, which meets the sphere its link
                 # sweeps at two points: a second exact pose, found when it is the nearer one
-                exact += np.max(np.abs(angle_error(fit.q, q))) <= 1e-6
+                exact += np.max(np.abs(angle_error(fit.q, q))) <= PRIOR_BIAS
             else:
-                # one view fewer can leave joint 1 weak (σ₁ < 5 px/rad): then it is held
+                # one view fewer can leave joint 1 weak (σ₁ < 1 px/rad): then it is held
                 weak += 1
-                assert fit.q[0] == start[0]
+                assert abs(angle_error(fit.q, start)[0]) < 1e-12
                 assert fit.reprojection_rms_px * math.sqrt(fit.observations) <= 1.0
         # green hidden in both views: red alone (3 coordinates for 4 joints) still fits exactly
         estimator.reset(start)
         fit = estimator.update(observe(arm, q, hidden=(("camera1", "green"), ("camera2", "green"))))
-        assert fit.converged and fit.reprojection_rms_px < 1e-6
+        assert fit.converged and fit.reprojection_rms_px < 0.01
         red = arm.frame_position(fit.q, "red")
-        np.testing.assert_allclose(red, arm.frame_position(q, "red"), atol=1e-6)
-        # red hidden in both: joint 1 trades off against joints 2, 3 and is held; green fits
+        np.testing.assert_allclose(red, arm.frame_position(q, "red"), atol=1e-3)
+        # red hidden in both: joint 1 trades off against joints 2, 3 exactly (σ₁ = 0), so the
+        # prior keeps it where it was; green fits
         estimator.reset(start)
         fit = estimator.update(observe(arm, q, hidden=(("camera1", "red"), ("camera2", "red"))))
-        assert fit.converged and not fit.joint1_observable and fit.q[0] == start[0]
+        assert fit.converged and not fit.joint1_observable
+        assert abs(angle_error(fit.q, start)[0]) < 1e-3
         green = arm.frame_position(fit.q, "green")
-        np.testing.assert_allclose(green, arm.frame_position(q, "green"), atol=1e-6)
+        np.testing.assert_allclose(green, arm.frame_position(q, "green"), atol=1e-3)
         # whole cameras missing from the mapping are hidden too
         estimator.reset(start)
         seen = observe(arm, q)
         fit = estimator.update({"camera2": seen["camera2"]})
         assert fit.observations == 4
-        # one camera: 4 equations for 4 joints, joint 1 usually weak and held within 1 px of
-        # the free fit (which a flat valley may leave a little short of zero)
+        # one camera: 4 equations for 4 joints, joint 1 usually weak: the prior has a say, and
+        # a flat valley may leave the fit a little short of zero
         assert fit.reprojection_rms_px * math.sqrt(fit.observations) <= 1.1
     assert weak < 0.25 * 3 * len(qs)
     assert exact > 0.6 * 3 * len(qs)
@@ -335,37 +352,59 @@ def test_nothing_to_fit_returns_the_previous_estimate(
     assert fit.observations == 4 and fit.reprojection_rms_px < 1e-9
 
 
-def test_upright_arm_holds_joint1(arm: ArmModel, rng: np.random.Generator) -> None:
+def test_upright_arm_keeps_joint1(arm: ArmModel, rng: np.random.Generator) -> None:
     estimator = JointStateEstimator(arm, CAMERAS)
     for sigma in (0.0, 0.3):
         for q1_true, q1_previous in ((0.4, 1.0), (-2.0, 2.5), (3.0, -3.0)):
             q = np.array([q1_true, 0.002, -0.003, 0.004])
             estimator.reset([q1_previous, 0.05, 0.05, -0.05])
-            for _ in range(3):  # frame after frame: joint 1 stays put
+            for _ in range(3):  # frame after frame: joint 1 stays put, flagged
                 fit = estimator.update(observe(arm, q, rng, sigma))
                 assert not fit.joint1_observable and fit.converged
-                assert fit.q[0] == q1_previous
+                assert abs(fit.q[0] - q1_previous) < 0.01
                 assert sphere_error(arm, fit.q, q) < 0.02 + 0.1 * sigma
                 assert fit.reprojection_rms_px < 0.1 + 2 * sigma
 
 
 def test_joint1_is_tracked_again_when_the_arm_leans_away(arm: ArmModel) -> None:
-    # the arm rises through upright while joint 1 turns: held near upright, then followed again
+    # the arm rises through upright while joint 1 turns: coasting near upright, then followed
     estimator = JointStateEstimator(arm, CAMERAS)
     estimator.reset([0.0, -0.6, 0.0, 0.6])
     flags, errors = [], []
-    for s in np.linspace(-1.0, 1.0, 41):
+    for k, s in enumerate(np.linspace(-1.0, 1.0, 41)):
         q = np.array([0.5 * s, 0.6 * s, 0.0, -0.6 * s])
-        fit = estimator.update(observe(arm, q))
+        fit = estimator.update(observe(arm, q), t=k / 30)
         flags.append(fit.joint1_observable)
         errors.append(abs(fit.q[0] - q[0]))
-        # while joint 1 is held the pose may lag by up to the hold tolerance (1 px ≈ 4 cm)
-        assert sphere_error(arm, fit.q, q) < 0.05
+        assert sphere_error(arm, fit.q, q) < 0.01
         assert within_limits(arm, fit)
-    # free again, joint 1 catches up within a few frames (the prior towards the previous
-    # estimate pulls by w²/σ² of the way, and σ is small just after the upright pose)
-    assert errors[0] <= 1e-3 and errors[-1] <= 1e-3
+    # free again, joint 1 catches up within a few frames
+    assert errors[0] <= 1e-3 and errors[-1] <= 5e-3
     assert not all(flags) and flags[0] and flags[-1]
+
+
+def test_an_unseen_joint1_coasts_on_its_rate_instead_of_stopping(arm: ArmModel) -> None:
+    # joint 1 turns at 0.3 rad/s throughout; the arm leans (joint 1 seen) for 2 s, stands up
+    # over the next 1 s and stays upright for 1 s (joint 1 unseen): the estimate goes on at the
+    # rate it had learnt, decaying with τ, where holding it would stop it dead
+    estimator = JointStateEstimator(arm, CAMERAS)
+    lean = np.array([0.0, 0.5, 0.3, 0.8])
+    estimator.reset(lean)
+    lost_at: tuple[float, float] | None = None  # (t, q1 estimate) when joint 1 went unseen
+    previous = -math.inf
+    for k in range(120):
+        t = k / 30
+        q = lean * min(1.0, max(0.0, 3.0 - t))
+        q[0] = 0.3 * t
+        fit = estimator.update(observe(arm, q), t=t)
+        if not fit.joint1_observable:
+            lost_at = lost_at or (t, float(fit.q[0]))
+            assert fit.q[0] > previous  # still turning
+        previous = float(fit.q[0])
+    assert lost_at is not None and lost_at[0] <= 3.0 + 1e-9
+    held_error = 0.3 * t - lost_at[1]
+    assert held_error > 0.2
+    assert abs(fit.q[0] - 0.3 * t) < 0.5 * held_error
 
 
 def test_joint_limits_and_the_seam_of_joint1(
@@ -384,7 +423,7 @@ def test_joint_limits_and_the_seam_of_joint1(
     estimator.reset([-math.pi + 0.05, 0.5, -0.4, 0.8])
     fit = estimator.update(observe(arm, q))
     assert within_limits(arm, fit) and fit.joint1_observable
-    assert np.max(np.abs(angle_error(fit.q, q))) <= 1e-6
+    assert np.max(np.abs(angle_error(fit.q, q))) <= PRIOR_BIAS
 
 
 def test_the_mirror_twin_explains_the_same_pixels(
@@ -399,7 +438,7 @@ def test_the_mirror_twin_explains_the_same_pixels(
     for target, start in ((q, q + 0.1), (twin, twin + 0.1)):
         estimator.reset(start)
         fit = estimator.update(observe(arm, q))
-        assert np.max(np.abs(angle_error(fit.q, target))) <= 1e-6
+        assert np.max(np.abs(angle_error(fit.q, target))) <= PRIOR_BIAS
 
 
 def test_cold_starts_explain_the_pixels(
@@ -413,8 +452,8 @@ def test_cold_starts_explain_the_pixels(
         fit = estimator.update(observe(arm, q))
         assert within_limits(arm, fit)
         assert fit.reprojection_rms_px < estimator.restart_rms_px
-        exact += sphere_error(arm, fit.q, q) < 1e-6
-    # the rest are poses where joint 1 hardly shows, held at the default 0 within 1 px
+        exact += sphere_error(arm, fit.q, q) < 1e-3
+    # the rest are poses where joint 1 hardly shows, kept near the default 0 within 1 px
     assert exact > 0.8 * len(qs)
 
 

@@ -33,14 +33,17 @@ Two properties of the arm's geometry shape the fit (positions in the base frame,
   :math:`R_x(\pm\pi/2) R_y(q_3) = R_z(\pm q_3) R_x(\pm\pi/2)`, so only q₁ ± q₃ shows, and with
   red hidden q₁ is lost too. In all of these the part of the Jacobian's q₁ column that the other
   columns cannot explain, σ₁ (px/rad; 1/σ₁ is how far one pixel of error moves q₁), falls
-  towards zero; for this world's cameras it is tens of px/rad in typical poses. Below a
-  threshold the estimator refits with q₁ held at its previous value and says
-  ``joint1_observable=False``, instead of letting pixel noise swing it, unless holding it leaves
-  the pixels clearly worse explained (then the data did move joint 1, e.g. after a cold start).
+  towards zero; for this world's cameras it is tens of px/rad in typical poses. There the
+  estimator leans on its motion model: each joint's Kalman filter predicts it from its rate,
+  and below a threshold q₁ is held at that prediction (it keeps moving, at a decaying rate)
+  and ``joint1_observable=False`` says so, instead of letting pixel noise swing it, unless
+  holding it leaves the pixels clearly worse explained (then the data did move joint 1).
 
 :func:`joint_angles_arctan2` is the 2020 report's geometric method, kept as the baseline.
 """
 
+import copy
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -53,10 +56,15 @@ from ivr_pin.camera import CameraModel
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray, as_joint_vector
 from ivr_pin.model import ArmModel
+from ivr_pin.vision.angle_filter import DampedRateFilter
 from ivr_pin.vision.triangulation import triangulate_dlt
 
 JOINT_SPHERES: tuple[str, ...] = ("yellow", "blue", "green", "red")
 """The arm's joint spheres, base to tip (the frames of the same names in the robot model)."""
+
+FRAME_INTERVAL = 1 / 30
+"""Seconds between frames that :meth:`JointStateEstimator.update` assumes when given no time
+(the World's camera rate)."""
 
 _REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned")
 
@@ -202,8 +210,8 @@ class JointStateEstimate:
             and the restart from the closed-form pose count too).
         observations: how many (camera, sphere) pixels the fit used.
         joint1_observable: False when the visible spheres hardly determine joint 1 (the arm
-            near upright, links 2 and 3 in line, q₂ near ±π/2, or red hidden): q[0] then holds
-            its previous value.
+            near upright, links 2 and 3 in line, q₂ near ±π/2, or red hidden): q[0] is then
+            its filter's prediction.
         converged: the steps shrank below the tolerance within the iteration budget. False when
             there was nothing to fit (no observation of a moving sphere): q is then the
             previous estimate unchanged.
@@ -259,12 +267,13 @@ class _Fit:
     jacobian: FloatArray
     iterations: int
     converged: bool
+    held: bool = False  # joint 1 was held at its prediction
 
 
 class JointStateEstimator:
     r"""Frame-by-frame fit of the joint angles to the sphere pixels of all cameras.
 
-    Each :meth:`update` starts from the previous estimate (the warm start) and runs
+    Each :meth:`update` starts from the predicted pose (the warm start) and runs
     Levenberg–Marquardt (Nielsen's damping schedule) on the stacked reprojection residuals; a
     step that would leave the joint limits is projected back (joints at a limit whose step
     points outwards are held for that step; joint 1, spanning a whole turn, wraps round).
@@ -273,14 +282,30 @@ class JointStateEstimator:
 
     Joint 1's observability is the norm of the part of its Jacobian column (px/rad) that the
     other joints' columns cannot reproduce, :math:`\sigma_1 = \lVert (I - J_o J_o^{+})\,j_1
-    \rVert`: its inverse is how far one pixel of error could move q₁ (rad/px). If it is below
-    ``joint1_min_sensitivity`` at the fitted pose, the fit is redone from the warm start with
-    q₁ held there, and that fit is kept if its residual norm
-    :math:`\sqrt{E_{held} - E_{free}}` is within ``hold_tolerance_px`` of the free fit's.
+    \rVert`: its inverse is how far one pixel of error could move q₁ (rad/px), and
+    :math:`\sigma_{px}^2/\sigma_1^2` is the variance of q₁ that the pixels alone leave
+    (likewise σᵢ for every joint: :math:`\sigma_i^{-2} = [(J^T J)^{-1}]_{ii}`). So every joint is
+    also tracked over time, by a :class:`~ivr_pin.vision.angle_filter.DampedRateFilter` (a
+    Kalman filter of each angle and its rate, the rate decaying with time constant τ): each
+    frame's fit adds the residuals :math:`(\sigma_{px}/\sqrt{P_i})\,(q_i - \hat q_i)` for the
+    filters' predictions :math:`\hat q_i` (variances :math:`P_i`, rad²), so the fit is the
+    maximum a posteriori estimate, and the filters are then corrected with what the pixels
+    added (equivalent measurements of variance :math:`\sigma_{px}^2/\sigma_i^2`). Where the
+    pixels see a joint well they decide; where σᵢ falls towards zero (joint 1 on the upright
+    arm or with links 2 and 3 in line; q₁ and q₃ apart in the gimbal lock at q₂ = ±π/2, where
+    only q₁ ± q₃ shows) the prediction does, and the joint coasts on its decaying rate.
+
+    Joint 1 is the one the images lose for seconds at a time in the original motion, and
+    there even a weak pull of slightly biased pixels (a sphere cut by the floor) adds up. So
+    when σ₁ is below ``joint1_min_sensitivity`` at the prediction or at the fit, the fit is
+    redone with q₁ held at its prediction (which still moves, at the decaying rate), that fit
+    is kept unless it explains the pixels worse by more than ``hold_tolerance_px`` in residual
+    norm (then the data did move joint 1), and the estimate says ``joint1_observable=False``.
 
     A fit that leaves more than ``restart_rms_px`` RMS (a cold start far from the pose, or a
     track lost) is tried again from the closed-form pose of the triangulated green and red
-    spheres (the mirror twin nearer the warm start), and the better of the two is kept.
+    spheres (the mirror twin nearer the warm start) with the filters started afresh there, and
+    the one that explains the pixels better is kept.
 
     Hidden spheres leave fewer residuals; the fit uses what remains. A sphere that only one
     camera sees lies on a ray, which meets the sphere its link sweeps at two points: two exact
@@ -294,17 +319,17 @@ class JointStateEstimator:
         initial: the first warm start (default zeros, the upright arm).
         max_iterations: Levenberg–Marquardt steps per pass (a warm start needs 3–5).
         step_tolerance: converged once the largest joint step is below this, rad.
-        joint1_min_sensitivity: σ₁ below which joint 1 counts as unobservable, px/rad. At the
-            default 5 px/rad, 0.3 px of pixel noise would move a free q₁ by ≈ 0.06 rad.
+        joint1_min_sensitivity: σ₁ below which joint 1 is held at its prediction and flagged
+            unobservable, px/rad (at 1 px/rad, 0.3 px of pixel noise or bias would move q₁ by
+            0.3 rad).
         hold_tolerance_px: how much worse (residual norm, px) the held fit may explain the
             pixels than the free one and still be kept.
+        pixel_noise_px: σ_px, the standard deviation of a sphere centre's pixel, px: what
+            weighs the filters' predictions against the pixels.
+        joint_filter: the joints' filters (default :class:`DampedRateFilter`'s defaults:
+            σₐ = 0.3 rad/s^(3/2), τ = 2 s, 1 rad and 1 rad/s of uncertainty after a reset).
         restart_rms_px: RMS reprojection error above which the fit is retried from the
             closed-form pose, px.
-        prior_px_per_rad: weight w of a prior that pulls each fit towards the previous
-            estimate: residuals :math:`w\,(q - q_{prev})` join the pixel residuals (not after a
-            reset). It is tiny beside what any observable joint sees (hundreds of px/rad), so it
-            biases nothing the images show, and it keeps what they cannot show (joint 1 on the
-            vertical arm; only q₁ ± q₃ at joint 2's limits, a gimbal lock) where it was.
 
     Raises:
         InputError: no cameras, an object that is not a CameraModel, a sphere the model has no
@@ -320,10 +345,11 @@ class JointStateEstimator:
         initial: npt.ArrayLike | None = None,
         max_iterations: int = 50,
         step_tolerance: float = 1e-8,
-        joint1_min_sensitivity: float = 5.0,
+        joint1_min_sensitivity: float = 1.0,
         hold_tolerance_px: float = 1.0,
+        pixel_noise_px: float = 0.3,
+        joint_filter: DampedRateFilter | None = None,
         restart_rms_px: float = 1.0,
-        prior_px_per_rad: float = 2.0,
     ) -> None:
         if not cameras:
             raise InputError("JointStateEstimator needs at least one camera; got none")
@@ -341,8 +367,8 @@ class JointStateEstimator:
         for label, value in (
             ("step_tolerance", step_tolerance),
             ("joint1_min_sensitivity", joint1_min_sensitivity),
-            ("hold_tolerance_px", hold_tolerance_px),
             ("restart_rms_px", restart_rms_px),
+            ("hold_tolerance_px", hold_tolerance_px),
         ):
             if not (math.isfinite(value) and value >= 0):
                 raise InputError(f"{label} must be a finite number ≥ 0; got {value!r}")
@@ -352,14 +378,17 @@ class JointStateEstimator:
         self.max_iterations = max_iterations
         self.step_tolerance = float(step_tolerance)
         self.joint1_min_sensitivity = float(joint1_min_sensitivity)
+        if not (math.isfinite(pixel_noise_px) and pixel_noise_px > 0):
+            raise InputError(f"pixel_noise_px must be a finite number > 0; got {pixel_noise_px!r}")
+        self.pixel_noise_px = float(pixel_noise_px)
         self.hold_tolerance_px = float(hold_tolerance_px)
+        if joint_filter is None:
+            joint_filter = DampedRateFilter()
+        elif not isinstance(joint_filter, DampedRateFilter):
+            raise InputError(f"joint_filter must be a DampedRateFilter; got {joint_filter!r}")
+        self.joint_filter = joint_filter
+        self._t: float | None = None
         self.restart_rms_px = float(restart_rms_px)
-        if not (math.isfinite(prior_px_per_rad) and prior_px_per_rad >= 0):
-            raise InputError(
-                f"prior_px_per_rad must be a finite number ≥ 0; got {prior_px_per_rad!r}"
-            )
-        self.prior_px_per_rad = float(prior_px_per_rad)
-        self._anchor: FloatArray | None = None
         self._projections = {name: camera.P for name, camera in self.cameras.items()}
         self._lower = np.array(arm.lower, dtype=np.float64)
         self._upper = np.array(arm.upper, dtype=np.float64)
@@ -386,6 +415,7 @@ class JointStateEstimator:
         self._eye = np.eye(arm.nq)
         self._initial = self._checked_q(np.zeros(arm.nq) if initial is None else initial, "initial")
         self._q = self._initial.copy()
+        self.joint_filter.reset(self._q, self._wraps)
 
     @property
     def q(self) -> FloatArray:
@@ -399,61 +429,76 @@ class JointStateEstimator:
             InputError: ``q`` of the wrong shape, not finite, or outside the joint limits.
         """
         self._q = self._initial.copy() if q is None else self._checked_q(q, "q")
-        self._anchor = None
+        self._t = None
+        self.joint_filter.reset(self._q, self._wraps)
 
     def update(
-        self, observations: Mapping[str, Mapping[str, npt.ArrayLike | None]]
+        self,
+        observations: Mapping[str, Mapping[str, npt.ArrayLike | None]],
+        t: float | None = None,
     ) -> JointStateEstimate:
-        """Fit q to one frame's sphere pixels, warm-started from the previous estimate.
+        """Fit q to one frame's sphere pixels, warm-started from the prediction.
 
         Args:
             observations: ``observations[camera][sphere]`` is the pixel (u, v) of the sphere's
                 centre in that camera, or None when it is hidden. Cameras and spheres may be
                 left out (hidden as well).
+            t: the frame's time, s, for the joints' filters; without it frames are taken to
+                come :data:`FRAME_INTERVAL` apart.
 
         Returns:
             The fit; it also becomes the next warm start. With no observation of a sphere that
             the joints move, q is the previous estimate and ``converged`` is False.
 
         Raises:
-            InputError: an unknown camera or sphere, or a pixel that is not a finite (u, v).
+            InputError: an unknown camera or sphere, a pixel that is not a finite (u, v), or a
+                ``t`` that is not finite.
         """
+        if t is not None and not math.isfinite(t):
+            raise InputError(f"t must be a finite time, s; got {t!r}")
         observed = self._observed(observations)
         count = len(observed.sphere)
-        start = self._q
-        prior, self._anchor = self._anchor, None
-        if count == 0:
-            self._anchor = prior
-            return JointStateEstimate(start.copy(), math.nan, 0, 0, False, False)
-        self._anchor = prior
-        residual, jacobian = self._evaluate(start, observed)
-        if not np.isfinite(residual).all() or not np.any(jacobian[: 2 * count]):
-            # nothing the joints move is visible (or a sphere is behind a camera): keep q
-            pixels = residual[: 2 * count]
-            rms = math.sqrt(float(pixels @ pixels) / count)
-            return JointStateEstimate(start.copy(), rms, 0, count, False, False)
-
-        fit, observable = self._fit_from(start, observed, residual, jacobian)
+        previous = self._q
+        if count == 0 or not self._moves_anything(observed):
+            # nothing the joints move is visible: keep q, and let the next frame's prediction
+            # span the gap
+            rms = self._reprojection_rms(previous, observed) if count else math.nan
+            return JointStateEstimate(previous.copy(), rms, 0, count, False, False)
+        interval = FRAME_INTERVAL if t is None or self._t is None else t - self._t
+        if t is not None:
+            self._t = t
+        joints = self.joint_filter
+        start = self._project(joints.predict(interval))
+        fit = self._fit(start, observed)
         iterations = fit.iterations
-        if math.sqrt(fit.cost / count) > self.restart_rms_px:
-            # lost (a cold start far off, or a jump): try again from the closed-form pose
+        rms = self._reprojection_rms(fit.q, observed)
+        if rms > self.restart_rms_px:
+            # lost (a cold start far off, or a jump): try again from the closed-form pose, with
+            # the filters started afresh there
             guess = self._closed_form(observed, start)
             if guess is not None:
-                residual, jacobian = self._evaluate(guess, observed)
-                if np.isfinite(residual).all():
-                    retry, retry_observable = self._fit_from(guess, observed, residual, jacobian)
-                    iterations += retry.iterations
-                    if retry.cost < fit.cost:
-                        fit, observable = retry, retry_observable
+                kept = copy.copy(joints)
+                joints.reset(guess, self._wraps)
+                retry = self._fit(guess, observed)
+                iterations += retry.iterations
+                retry_rms = self._reprojection_rms(retry.q, observed)
+                if retry_rms < rms:
+                    fit, rms = retry, retry_rms
+                else:
+                    self.joint_filter = joints = kept
+        sensitivities = self._sensitivities(fit.jacobian[: 2 * count])
+        with np.errstate(divide="ignore"):
+            variances = (self.pixel_noise_px / sensitivities) ** 2
+        if fit.held:
+            variances[0] = math.inf  # joint 1 coasts on its prediction
+        joints.correct_to(fit.q, variances)
         self._q = fit.q
-        self._anchor = fit.q.copy()
-        pixels = self._evaluate(fit.q, observed, with_prior=False)[0]
         return JointStateEstimate(
             q=fit.q.copy(),
-            reprojection_rms_px=math.sqrt(float(pixels @ pixels) / count),
+            reprojection_rms_px=rms,
             iterations=iterations,
             observations=count,
-            joint1_observable=observable,
+            joint1_observable=not fit.held,
             converged=fit.converged,
         )
 
@@ -473,32 +518,42 @@ class JointStateEstimator:
 
     # -- internals ------------------------------------------------------------------------
 
-    def _fit_from(
-        self, start: FloatArray, observed: _Observed, residual: FloatArray, jacobian: FloatArray
-    ) -> tuple[_Fit, bool]:
-        """Fit every joint from ``start``; if joint 1 is weak there or at the fit, refit it held.
+    def _fit(self, start: FloatArray, observed: _Observed) -> _Fit:
+        """The MAP fit from ``start`` (the predictions); joint 1 held there where it is weak.
 
-        The held fit is kept unless it explains the pixels clearly worse: by more than
-        ``hold_tolerance_px`` in residual norm, which means the data did move joint 1.
-        Returns the fit (its iterations counting both passes) and whether joint 1 was free.
+        Weak means σ₁ below ``joint1_min_sensitivity`` at either end of the free fit: a free
+        fit can slide far along a flat valley from a weak start to where joint 1 looks fine,
+        and that slide is the jump that holding prevents. The held fit is kept unless it
+        explains the pixels clearly worse, by more than ``hold_tolerance_px`` in residual norm.
         """
+        residual, jacobian = self._evaluate(start, observed)
+        if not np.isfinite(residual).all():
+            return _Fit(start.copy(), math.inf, jacobian, 0, False, True)  # behind a camera
         free = np.ones(self.arm.nq, dtype=bool)
-        fit = self._solve(start, observed, free, residual, jacobian)
-        # weak at either end: a free fit can slide far along a flat valley from a weak start
-        # to where joint 1 looks fine, and that slide is the jump that holding should prevent
+        fit = self._solve(start, observed, residual, jacobian, free)
         rows = 2 * len(observed.sphere)  # the pixels' rows, without the prior's
         sensitivity = min(
-            self._joint1_sensitivity(jacobian[:rows]),
-            self._joint1_sensitivity(fit.jacobian[:rows]),
+            float(self._sensitivities(jacobian[:rows])[0]),
+            float(self._sensitivities(fit.jacobian[:rows])[0]),
         )
         if sensitivity >= self.joint1_min_sensitivity:
-            return fit, True
-        free[0] = False  # hold joint 1 where it was, fit the others again
-        held = self._solve(start, observed, free, residual, jacobian)
+            return fit
+        free[0] = False
+        held = self._solve(start, observed, residual, jacobian, free)
         iterations = fit.iterations + held.iterations
         if math.sqrt(max(held.cost - fit.cost, 0.0)) > self.hold_tolerance_px:
-            return _Fit(fit.q, fit.cost, fit.jacobian, iterations, fit.converged), True
-        return _Fit(held.q, held.cost, held.jacobian, iterations, held.converged), False
+            # holding it leaves the pixels clearly worse explained: the data did move joint 1
+            return dataclasses.replace(fit, iterations=iterations)
+        return dataclasses.replace(held, iterations=iterations, held=True)
+
+    def _reprojection_rms(self, q: FloatArray, observed: _Observed) -> float:
+        """RMS over the observations of the pixel distance to the spheres' images at q, px."""
+        pixels = self._evaluate(q, observed, with_prior=False)[0]
+        return math.sqrt(float(pixels @ pixels) / len(observed.sphere))
+
+    def _moves_anything(self, observed: _Observed) -> bool:
+        """Whether some observed sphere moves with the joints (not only yellow or blue)."""
+        return any(name not in self._fixed for name in observed.spheres)
 
     def _closed_form(self, observed: _Observed, start: FloatArray) -> FloatArray | None:
         """The pose of the triangulated green and red spheres (the twin nearer ``start``).
@@ -604,7 +659,7 @@ class JointStateEstimator:
         self, q: FloatArray, observed: _Observed, with_prior: bool = True
     ) -> tuple[FloatArray, FloatArray]:
         """Residuals (2m,) px (inf where a sphere is behind a camera) and Jacobian (2m, nq),
-        followed by the prior's nq rows when there is an anchor and ``with_prior``."""
+        followed by the prior's nq rows (:meth:`_prior`) when ``with_prior``."""
         arm = self.arm
         positions = arm.frame_positions(q)  # one kinematics pass for every sphere
         points = np.array([positions[name] for name in observed.spheres])[observed.sphere]
@@ -624,13 +679,18 @@ class JointStateEstimator:
         d_image = (rotation[:, :2] - image[:, :, None] * rotation[:, 2:]) / depth[:, :, None]
         jacobian = (d_image @ jacobians[observed.sphere]).reshape(-1, arm.nq)
         residual: FloatArray = (image - observed.pixels).ravel()
-        if with_prior and self._anchor is not None and self.prior_px_per_rad > 0:
-            offset = q - self._anchor
+        if with_prior:
+            weights, centre = self._prior()
+            offset = q - centre
             offset = np.where(self._wraps, (offset + np.pi) % (2 * np.pi) - np.pi, offset)
-            weight = self.prior_px_per_rad
-            residual = np.concatenate([residual, weight * offset])
-            jacobian = np.vstack([jacobian, weight * np.eye(arm.nq)])
+            residual = np.concatenate([residual, weights * offset])
+            jacobian = np.vstack([jacobian, np.diag(weights)])
         return residual, jacobian
+
+    def _prior(self) -> tuple[FloatArray, FloatArray]:
+        """The prior's weights σ_px/√P (nq,) px/rad and centre (nq,) rad: the predictions."""
+        joints = self.joint_filter
+        return self.pixel_noise_px / np.sqrt(joints.angle_variance), joints.angle
 
     def _project(self, q: FloatArray) -> FloatArray:
         """``q`` inside the limits: joints with a seam wrap round, the others are clipped."""
@@ -645,9 +705,9 @@ class JointStateEstimator:
         self,
         start: FloatArray,
         observed: _Observed,
-        free: npt.NDArray[np.bool_],
         residual: FloatArray,
         jacobian: FloatArray,
+        free: npt.NDArray[np.bool_],
     ) -> _Fit:
         r"""Projected Levenberg–Marquardt over the ``free`` joints from ``start``.
 
@@ -711,26 +771,16 @@ class JointStateEstimator:
         damping: float,
         free: npt.NDArray[np.bool_],
     ) -> FloatArray:
-        """The damped step over the free joints; joints pushing past a limit are held."""
+        """The damped step over the free joints; joints pushing past a limit are held too."""
         at_limit = ~self._wraps & ((q <= self._lower) | (q >= self._upper))
-        if not at_limit.any() and free.all():  # the usual case: one solve
-            return np.linalg.solve(normal + damping * self._eye, -gradient).astype(
-                np.float64, copy=False
-            )
-        active = free.copy()
-        step = np.zeros_like(q)
-        while active.any():
-            if active.all():
-                step = np.linalg.solve(normal + damping * self._eye, -gradient).astype(
-                    np.float64, copy=False
-                )
-            else:
-                index = np.flatnonzero(active)
-                block = normal[index[:, None], index] + damping * np.eye(index.size)
-                step = np.zeros_like(q)
-                step[index] = np.linalg.solve(block, -gradient[index])
-            if not at_limit.any():
+        if free.all():
+            step = np.asarray(np.linalg.solve(normal + damping * self._eye, -gradient), np.float64)
+            if not at_limit.any():  # the usual case: one solve
                 return step
+        else:
+            step = self._block_step(normal, gradient, damping, free)
+        active = free.copy()
+        while True:
             blocked = (
                 active
                 & at_limit
@@ -739,15 +789,29 @@ class JointStateEstimator:
             if not blocked.any():
                 return step
             active &= ~blocked
+            step = self._block_step(normal, gradient, damping, active)
+
+    @staticmethod
+    def _block_step(
+        normal: FloatArray, gradient: FloatArray, damping: float, active: npt.NDArray[np.bool_]
+    ) -> FloatArray:
+        """The damped step over the ``active`` joints only (zero for the others)."""
+        step = np.zeros_like(gradient)
+        if active.any():
+            index = np.flatnonzero(active)
+            block = normal[index[:, None], index] + damping * np.eye(index.size)
+            step[index] = np.linalg.solve(block, -gradient[index])
         return step
 
-    def _joint1_sensitivity(self, jacobian: FloatArray) -> float:
-        """σ₁ = |(I − J_o J_o⁺) j₁|, px/rad: the part of q₁'s column the others can't explain.
+    def _sensitivities(self, jacobian: FloatArray) -> FloatArray:
+        r"""σᵢ, px/rad, per joint: the part of joint i's column the others can't explain.
 
-        With q₁'s column put last, the last diagonal entry of the QR factor R is that norm.
+        :math:`\sigma_i = \lVert (I - J_o J_o^{+})\,j_i \rVert`, the square root of the
+        Schur complement of the others in :math:`J^T J`, is :math:`1/\sqrt{[(J^T J)^{-1}]_{ii}}`;
+        a tiny ridge keeps the inverse finite where some σᵢ is zero.
         """
-        if jacobian.shape[0] < jacobian.shape[1]:
-            return 0.0  # one pixel: two equations cannot pin down four joints
-        reordered = np.concatenate([jacobian[:, 1:], jacobian[:, :1]], axis=1)
-        r = np.asarray(np.linalg.qr(reordered, mode="r"), dtype=np.float64)
-        return abs(float(r[-1, -1]))
+        normal = jacobian.T @ jacobian
+        ridge = 1e-12 * max(float(np.trace(normal)), 1e-12)
+        inverse = np.linalg.inv(normal + ridge * self._eye)
+        sensitivities: FloatArray = 1.0 / np.sqrt(np.maximum(inverse.diagonal(), 1e-300))
+        return sensitivities

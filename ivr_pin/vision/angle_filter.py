@@ -1,0 +1,163 @@
+r"""Kalman filters of joint angles and their rates, for joints the images sometimes cannot see.
+
+Each angle q has its own filter (they are independent) under Singer's motion model: the rate
+decays towards zero with correlation time τ and is driven by white acceleration noise of
+spectral density σₐ² (rad²/s³),
+
+.. math::  \dot q = \omega, \qquad \dot\omega = -\omega / \tau + w(t), \quad
+    E[w(t) w(s)] = \sigma_a^2\, \delta(t - s),
+
+so over a frame interval Δt, with :math:`a = e^{-\Delta t/\tau}`,
+
+.. math::  \begin{bmatrix} q \\ \omega \end{bmatrix}_{k+1} =
+    \begin{bmatrix} 1 & \tau (1 - a) \\ 0 & a \end{bmatrix}
+    \begin{bmatrix} q \\ \omega \end{bmatrix}_k + \text{noise}, \qquad
+    Q \approx \sigma_a^2 \begin{bmatrix} \Delta t^3/3 & \Delta t^2/2 \\ \Delta t^2/2 & \Delta t
+    \end{bmatrix}.
+
+Where an angle is seen, its filter follows the measurements; where it is not (an infinite
+measurement variance), it coasts on its decaying rate: it travels at most :math:`\omega\,\tau`
+further, instead of running on forever as a constant-velocity model would, or stopping dead as
+holding the last value would. Angles marked as wrapping live in [−π, π).
+"""
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+from ivr_pin.errors import InputError
+from ivr_pin.joint_vectors import FloatArray
+
+
+def wrap_angles(angles: FloatArray) -> FloatArray:
+    """``angles`` wrapped into [−π, π), rad."""
+    wrapped: FloatArray = (angles + np.pi) % (2 * np.pi) - np.pi
+    return wrapped
+
+
+class DampedRateFilter:
+    r"""Independent Kalman filters of n angles q (rad) and their rates ω (rad/s), Singer's model.
+
+    Args:
+        acceleration_noise: σₐ, rad/s^(3/2): how fast a rate may change unseen.
+        rate_time_constant: τ, s: how long an unseen rate persists.
+        initial_angle_std: each angle's standard deviation after :meth:`reset`, rad.
+        initial_rate_std: each rate's standard deviation after :meth:`reset`, rad/s.
+
+    Raises:
+        InputError: a setting that is not a finite number > 0.
+    """
+
+    def __init__(
+        self,
+        acceleration_noise: float = 0.3,
+        rate_time_constant: float = 2.0,
+        initial_angle_std: float = 1.0,
+        initial_rate_std: float = 1.0,
+    ) -> None:
+        for label, value in (
+            ("acceleration_noise", acceleration_noise),
+            ("rate_time_constant", rate_time_constant),
+            ("initial_angle_std", initial_angle_std),
+            ("initial_rate_std", initial_rate_std),
+        ):
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise InputError(f"{label} must be a finite number > 0; got {value!r}")
+        self.acceleration_noise = float(acceleration_noise)
+        self.rate_time_constant = float(rate_time_constant)
+        self.initial_angle_std = float(initial_angle_std)
+        self.initial_rate_std = float(initial_rate_std)
+        self.angle: FloatArray = np.zeros(0)
+        self.rate: FloatArray = np.zeros(0)
+        # each filter's 2 × 2 covariance as its three distinct entries, (n,) each
+        self.angle_variance: FloatArray = np.zeros(0)
+        self.covariance_angle_rate: FloatArray = np.zeros(0)
+        self.rate_variance: FloatArray = np.zeros(0)
+        self._wraps: npt.NDArray[np.bool_] = np.zeros(0, dtype=bool)
+
+    def reset(self, angles: FloatArray, wraps: npt.NDArray[np.bool_] | None = None) -> None:
+        """Start again at ``angles`` (n,) rad, at rest, with the initial uncertainties.
+
+        Args:
+            angles: where each angle starts, rad.
+            wraps: (n,) which angles live on a circle (wrapped into [−π, π)); default none.
+        """
+        size = len(angles)
+        self._wraps = np.zeros(size, dtype=bool) if wraps is None else np.array(wraps, dtype=bool)
+        self.angle = self._wrapped(np.array(angles, dtype=np.float64))
+        self.rate = np.zeros(size)
+        self.angle_variance = np.full(size, self.initial_angle_std**2)
+        self.covariance_angle_rate = np.zeros(size)
+        self.rate_variance = np.full(size, self.initial_rate_std**2)
+
+    def predict(self, dt: float) -> FloatArray:
+        """Move every belief ``dt`` seconds on and return the predicted angles (n,), rad.
+
+        A ``dt`` ≤ 0 (a repeated or out-of-order frame) leaves the beliefs as they are.
+        """
+        if not dt > 0:
+            return self.angle.copy()
+        tau = self.rate_time_constant
+        decay = math.exp(-dt / tau)
+        reach = tau * (1.0 - decay)  # the angle's change per unit of rate over dt
+        density = self.acceleration_noise**2
+        pqq, pqv, pvv = self.angle_variance, self.covariance_angle_rate, self.rate_variance
+        # F P Fᵀ + Q with F = [[1, reach], [0, decay]]
+        self.angle_variance = pqq + 2 * reach * pqv + reach**2 * pvv + density * dt**3 / 3
+        self.covariance_angle_rate = decay * (pqv + reach * pvv) + density * dt**2 / 2
+        self.rate_variance = decay**2 * pvv + density * dt
+        self.angle = self._wrapped(self.angle + reach * self.rate)
+        self.rate = self.rate * decay
+        return self.angle.copy()
+
+    def correct(self, measured: FloatArray, variance: FloatArray) -> None:
+        """Fold in one measurement of each angle (n,) rad with variances (n,) rad².
+
+        An infinite variance leaves that filter alone. Wrapping angles take the innovation the
+        short way round.
+        """
+        self._apply(self._wrapped_difference(np.asarray(measured, dtype=np.float64)), variance)
+
+    def correct_to(self, posterior: FloatArray, variance: FloatArray) -> None:
+        r"""Take on ``posterior`` (n,) rad: estimates that already combined the predictions with
+        measurements of the given variances (n,) rad², e.g. a fit with the predictions as a
+        prior.
+
+        Such a fit moved each angle by :math:`\Delta = P/(P + R)\,(z - \hat q)` for the
+        measurement z it saw, so the innovation was :math:`\Delta\,(P + R)/P`; rates and
+        covariances are corrected with it as by :meth:`correct`, and the angles become
+        ``posterior`` (also where the variance is infinite).
+        """
+        posterior = np.asarray(posterior, dtype=np.float64)
+        change = self._wrapped_difference(posterior)
+        prior = self.angle_variance
+        with np.errstate(invalid="ignore"):  # inf/inf where nothing was seen: not applied
+            innovation = change * (prior + variance) / prior
+        self._apply(innovation, variance)
+        self.angle = self._wrapped(posterior.copy())
+
+    def _apply(self, innovation: FloatArray, variance: FloatArray) -> None:
+        seen = np.isfinite(variance)
+        if not seen.any():
+            return
+        pqq, pqv, pvv = self.angle_variance, self.covariance_angle_rate, self.rate_variance
+        total = pqq + np.where(seen, variance, 1.0)
+        gain_angle = np.where(seen, pqq / total, 0.0)
+        gain_rate = np.where(seen, pqv / total, 0.0)
+        innovation = np.where(seen, innovation, 0.0)
+        self.angle = self._wrapped(self.angle + gain_angle * innovation)
+        self.rate = self.rate + gain_rate * innovation
+        # P − K H P with H = [1, 0]
+        self.angle_variance = pqq - gain_angle * pqq
+        self.covariance_angle_rate = pqv - gain_angle * pqv
+        self.rate_variance = pvv - gain_rate * pqv
+
+    def _wrapped(self, angles: FloatArray) -> FloatArray:
+        if self._wraps.any():
+            angles[self._wraps] = wrap_angles(angles[self._wraps])
+        return angles
+
+    def _wrapped_difference(self, angles: FloatArray) -> FloatArray:
+        difference = angles - self.angle
+        return np.where(self._wraps, wrap_angles(difference), difference)
