@@ -4,10 +4,18 @@ import math
 
 import numpy as np
 import pytest
-from scipy.linalg import expm
 
 from ivr_pin.errors import InputError
 from ivr_pin.vision.angle_filter import DampedRateFilter, wrap_angles
+
+
+def expm(matrix: np.ndarray) -> np.ndarray:
+    """The matrix exponential by its Taylor series (small matrices of small norm here)."""
+    term, total = np.eye(len(matrix)), np.eye(len(matrix))
+    for k in range(1, 30):
+        term = term @ matrix / k
+        total = total + term
+    return total
 
 
 def covariance(f: DampedRateFilter, i: int) -> np.ndarray:
