@@ -467,6 +467,40 @@ def test_the_fast_arc_fit_is_the_plain_one(rng: np.random.Generator) -> None:
     assert fits > 300
 
 
+def test_a_repeated_blob_keeps_its_centre_without_a_new_fit(rng: np.random.Generator) -> None:
+    """``observe_spheres(..., previous)`` reuses a centre only for the same blob and radius."""
+    shape = (100, 200)
+    canvas = background(*shape)
+    for k, colour in enumerate(("yellow", "blue", "green", "red")):
+        mask = disc_mask(shape, (30 + 45 * k + rng.uniform(-0.5, 0.5), 50), 9 + k)
+        mask &= ~box_mask(shape, (30 + 45 * k, 50 + 6 * k), (40, 3), 20.0 * k)  # a link
+        paint(canvas, mask, colour)
+    image = finish(canvas, rng)
+    radii = {"yellow": 9.0, "blue": 10.0, "green": 11.0, "red": 12.0}
+    first = observe_spheres(find_blobs(image), radii)
+    again = observe_spheres(find_blobs(image), radii, first)  # new blobs, the same pixels
+    fresh = observe_spheres(find_blobs(image), radii)
+    for name, observation in again.items():
+        assert observation.centroid is first[name].centroid  # reused, not refitted
+        kept, refitted = observation.centroid, fresh[name].centroid
+        assert kept is not None and refitted is not None
+        assert np.array_equal(kept, refitted)
+        assert observation.quality == fresh[name].quality
+        assert observation.visible == fresh[name].visible
+    moved = finish(np.roll(canvas, 1, axis=1), rng)  # every blob one pixel to the right
+    other_radii = {**radii, "red": 12.5}
+    for blobs, expected, changed in (
+        (find_blobs(moved), radii, set(radii)),  # other blobs: every centre fitted anew
+        (find_blobs(image), other_radii, {"red"}),  # another radius: that sphere's
+    ):
+        reused = observe_spheres(blobs, expected, first)
+        for name, observation in reused.items():
+            assert observation.centroid is not None
+            assert (observation.centroid is first[name].centroid) == (name not in changed)
+            computed = observe_spheres(blobs, expected)[name].centroid
+            assert computed is not None and np.array_equal(observation.centroid, computed)
+
+
 def test_observe_spheres_picks_the_largest_and_judges_visibility(rng: np.random.Generator) -> None:
     shape = (100, 200)
     canvas = background(*shape)

@@ -12,9 +12,11 @@ import pytest
 from ivr_pin.errors import InputError
 from ivr_pin.sim import World
 from ivr_pin.trajectories import original_joint_motion
-from ivr_pin.vision.blobs import Blob, find_blobs
+from ivr_pin.vision.blobs import Blob, Circle, find_blobs
 from ivr_pin.vision.targets import (
     TargetObservation,
+    _outside_circle,
+    _pixels,
     classify_targets,
     find_arc,
     split_merged,
@@ -325,3 +327,30 @@ def test_over_the_standard_run_unoccluded_targets_are_where_projected(run: list[
     assert len(sphere_errors) >= 200 and len(box_errors) >= 200
     assert max(sphere_errors) < 0.5 and np.median(sphere_errors) < 0.15
     assert max(box_errors) < 1.0 and np.median(box_errors) < 0.4
+
+
+def test_the_box_centre_skips_the_pixels_only_where_the_circle_cannot_reach(
+    rng: np.random.Generator,
+) -> None:
+    """``_outside_circle`` skips a blob whose box the circle cannot reach: the same centre as
+    counting every pixel (and expectations given as floats in numpy or as lists alike)."""
+    for _ in range(200):
+        size = (rng.uniform(8, 30), rng.uniform(8, 30))
+        blobs = orange(render(rng, box((80, 60), size, rng.uniform(0, 180))))
+        if not blobs:
+            continue
+        circle = Circle(rng.uniform((40, 20), (120, 100)), rng.uniform(3, 30), 0, 0, 1, 1)
+        u, v = _pixels(blobs[0])
+        distance = np.hypot(u - circle.centre[0], v - circle.centre[1])
+        counted = blobs[0].centroid
+        if np.count_nonzero(distance < circle.radius - 1.0) >= 0.05 * len(u):
+            outside = distance > circle.radius + 1.0
+            if np.count_nonzero(outside) >= 0.5 * len(u):
+                counted = np.array([u[outside].mean(), v[outside].mean()])
+        found = _outside_circle(blobs[0], circle, blobs[0].centroid)
+        np.testing.assert_allclose(found, counted, rtol=0, atol=1e-12)
+    blobs = orange(render(rng, disc((40, 60), 10), box((110, 60), (20, 10), 30)))
+    as_arrays = classify_targets(blobs, {"sphere": np.array([40.0, 60.0])})
+    as_lists = classify_targets(blobs, {"sphere": [40, 60]})  # type: ignore[dict-item]
+    assert as_arrays.sphere is as_lists.sphere and as_arrays.box is as_lists.box
+    assert classify_targets(blobs, {"sphere": np.array([np.nan, 60.0])}).sphere is not None

@@ -828,6 +828,7 @@ def sphere_centre(blob: Blob, expected_radius: float | None = None) -> FloatArra
 def observe_spheres(
     blobs: Mapping[str, Sequence[Blob]],
     expected_radius_px: Mapping[str, float] | None = None,
+    previous: Mapping[str, SphereObservation] | None = None,
 ) -> dict[str, SphereObservation]:
     """What one image shows of the four joint spheres, from :func:`find_blobs`'s blobs.
 
@@ -837,6 +838,11 @@ def observe_spheres(
     sphere is visible only when its blob shows at least :data:`MIN_QUALITY` (15 %) of the
     expected area ``π r²``: a smaller sliver has too short an outline to place the centre within
     a fraction of the radius. Without it every blob of at least ``min_area`` counts.
+
+    ``previous``: the same camera's observations of the last frame. A sphere whose blob has the
+    same edge points and centroid as then, and the same expected radius, gets the same centre
+    without fitting it again: the centre depends on nothing else. (The yellow sphere on the
+    base never moves and the blue one turns in place: their blobs repeat in most frames.)
 
     Raises:
         InputError: an expected radius that is not a number > 0 (NaN means unknown, as does a
@@ -851,11 +857,29 @@ def observe_spheres(
             observations[name] = SphereObservation(name, None, False, quality, None)
             continue
         blob = max(candidates, key=lambda b: b.area)
-        quality = float("nan") if expected is None else blob.area / (np.pi * expected**2)
+        quality = float("nan") if expected is None else blob.area / (math.pi * expected**2)
+        before = previous.get(name) if previous is not None else None
+        if before is not None and _same_sphere_blob(before, blob, quality):
+            observations[name] = SphereObservation(
+                name, before.centroid, before.visible, quality, blob
+            )
+            continue
         visible = expected is None or quality >= MIN_QUALITY
         centre = sphere_centre(blob, expected) if visible else None
         observations[name] = SphereObservation(name, centre, visible, quality, blob)
     return observations
+
+
+def _same_sphere_blob(before: SphereObservation, blob: Blob, quality: float) -> bool:
+    """Whether ``blob`` (with ``quality``) would give ``before``'s centre: the same edge points,
+    centroid and area, and the same quality (so the same expected radius, or none)."""
+    old = before.blob
+    if old is None or old.area != blob.area or old.centroid.tolist() != blob.centroid.tolist():
+        return False
+    if not (before.quality == quality or (math.isnan(before.quality) and math.isnan(quality))):
+        return False
+    old_edges, edges = blob_edges(old), blob_edges(blob)
+    return old_edges.shape == edges.shape and old_edges.tobytes() == edges.tobytes()
 
 
 # -- input checks -------------------------------------------------------------------------

@@ -23,7 +23,7 @@ from ivr_pin.camera import CameraModel
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.model import ArmModel
-from ivr_pin.vision.blobs import find_blobs, observe_spheres
+from ivr_pin.vision.blobs import SphereObservation, find_blobs, observe_spheres
 from ivr_pin.vision.joint_state import JointStateEstimator, joint_angles_arctan2
 from ivr_pin.vision.targets import TargetObservation, classify_targets
 from ivr_pin.vision.tracking import ConstantVelocityFilter, TrackedTarget
@@ -114,6 +114,7 @@ class Perception:
         self.box_track = ConstantVelocityFilter()
         self._q = np.zeros(self.arm.nq)
         self._frames_since_full: dict[str, int] = {}
+        self._spheres: dict[str, dict[str, SphereObservation]] = {}  # last frame's, per camera
 
     def reset(self, q: npt.ArrayLike | None = None) -> None:
         """Forget everything: the next frame starts from ``q`` (default: the stretched pose)."""
@@ -122,6 +123,7 @@ class Perception:
         self.sphere_track.reset()
         self.box_track.reset()
         self._frames_since_full = {}
+        self._spheres = {}
 
     def perceive(self, images: Mapping[str, Image], t: float) -> Estimate:
         """Estimate the arm and the targets from one image per camera taken at time ``t`` (s).
@@ -140,7 +142,8 @@ class Perception:
             radii = frame.sphere_radii
             regions = self._regions(name, frame)
             blobs = find_blobs(images[name], regions=regions)
-            spheres = observe_spheres(blobs, radii)
+            # a sphere whose blob is the same as last frame's keeps its centre (no new fit)
+            spheres = observe_spheres(blobs, radii, self._spheres.get(name))
             targets_seen = len(blobs.get("orange", []))
             if regions is not None and (
                 not all(o.visible for o in spheres.values()) or targets_seen < 2
@@ -149,11 +152,12 @@ class Perception:
                 since = self._frames_since_full.get(name, 0) + 1
                 if since >= REACQUIRE_EVERY:
                     blobs = find_blobs(images[name])
-                    spheres = observe_spheres(blobs, radii)
+                    spheres = observe_spheres(blobs, radii, self._spheres.get(name))
                     since = 0
                 self._frames_since_full[name] = since
             elif regions is None:
                 self._frames_since_full[name] = 0
+            self._spheres[name] = spheres
             sphere_pixels[name] = {
                 sphere: (obs.centroid if obs.visible else None) for sphere, obs in spheres.items()
             }
@@ -251,10 +255,11 @@ class Perception:
         circles += [(target_pixels[o], target_radii.get(o, 20.0)) for o in ("sphere", "box")]
         regions = []
         for centre, radius in circles:
-            if not (np.all(np.isfinite(centre)) and math.isfinite(radius)):
+            u, v = centre.tolist()
+            if not (math.isfinite(u) and math.isfinite(v) and math.isfinite(radius)):
                 return None
             half = 1.5 * radius + ROI_MARGIN_PX
-            x0, y0 = int(centre[0] - half), int(centre[1] - half)
+            x0, y0 = int(u - half), int(v - half)
             regions.append((x0, y0, int(2 * half) + 1, int(2 * half) + 1))
         return regions
 

@@ -631,8 +631,13 @@ def _outside_circle(blob: Blob, circle: Circle, centroid: FloatArray) -> FloatAr
     blob also holds a good part of the sphere (the sphere mostly behind the box and a link,
     only a piece of it showing apart): what is left of the sphere would pull the box's centre.
     """
+    cu, cv = circle.centre.tolist()
+    x, y, w, h = blob.bbox
+    gap_u, gap_v = max(x - cu, 0.0, cu - (x + w - 1)), max(y - cv, 0.0, cv - (y + h - 1))
+    if math.hypot(gap_u, gap_v) >= circle.radius - 1.0:
+        return centroid  # no pixel of the blob's box is inside the circle: none of the blob's
     u, v = _pixels(blob)
-    distance = np.hypot(u - circle.centre[0], v - circle.centre[1])
+    distance = np.hypot(u - cu, v - cv)
     if np.count_nonzero(distance < circle.radius - 1.0) < 0.05 * len(u):
         return centroid
     outside = distance > circle.radius + 1.0
@@ -658,8 +663,16 @@ def _checked_expected(expected: Mapping[str, FloatArray] | None) -> dict[str, Fl
     for name in ("sphere", "box"):
         if name not in expected or expected[name] is None:
             continue
+        given = expected[name]
+        if isinstance(given, np.ndarray) and given.shape == (2,) and given.dtype == np.float64:
+            u, v = given.tolist()  # the usual case, checked in floats: cheaper than numpy's
+            if math.isnan(u) or math.isnan(v):
+                continue  # a prediction behind the camera: unknown
+            if math.isfinite(u) and math.isfinite(v):
+                positions[name] = given
+                continue
         try:
-            point = np.asarray(expected[name], dtype=np.float64)
+            point = np.asarray(given, dtype=np.float64)
         except (TypeError, ValueError):
             point = np.zeros(0)
         if point.shape == (2,) and np.isnan(point).any():
