@@ -28,7 +28,8 @@ one of them alone, the two merged into one blob, pieces cut off by a link) and k
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import cv2
 import numpy as np
@@ -66,12 +67,9 @@ class TargetShape:
 
     Attributes:
         circle_fill: the blob's :attr:`~ivr_pin.vision.blobs.Blob.circle_fill`.
-        solidity: area ÷ area of the convex hull of its edge points (0.9–1 for a whole box or
-            disc: a small turned box's staircase edges cost it up to 0.09).
         concavity: the deepest dent of the outline below its convex hull, px (OpenCV's
             convexity defects): below 1 px for any whole box or disc (their staircase edges),
             several px where a disc and a box overlap or a link notches a blob.
-        aspect: ≥ 1, the axis ratio of the ellipse with the blob's second moments.
         rectangle_fit: share of the edge points within 1 px of the sides of the blob's
             minimum-area rectangle.
         longest_arc: the trimmed circle fit's :attr:`~ivr_pin.vision.blobs.Circle.longest_arc`
@@ -80,16 +78,36 @@ class TargetShape:
             whatever cuts it, more when the fit's radius is held at an expected radius and the
             blob is not a sphere alone (1 when no circle fits).
         circle: that fit, or ``None``.
+        blob: the blob described.
+
+    ``solidity`` and ``aspect``, which :func:`classify_targets` does not score, are computed
+    when first read.
     """
 
     circle_fill: float
-    solidity: float
     concavity: float
-    aspect: float
     rectangle_fit: float
     longest_arc: float
     spill: float
     circle: Circle | None
+    blob: Blob = field(repr=False)
+
+    @cached_property
+    def _hull(self) -> npt.NDArray[np.float32]:
+        edges = blob_edges(self.blob).astype(np.float32)
+        return np.asarray(cv2.convexHull(edges), dtype=np.float32)
+
+    @cached_property
+    def solidity(self) -> float:
+        """Area ÷ area of the convex hull of the edge points (0.9–1 for a whole box or disc:
+        a small turned box's staircase edges cost it up to 0.09)."""
+        hull_area = float(cv2.contourArea(self._hull))
+        return min(self.blob.area / hull_area, 1.0) if hull_area > 0 else 1.0
+
+    @cached_property
+    def aspect(self) -> float:
+        """≥ 1, the axis ratio of the ellipse with the blob's second moments (of its hull)."""
+        return _moment_aspect(self._hull)
 
 
 @dataclass(frozen=True)
@@ -124,8 +142,6 @@ class TargetObservation:
 def target_shape(blob: Blob, expected_radius: float | None = None) -> TargetShape:
     """The :class:`TargetShape` of ``blob``; ``expected_radius`` (px) steadies the circle fit."""
     edges = blob_edges(blob)
-    hull = np.asarray(cv2.convexHull(edges.astype(np.float32)), dtype=np.float32)
-    hull_area = float(cv2.contourArea(hull))
     circle = fit_arc(edges, expected_radius)
     spill = 1.0
     if circle is not None:
@@ -133,13 +149,12 @@ def target_shape(blob: Blob, expected_radius: float | None = None) -> TargetShap
         spill = float(np.count_nonzero(distance > circle.radius + 1.0)) / len(edges)
     return TargetShape(
         circle_fill=blob.circle_fill,
-        solidity=min(blob.area / hull_area, 1.0) if hull_area > 0 else 1.0,
         concavity=_deepest_dent(blob.contour),
-        aspect=_moment_aspect(hull),
         rectangle_fit=_rectangle_fit(edges),
         longest_arc=circle.longest_arc if circle is not None else 0.0,
         spill=spill,
         circle=circle,
+        blob=blob,
     )
 
 
@@ -454,7 +469,7 @@ def classify_targets(
     def position_cost(name: str, point: FloatArray | None) -> float:
         if name not in positions or point is None:
             return 0.0
-        d = float(np.hypot(*(point - positions[name])))
+        d = math.dist(point.tolist(), positions[name].tolist())
         return 0.5 * min((d / sigma) ** 2, EXPECTED_CAP)
 
     best: tuple[float, TargetObservation] | None = None
@@ -649,7 +664,7 @@ def _outside_circle(blob: Blob, circle: Circle, centroid: FloatArray) -> FloatAr
 
 
 def _within(blob: Blob, centre: FloatArray, distance: float) -> bool:
-    return bool(np.hypot(*(blob.centroid - centre)) <= distance)
+    return math.dist(blob.centroid.tolist(), centre.tolist()) <= distance
 
 
 def _size(blob: Blob) -> float:
