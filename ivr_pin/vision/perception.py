@@ -115,6 +115,15 @@ class Perception:
         self._q = np.zeros(self.arm.nq)
         self._frames_since_full: dict[str, int] = {}
         self._spheres: dict[str, dict[str, SphereObservation]] = {}  # last frame's, per camera
+        self._first_two = tuple(self.cameras)[:2]  # the views of the report's baseline
+        # each camera's P (3 rows) and the depth row of [R | t], stacked: (4 × cameras, 4)
+        self._rows = np.vstack(
+            [
+                np.vstack([camera.P, np.append(camera.R[2], camera.t[2])])
+                for camera in self.cameras.values()
+            ]
+        )
+        self._focal_y = np.array([camera.K[1, 1] for camera in self.cameras.values()])
 
     def reset(self, q: npt.ArrayLike | None = None) -> None:
         """Forget everything: the next frame starts from ``q`` (default: the stretched pose)."""
@@ -175,20 +184,22 @@ class Perception:
             {
                 name: {s: px for s, px in seen.items() if s != "yellow"}
                 for name, seen in sphere_pixels.items()
-            }
+            },
+            t=t,
         )
         self._q = fit.q
         sphere = self.sphere_track.update(t, self._triangulate(views, "sphere"))
         box = self.box_track.update(t, self._triangulate(views, "box"))
+        q_baseline, sphere_baseline = self._baselines(sphere_pixels, views)
         return Estimate(
             t=t,
             q=fit.q,
-            q_baseline=self._baseline_joints(sphere_pixels),
+            q_baseline=q_baseline,
             joint1_observable=fit.joint1_observable,
             reprojection_rms_px=fit.reprojection_rms_px,
             sphere=sphere,
             box=box,
-            sphere_baseline=self._baseline_sphere(sphere_pixels, views),
+            sphere_baseline=sphere_baseline,
             hidden=tuple(hidden),
             views=views,
         )
@@ -199,9 +210,9 @@ class Perception:
         """What each camera should see at ``t``: the joint spheres at the last estimate, the
         targets at their tracks' predictions.
 
-        One kinematics pass and one projection per camera for everything a frame needs (the
-        regions of interest, the expected radii, the targets' expected pixels and radii):
-        computed once here instead of again by each use.
+        One kinematics pass and one projection (of every point into every camera) for
+        everything a frame needs (the regions of interest, the expected radii, the targets'
+        expected pixels and radii): computed once here instead of again by each use.
         """
         positions = self.arm.frame_positions(self._q)
         points = [positions[name] for name in SPHERE_RADII]
@@ -224,21 +235,27 @@ class Perception:
                 predicted.append(obj)
         xyz, sizes = np.array(points), np.array(radii)
         spheres, targets = len(SPHERE_RADII), len(SPHERE_RADII) + len(sized)
+        # per camera the rows of P (the homogeneous image) and the depth row of [R | t], for
+        # every camera at once: one product instead of a few per camera
+        images = (xyz @ self._rows[:, :3].T + self._rows[:, 3]).reshape(len(xyz), -1, 4)
+        depth = images[..., 3]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            # a sphere's image radius, as long as the camera is outside it
+            image_radii = np.where(
+                depth > sizes[:, None], self._focal_y * sizes[:, None] / depth, np.nan
+            )
+            pixels = images[..., :2] / depth[..., None]
+        pixels = np.where(depth[..., None] > 0, pixels, np.nan)  # behind the camera: no image
         geometry = {}
-        for name, camera in self.cameras.items():
-            local = xyz @ camera.R.T + camera.t
-            depth = local[:, 2]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                # a sphere's image radius, as long as the camera is outside it
-                image_radii = np.where(depth > sizes, camera.K[1, 1] * sizes / depth, np.nan)
-                pixels = (local @ camera.K.T)[:, :2] / depth[:, None]
-            pixels = np.where(depth[:, None] > 0, pixels, np.nan)  # behind the camera: no image
-            target_radii = image_radii[spheres:targets].tolist()
+        for index, (name, radii_seen) in enumerate(
+            zip(self.cameras, image_radii.T.tolist(), strict=True)
+        ):
+            seen = pixels[:, index]
             geometry[name] = _FrameGeometry(
-                sphere_radii=dict(zip(SPHERE_RADII, image_radii[:spheres].tolist(), strict=True)),
-                sphere_pixels=pixels[:spheres],
-                target_radii=dict(zip(sized, target_radii, strict=True)) or None,
-                target_pixels=dict(zip(predicted, pixels[targets:], strict=True)),
+                sphere_radii=dict(zip(SPHERE_RADII, radii_seen[:spheres], strict=True)),
+                sphere_pixels=seen[:spheres],
+                target_radii=dict(zip(sized, radii_seen[spheres:targets], strict=True)) or None,
+                target_pixels=dict(zip(predicted, seen[targets:], strict=True)),
             )
         return geometry
 
@@ -270,49 +287,50 @@ class Perception:
             return None
         return triangulate([c for c, _ in pairs], [pixel for _, pixel in pairs]).point
 
-    def _baseline_joints(self, pixels: Mapping[str, Mapping[str, FloatArray | None]]) -> FloatArray:
-        points = self._fused(pixels)
-        if any(points[name] is None for name in JOINT_SPHERES):
-            return np.full(self.arm.nq, np.nan)
-        return joint_angles_arctan2({name: p for name, p in points.items() if p is not None})
-
-    def _baseline_sphere(
+    def _baselines(
         self,
         pixels: Mapping[str, Mapping[str, FloatArray | None]],
         views: Mapping[str, TargetObservation],
-    ) -> FloatArray:
-        first, second = list(self.cameras)[:2]
-        origin1, origin2 = pixels[first]["yellow"], pixels[second]["yellow"]
-        seen1, seen2 = _centre(views[first], "sphere"), _centre(views[second], "sphere")
-        if origin1 is None or origin2 is None or seen1 is None or seen2 is None:
-            return np.full(3, np.nan)
-        return orthographic_fusion(seen1, seen2, origin1, origin2)
+    ) -> tuple[FloatArray, FloatArray]:
+        """The report's pipeline on the first two views: the arctan2 joint angles from the
+        orthographic fusion of the joint spheres (NaN unless all four are seen in both), and
+        the fused target sphere (NaN unless seen in both), m.
 
-    def _fused(
-        self, pixels: Mapping[str, Mapping[str, FloatArray | None]]
-    ) -> dict[str, FloatArray | None]:
-        """The report's orthographic fusion of every joint sphere seen in the first two views."""
-        first, second = list(self.cameras)[:2]
+        One fusion call for every point seen in both views: the fusion is elementwise, so
+        batching the points changes nothing but the number of times the inputs are checked.
+        """
+        q = np.full(self.arm.nq, np.nan)
+        sphere = np.full(3, np.nan)
+        first, second = self._first_two
         origin1, origin2 = pixels[first]["yellow"], pixels[second]["yellow"]
-        fused: dict[str, FloatArray | None] = dict.fromkeys(JOINT_SPHERES)
         if origin1 is None or origin2 is None:
-            return fused
-        seen = [
-            name
-            for name in JOINT_SPHERES
-            if pixels[first][name] is not None and pixels[second][name] is not None
-        ]
-        if seen:
-            # one call for every sphere seen: the fusion is elementwise, so batching the spheres
-            # changes nothing but the number of times the inputs are checked
-            points = orthographic_fusion(
-                np.array([pixels[first][name] for name in seen]),
-                np.array([pixels[second][name] for name in seen]),
-                origin1,
-                origin2,
+            return q, sphere
+        names, seen1, seen2 = [], [], []
+        for name in JOINT_SPHERES:
+            pixel1, pixel2 = pixels[first][name], pixels[second][name]
+            if pixel1 is not None and pixel2 is not None:
+                names.append(name)
+                seen1.append(pixel1)
+                seen2.append(pixel2)
+        target1, target2 = _centre(views[first], "sphere"), _centre(views[second], "sphere")
+        if target1 is not None and target2 is not None:
+            names.append("target")
+            seen1.append(target1)
+            seen2.append(target2)
+        if not names:
+            return q, sphere
+        fused = dict(
+            zip(
+                names,
+                orthographic_fusion(np.array(seen1), np.array(seen2), origin1, origin2),
+                strict=True,
             )
-            fused.update(zip(seen, points, strict=True))
-        return fused
+        )
+        if "target" in fused:
+            sphere = fused.pop("target")
+        if len(fused) == len(JOINT_SPHERES):
+            q = joint_angles_arctan2(fused)
+        return q, sphere
 
 
 def _centre(view: TargetObservation, obj: str) -> FloatArray | None:
