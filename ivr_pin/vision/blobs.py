@@ -276,7 +276,10 @@ def _coarse_rectangles(rgb: npt.NDArray[np.uint8]) -> list[tuple[int, int, int, 
     costs a third of converting and thresholding the whole image.
     """
     height, width = rgb.shape[:2]
-    sampled = cv2.inRange(cv2.cvtColor(rgb[::_ROW_STEP], cv2.COLOR_RGB2HSV), _LOWER, _UPPER)
+    # copied first: numpy fetches a frame that is not in the cache faster than the conversion
+    # does (see _hsv)
+    rows = np.ascontiguousarray(rgb[::_ROW_STEP])
+    sampled = cv2.inRange(cv2.cvtColor(rows, cv2.COLOR_RGB2HSV), _LOWER, _UPPER)
     outlines, _ = cv2.findContours(sampled, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     rectangles = []
     reach = _ROW_STEP - 1 + _MARGIN
@@ -324,19 +327,29 @@ def _coloured_regions(
 def _hsv(rgb: npt.NDArray[np.uint8], rectangle: tuple[int, int, int, int]) -> npt.NDArray[np.uint8]:
     """OpenCV's HSV of the rectangle (x, y, w, h) of an RGB image (a view of a wider result).
 
-    Rows narrower than :data:`_FAST_WIDTH` px take OpenCV's scalar conversion, 3–5 times
-    slower per call than its vector one (measured: 12–17 µs for 30–62 px wide rectangles of
-    40 rows, 2.6–5 µs at 64 px or more), so a narrow rectangle is converted over a wider one
-    and cut out of it: every pixel converts alone, so its values are the same.
+    Two things make this cheaper than converting the view as it is, with the same values
+    (every pixel converts alone):
+
+    * rows narrower than :data:`_FAST_WIDTH` px take OpenCV's scalar conversion, 3–5 times
+      slower per call than its vector one (measured: 12–17 µs for 30–62 px wide rectangles of
+      40 rows, 2.6–5 µs at 64 px or more), so a narrow rectangle is converted over a wider one
+      and cut out of it;
+    * a frame fresh from the camera is not in the cache, and the conversion reads it a row at a
+      time, waiting on every row's memory; numpy's copy of the rectangle fetches it in about a
+      third of that time, and the conversion then reads the copy from the cache (an 80 × 80 px
+      rectangle of a frame not in the cache: 36–40 µs converted as it is, 16–20 µs copied
+      first; 140 × 140: 96–101 µs and 37–47 µs).
     """
     x, y, w, h = rectangle
     width = rgb.shape[1]
-    if w >= _FAST_WIDTH or w >= width:
-        return np.asarray(cv2.cvtColor(rgb[y : y + h, x : x + w], cv2.COLOR_RGB2HSV), np.uint8)
-    wide = min(_FAST_WIDTH, width)
-    left = min(max(x - (wide - w) // 2, 0), width - wide)
-    hsv = np.asarray(cv2.cvtColor(rgb[y : y + h, left : left + wide], cv2.COLOR_RGB2HSV), np.uint8)
-    return hsv[:, x - left : x - left + w]
+    if w < _FAST_WIDTH and w < width:
+        wide = min(_FAST_WIDTH, width)
+        left = min(max(x - (wide - w) // 2, 0), width - wide)
+        copy = np.ascontiguousarray(rgb[y : y + h, left : left + wide])
+        hsv = np.asarray(cv2.cvtColor(copy, cv2.COLOR_RGB2HSV), np.uint8)
+        return hsv[:, x - left : x - left + w]
+    copy = np.ascontiguousarray(rgb[y : y + h, x : x + w])
+    return np.asarray(cv2.cvtColor(copy, cv2.COLOR_RGB2HSV), np.uint8)
 
 
 def _clipped(
