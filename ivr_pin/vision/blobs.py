@@ -503,20 +503,21 @@ def _crack_midpoints(inside: npt.NDArray[np.uint8], x: int, y: int) -> FloatArra
     """:func:`edge_points` of a filled region: ``inside`` (h + 2, w + 2) holds the region's
     pixels (non-zero) with a border of zeros around it, its pixel (1, 1) at (x, y) px."""
     # a crack lies between horizontal (vertical) neighbours of which one is inside: at u + ½
-    # (v + ½) of the left (upper) one; the filled outline has no holes, so these are its edge
-    across_v, across_u = np.nonzero(inside[:, :-1] != inside[:, 1:])
-    along_v, along_u = np.nonzero(inside[:-1, :] != inside[1:, :])
-    n = len(across_u)
-    edges: FloatArray = np.empty((n + len(along_u), 2))
-    edges[:n, 0] = across_u
-    edges[:n, 1] = across_v
-    edges[n:, 0] = along_u
-    edges[n:, 1] = along_v
-    edges[:n, 0] += x - 0.5
-    edges[:n, 1] += y - 1
-    edges[n:, 0] += x - 1
-    edges[n:, 1] += y - 0.5
+    # (v + ½) of the left (upper) one; the filled outline has no holes, so these are its edge.
+    # findNonZero lists the (u, v) of the cracks row by row, like np.nonzero, in one call.
+    across = _nonzero_points((inside[:, :-1] != inside[:, 1:]).view(np.uint8))
+    along = _nonzero_points((inside[:-1, :] != inside[1:, :]).view(np.uint8))
+    offsets = np.repeat(
+        np.array([[x - 0.5, y - 1.0], [x - 1.0, y - 0.5]]), [len(across), len(along)], axis=0
+    )
+    edges: FloatArray = np.concatenate((across, along)).reshape(-1, 2) + offsets
     return edges
+
+
+def _nonzero_points(mask: npt.NDArray[np.uint8]) -> IntArray:
+    """(N, 1, 2) ``(u, v)`` of a mask's non-zero pixels, row by row (OpenCV's findNonZero)."""
+    points = cv2.findNonZero(mask)
+    return np.empty((0, 1, 2), np.int32) if points is None else np.asarray(points, np.int32)
 
 
 def fit_circle(points: FloatArray) -> tuple[FloatArray, float]:

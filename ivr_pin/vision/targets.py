@@ -478,7 +478,12 @@ def classify_targets(
         for j in [*range(n), None]:
             if i is not None and i == j:
                 continue
-            observation, score = _explanation(candidates, i, j, radius, total_area)
+            explained = _explanation(
+                candidates, i, j, radius, total_area, best[0] if best is not None else None
+            )
+            if explained is None:
+                continue  # it cannot beat the best one
+            observation, score = explained
             score -= position_cost("sphere", observation.sphere_centre)
             score -= position_cost("box", observation.box_centre)
             if best is None or score > best[0]:
@@ -562,8 +567,14 @@ def _explanation(
     j: int | None,
     radius: float | None,
     total_area: float,
-) -> tuple[TargetObservation, float]:
-    """Blob i is the sphere and blob j the box (``None``: not seen); the rest are left over."""
+    bound: float | None = None,
+) -> tuple[TargetObservation, float] | None:
+    """Blob i is the sphere and blob j the box (``None``: not seen); the rest are left over.
+
+    ``None`` without building the observation (its centres: a circle fit to the pieces, the
+    box's pixels outside the circle) when the score before the position costs, which only
+    lower it, is already no better than ``bound`` (the best so far): it cannot win.
+    """
     score = 0.0
     sphere = box = None
     sphere_centre = box_centre = None
@@ -593,6 +604,8 @@ def _explanation(
             score -= 0.5
         else:
             score -= 1.0 + 4.0 * other.blob.area / total_area
+    if bound is not None and score <= bound:
+        return None
     if box is not None and box_pieces:
         # a link across the box: the pieces' pixels together
         parts = [box.blob, *box_pieces]
