@@ -16,6 +16,7 @@ import pytest
 from ivr_pin.errors import InputError
 from ivr_pin.sim import JOINT_SPHERES, World
 from ivr_pin.vision.blobs import (
+    _RECONSTRUCT,
     ARC_BINS,
     BLOB_COLOURS,
     FINAL_ROUNDS,
@@ -587,3 +588,14 @@ def test_rendered_joint_spheres_are_found_at_their_projected_centres(
     worst = {name: max(e) for name, e in errors.items() if e}
     assert all(error <= 0.5 for error in worst.values()), worst
     assert np.median(np.concatenate([e for e in errors.values() if e])) < 0.15
+
+
+def test_the_opening_and_reconstruction_in_one_dilation(rng: np.random.Generator) -> None:
+    """Eroding by the cross and dilating once by cross ⊕ square is the opening by the cross
+    followed by the dilation by the square, at the border too (random masks of any size)."""
+    cross = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
+    for _ in range(2000):
+        height, width = rng.integers(1, 40, 2)
+        mask = (rng.random((height, width)) < rng.uniform(0.2, 0.95)).astype(np.uint8)
+        expected = cv2.dilate(cv2.morphologyEx(mask, cv2.MORPH_OPEN, cross), np.ones((3, 3)))
+        assert np.array_equal(cv2.dilate(cv2.erode(mask, cross), _RECONSTRUCT), expected)

@@ -80,6 +80,9 @@ MIN_QUALITY = 0.15
 
 _CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
 _SQUARE = np.ones((3, 3), dtype=np.uint8)
+# the opening's dilation by the cross and the reconstruction's by the square, as one dilation by
+# their Minkowski sum (5 × 5 without its corners): dilations compose, also at the border
+_RECONSTRUCT = cv2.dilate(np.pad(_CROSS, 1), _SQUARE)
 _PAD = 2  # px around a region: room for the 3 × 3 morphology
 _MARGIN = 4  # px every region keeps from the edge of a searched rectangle (> _PAD)
 _ROW_STEP = 3  # the coarse search looks at every third row
@@ -387,7 +390,7 @@ def _region_blobs(
         mask = (labels == k).view(np.uint8)
         # opening by one step of reconstruction: what the opening removed next to what it kept
         # (a box's corners) comes back, isolated specks and thin slivers do not
-        kept = cv2.dilate(cv2.morphologyEx(mask, cv2.MORPH_OPEN, _CROSS), _SQUARE) & mask
+        kept = cv2.dilate(cv2.erode(mask, _CROSS), _RECONSTRUCT) & mask
         mask = cv2.morphologyEx(kept, cv2.MORPH_CLOSE, _CROSS) & region
         colour = BLOB_COLOURS[k - 1]
         # the usual case, one component without holes: its only contour and its moments give
