@@ -1,0 +1,275 @@
+r"""Target tracking: one control step from the estimated joints and target to a joint command.
+
+Each step, at the estimated joints :math:`\hat q` (rad) and for the target :math:`p^*` moving at
+:math:`\dot p^*` (m and m/s, base frame, from the vision filter):
+
+1. :math:`p = p(\hat q)` and :math:`J(\hat q)` of the end effector (the red sphere) from the model;
+2. the task-space PID with feed-forward gives the task velocity :math:`v`
+   (:mod:`ivr_pin.control.pid`);
+3. damped least squares within the joint limits gives :math:`\dot q`
+   (:mod:`ivr_pin.control.resolved_rate`);
+4. the command is :math:`q_{cmd} = \hat q + \dot q\,\Delta t` (joint 1 wrapped into
+   :math:`[-\pi, \pi)`, the others within their limits);
+5. the PID's integrator advances, unless the step was saturated and that would wind it up.
+
+The controller sees only estimates: it never reads the simulator's ground truth.
+
+Refusals. An estimate with a NaN or an infinity (a lost track, a failed fit) is refused: the
+step returns the previous command unchanged (zero velocity: no jump), flagged ``refused``, and
+counts it in :attr:`TargetTracker.refusals`; the PID's state is left as it was, and the next
+good step differentiates over the whole time since the last good one. Before any command exists
+a refused step holds the estimated joints if they are finite, and raises :class:`InputError`
+if not (there is nothing to hold: call :meth:`TargetTracker.reset` with a starting pose). A
+wrong shape, type or time step is a programming error, not a lost track, and raises
+:class:`InputError` at once.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from ivr_pin.control.kinematics import EndEffectorKinematics, PinocchioEndEffector
+from ivr_pin.control.pid import PIDGains, TaskSpacePID
+from ivr_pin.control.resolved_rate import Damping, JointLimits, ResolvedRate
+from ivr_pin.errors import InputError
+from ivr_pin.joint_vectors import FloatArray
+from ivr_pin.model import ArmModel
+
+_FLOAT64 = np.dtype(np.float64)
+
+
+@dataclass(frozen=True, eq=False)
+class JointCommand:
+    """What one control step sends to the joints, and why.
+
+    Attributes:
+        q: joint position command, ``(nq,)`` rad (joint 1 in ``[-π, π)``).
+        dq: the joint velocity it integrates over the step, ``(nq,)`` rad/s.
+        error: the task error :math:`p^* - p(\\hat q)`, ``(3,)`` m, base frame (NaN when refused).
+        task_velocity: the PID's command :math:`v`, ``(3,)`` m/s (zero when refused).
+        saturated: the joints could not deliver ``task_velocity`` (out of reach, at a limit, too
+            fast, or damped near a singularity); the integrator did not wind up.
+        refused: the estimate was not finite and the previous command is held.
+        damping: the damped-least-squares :math:`\\lambda`, m/rad (0 away from singularities).
+    """
+
+    q: FloatArray
+    dq: FloatArray
+    error: FloatArray
+    task_velocity: FloatArray
+    saturated: bool
+    refused: bool
+    damping: float
+
+
+class TargetTracker:
+    """Task-space target tracking by PID, feed-forward and damped least squares.
+
+    The steps are in this module's docstring; the tracker owns all the state (the PID's integral
+    and derivative filter, the last command, the refusal count).
+
+    Args:
+        arm: the robot model; ``None`` loads the bundled arm.
+        gains: the PID's gains; ``None`` takes :meth:`PIDGains.default`.
+        frame: the end-effector frame of ``arm``.
+        damping: the damped-least-squares law; ``None`` takes :class:`Damping`'s defaults.
+        kinematics: where the position and Jacobian come from; ``None`` uses ``arm`` through
+            Pinocchio (:class:`PinocchioEndEffector`), the same numbers as
+            :class:`~ivr_pin.control.kinematics.AnalyticEndEffector` for the bundled arm.
+        derivative_time_constant: the PID's velocity filter, s.
+        integral_limit: the largest integral contribution per axis, m/s.
+        integral_band: the integral grows only while the error is at most this, m.
+    """
+
+    def __init__(
+        self,
+        arm: ArmModel | None = None,
+        gains: PIDGains | None = None,
+        *,
+        frame: str = "red",
+        damping: Damping | None = None,
+        kinematics: EndEffectorKinematics | None = None,
+        derivative_time_constant: float = 0.1,
+        integral_limit: float = 0.5,
+        integral_band: float = 0.1,
+    ) -> None:
+        self.arm = ArmModel() if arm is None else arm
+        self.nq = self.arm.nq
+        self._q_shape = (self.nq,)
+        self.kinematics = (
+            PinocchioEndEffector(self.arm, frame) if kinematics is None else kinematics
+        )
+        self.pid = TaskSpacePID(
+            gains,
+            derivative_time_constant=derivative_time_constant,
+            integral_limit=integral_limit,
+            integral_band=integral_band,
+        )
+        self.rate = ResolvedRate(JointLimits.from_arm(self.arm), damping)
+        self.refusals = 0
+        """How many steps were refused for a non-finite estimate since the last reset."""
+        self.last_command: JointCommand | None = None
+        self._unmeasured_time = 0.0  # s since the last good step, while steps are refused
+
+    @property
+    def gains(self) -> PIDGains:
+        """The PID's gains."""
+        return self.pid.gains
+
+    def reset(self, q: npt.ArrayLike | None = None) -> None:
+        """Forget the PID's state, the last command and the refusals.
+
+        Args:
+            q: a starting pose (``(nq,)`` rad, finite) to hold until the first good step; ``None``
+                holds nothing.
+        """
+        self.pid.reset()
+        self.refusals = 0
+        self._unmeasured_time = 0.0
+        self.last_command = None
+        if q is not None:
+            start = _floats(q, self.nq, "q")
+            if not all(math.isfinite(x) for x in start):
+                raise InputError(f"q must be finite to start from; got {q!r}")
+            # the pose as the limits allow it: within its range, joint 1 wrapped
+            self.last_command = _held(np.array(self.rate.within_limits(start)), refused=False)
+
+    def step(
+        self,
+        q_estimate: npt.ArrayLike,
+        target_position: npt.ArrayLike,
+        target_velocity: npt.ArrayLike,
+        dt: float,
+    ) -> JointCommand:
+        """One control step.
+
+        Args:
+            q_estimate: the estimated joints :math:`\\hat q`, ``(nq,)`` rad.
+            target_position: :math:`p^*`, ``(3,)`` m, base frame.
+            target_velocity: :math:`\\dot p^*`, ``(3,)`` m/s, base frame (the vision filter's).
+            dt: time since the previous step, s (> 0): the command is for ``dt`` from now.
+
+        Returns:
+            The command; ``refused`` when an input was not finite (see the module docstring).
+
+        Raises:
+            InputError: a wrong shape or type, a ``dt`` that is not a finite number > 0, or a
+                non-finite ``q_estimate`` before any command exists.
+        """
+        if type(dt) is not float:
+            if isinstance(dt, bool) or not isinstance(dt, int | float | np.floating):
+                raise InputError(f"dt must be a time step in seconds; got {dt!r}")
+            dt = float(dt)
+        if not 0.0 < dt < math.inf:
+            raise InputError(f"dt must be a finite time step > 0 s; got {dt!r}")
+        # the usual inputs, float64 arrays of the right shapes, are read without a conversion
+        if (
+            type(q_estimate) is np.ndarray
+            and q_estimate.dtype is _FLOAT64
+            and q_estimate.shape == self._q_shape
+        ):
+            q_array = q_estimate
+            q = q_estimate.tolist()
+        else:
+            q = _floats(q_estimate, self.nq, "q_estimate")
+            q_array = np.array(q)
+        target = _floats(target_position, 3, "target_position")
+        target_speed = _floats(target_velocity, 3, "target_velocity")
+        # A NaN or an infinity makes the sum non-finite; so can an overflow of huge finite
+        # values, which the exact check then lets through. One C loop per list, not ten tests.
+        total = sum(q) + sum(target) + sum(target_speed)
+        if total - total != 0.0 and not all(map(math.isfinite, (*q, *target, *target_speed))):
+            return self._refuse(q, dt)
+
+        position, columns = self.kinematics(q_array)
+        error = (target[0] - position[0], target[1] - position[1], target[2] - position[2])
+        pid = self.pid
+        v = pid.velocity(error, position, target_speed, dt + self._unmeasured_time)
+        self._unmeasured_time = 0.0
+        dq, q_cmd, _, _, lam, saturated = self.rate.solve(columns, v, q, dt)
+        pid.integrate(error, dt, saturated)
+        command = _command(q_cmd, dq, error, v, saturated, lam)
+        self.last_command = command
+        return command
+
+    def _refuse(self, q: list[float], dt: float) -> JointCommand:
+        self.refusals += 1
+        self._unmeasured_time += dt
+        last = self.last_command
+        if last is not None:
+            held = last.q
+        elif all(math.isfinite(x) for x in q):
+            # nothing commanded yet: hold the joints where they are (within their limits)
+            held = np.array(self.rate.within_limits(q))
+        else:
+            raise InputError(
+                "q_estimate is not finite and there is no previous command to hold; "
+                "call reset(q) with a starting pose first"
+            )
+        command = _held(held, refused=True)
+        self.last_command = command
+        return command
+
+
+def _held(q: FloatArray, refused: bool) -> JointCommand:
+    q = q.copy()
+    q.flags.writeable = False
+    nan = np.full(3, np.nan) if refused else np.zeros(3)
+    return JointCommand(
+        q=q,
+        dq=np.zeros(q.shape),
+        error=nan,
+        task_velocity=np.zeros(3),
+        saturated=False,
+        refused=refused,
+        damping=0.0,
+    )
+
+
+def _floats(value: npt.ArrayLike, n: int, name: str) -> list[float]:
+    """``value`` as a list of ``n`` floats (not checked for finiteness); InputError for a wrong
+    shape or type."""
+    if type(value) is np.ndarray and value.dtype is _FLOAT64 and value.shape == (n,):
+        floats: list[float] = value.tolist()
+        return floats
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be {n} numbers; got {value!r}") from None
+    if array.shape != (n,):
+        raise InputError(
+            f"{name} must have shape ({n},); got an array of shape {array.shape}: {value!r}"
+        )
+    floats = array.tolist()
+    return floats
+
+
+def _command(
+    q: list[float],
+    dq: list[float],
+    error: tuple[float, float, float],
+    task_velocity: tuple[float, float, float],
+    saturated: bool,
+    damping: float,
+) -> JointCommand:
+    """A JointCommand of four arrays that share one buffer, built without ``__init__``.
+
+    The frozen dataclass's ``__init__`` sets each field through ``object.__setattr__`` (1.4 µs,
+    a seventh of the step's budget) and four arrays cost four allocations; filling the instance's
+    dictionary with views of one array gives the same object in half the time.
+    """
+    n = len(q)
+    values = np.array([*q, *dq, *error, *task_velocity])
+    command = object.__new__(JointCommand)
+    command.__dict__.update(
+        q=values[:n],
+        dq=values[n : 2 * n],
+        error=values[2 * n : 2 * n + 3],
+        task_velocity=values[2 * n + 3 :],
+        saturated=saturated,
+        refused=False,
+        damping=damping,
+    )
+    return command
