@@ -256,11 +256,11 @@ def find_blobs(
     classes = [_COLOUR_CLASS[c] for c in wanted]
     found: dict[tuple[str, tuple[int, int, int, int], float], Blob] = {}
     for rectangle in rectangles:
-        hsv, outlines, (x0, y0) = _coloured_regions(rgb, rectangle, grow)
+        hues, outlines, (x0, y0) = _coloured_regions(rgb, rectangle, grow)
         for outline in outlines:
             x, y, w, h = cv2.boundingRect(outline)
             if w * h >= least:
-                _region_blobs(hsv, outline, (x, y, w, h), (x0, y0), classes, least, found)
+                _region_blobs(hues, outline, (x, y, w, h), (x0, y0), classes, least, found)
     blobs: dict[str, list[Blob]] = {colour: [] for colour in wanted}
     for blob in found.values():
         blobs[blob.colour].append(blob)
@@ -298,7 +298,9 @@ def _coarse_rectangles(rgb: npt.NDArray[np.uint8]) -> list[tuple[int, int, int, 
 def _coloured_regions(
     rgb: npt.NDArray[np.uint8], rectangle: tuple[int, int, int, int], grow: bool
 ) -> tuple[npt.NDArray[np.uint8], Sequence[IntArray], tuple[int, int]]:
-    """HSV of a rectangle, the outlines of its coloured regions, and the rectangle's origin.
+    """The hue classes of a rectangle (1 + index in :data:`BLOB_COLOURS` of the colour each
+    pixel's hue is nearest, 0 for none, whether or not the pixel is coloured), the outlines of
+    its coloured regions, and the rectangle's origin.
 
     With ``grow``, the rectangle widens until every region lies at least :data:`_MARGIN` px
     inside it (or reaches the image border), so no region is cut and the morphology around it
@@ -324,7 +326,9 @@ def _coloured_regions(
         if wider == (x0, y0, w0, h0):
             break
         x0, y0, w0, h0 = wider
-    return hsv, outlines, (x0, y0)
+    # once for the rectangle rather than once for each of its regions
+    hues = np.asarray(cv2.LUT(cv2.extractChannel(hsv, 0), _HUE_CLASS), np.uint8)
+    return hues, outlines, (x0, y0)
 
 
 def _hsv(rgb: npt.NDArray[np.uint8], rectangle: tuple[int, int, int, int]) -> npt.NDArray[np.uint8]:
@@ -364,7 +368,7 @@ def _clipped(
 
 
 def _region_blobs(
-    hsv: npt.NDArray[np.uint8],
+    hues: npt.NDArray[np.uint8],
     outline: IntArray,
     box: tuple[int, int, int, int],
     origin: tuple[int, int],
@@ -372,15 +376,15 @@ def _region_blobs(
     min_area: float,
     found: dict[tuple[str, tuple[int, int, int, int], float], Blob],
 ) -> None:
-    """Blobs of the wanted colours in one connected region of coloured pixels (``outline``)."""
+    """Blobs of the wanted colours in one connected region of coloured pixels (``outline``),
+    from the hue classes ``hues`` of its rectangle (see :func:`_coloured_regions`)."""
     x, y, w, h = box
     x1, y1 = max(x - _PAD, 0), max(y - _PAD, 0)
-    x2, y2 = min(x + w + _PAD, hsv.shape[1]), min(y + h + _PAD, hsv.shape[0])
+    x2, y2 = min(x + w + _PAD, hues.shape[1]), min(y + h + _PAD, hues.shape[0])
     region = np.zeros((y2 - y1, x2 - x1), dtype=np.uint8)
     # only this region's pixels: a neighbour's bounding box may overlap this one
     cv2.drawContours(region, [outline], 0, 255, thickness=cv2.FILLED, offset=(-x1, -y1))
-    labels = cv2.LUT(cv2.extractChannel(hsv[y1:y2, x1:x2], 0), _HUE_CLASS)
-    labels = cv2.bitwise_and(labels, region)
+    labels = cv2.bitwise_and(hues[y1:y2, x1:x2], region)
     # pixels of each class (the labels are 0..5): a histogram, cheaper than np.bincount
     counts = cv2.calcHist([labels], [0], None, [8], [0, 8]).ravel()
     ox, oy = origin[0] + x1, origin[1] + y1
