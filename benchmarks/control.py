@@ -10,6 +10,7 @@ Goal: the step with Pinocchio within 10 µs (median).
 """
 
 import argparse
+import functools
 import statistics
 import time
 from collections.abc import Callable
@@ -38,10 +39,20 @@ State = tuple[FloatArray, FloatArray, FloatArray]
 
 @dataclass(frozen=True)
 class Timing:
-    """Median time of one call of one method."""
+    """Median time of one call of one method, over all the states and over each kind of step.
+
+    Attributes:
+        method: what was timed.
+        median_us: median over every call, µs.
+        tracking_us: median over the steps that met their task velocity, µs.
+        limited_us: median over the saturated steps (target out of reach: a joint on its limit,
+            the velocity scaled, the damping on), µs.
+    """
 
     method: str
     median_us: float
+    tracking_us: float
+    limited_us: float
 
 
 def median_us_per_call(work: Callable[[], object], calls_per_work: int, repeats: int) -> float:
@@ -82,47 +93,73 @@ def trackers(arm: ArmModel) -> dict[str, TargetTracker]:
 
 
 def run(repeats: int = 31, steps: int = 900) -> list[Timing]:
-    """Time both steps and both kinematics calls over ``steps`` recorded states."""
+    """Time both steps and both kinematics calls over ``steps`` recorded states.
+
+    Every call is timed on its own (``perf_counter_ns`` costs well under 0.1 µs), the methods
+    take turns pass by pass (state by state, the numpy method's allocations would evict the
+    other's caches), and the medians are over all ``repeats × steps`` calls: a machine busy
+    with other work slows some calls, not the median.
+    """
     arm = ArmModel()
     states = closed_loop_states(steps, arm)
-
-    def replay(tracker: TargetTracker) -> Callable[[], None]:
-        step = tracker.step
-
-        def work() -> None:
-            for q, target, velocity in states:
-                step(q, target, velocity, DT)
-
-        return work
-
-    def kinematics_only(kinematics: EndEffectorKinematics) -> Callable[[], None]:
-        def work() -> None:
-            for q, _, _ in states:
-                kinematics(q)
-
-        return work
-
-    timings = [
-        Timing(name, median_us_per_call(replay(tracker), len(states), repeats))
-        for name, tracker in trackers(arm).items()
-    ]
-    timings += [
-        Timing(name, median_us_per_call(kinematics_only(source), len(states), repeats))
-        for name, source in (
-            ("kinematics only, Pinocchio", PinocchioEndEffector(arm)),
-            ("kinematics only, numpy", AnalyticEndEffector()),
+    limited = [TargetTracker(arm).step(*state, DT).saturated for state in states]
+    steppers = {name: tracker.step for name, tracker in trackers(arm).items()}
+    sources: dict[str, EndEffectorKinematics] = {
+        "kinematics only, Pinocchio": PinocchioEndEffector(arm),
+        "kinematics only, numpy": AnalyticEndEffector(),
+    }
+    methods: dict[str, Callable[[State], object]] = {
+        name: functools.partial(_call_step, step) for name, step in steppers.items()
+    }
+    methods |= {
+        name: functools.partial(_call_kinematics, source) for name, source in sources.items()
+    }
+    samples: dict[str, list[float]] = {name: [] for name in methods}
+    clock = time.perf_counter_ns
+    for repeat in range(repeats + 1):  # the first pass warms caches and is dropped
+        for name, method in methods.items():
+            times = samples[name] if repeat else []
+            for state in states:
+                start = clock()
+                method(state)
+                times.append((clock() - start) / 1e3)
+    timings = []
+    kinds = limited * repeats
+    for name, flat in samples.items():
+        timings.append(
+            Timing(
+                name,
+                statistics.median(flat),
+                statistics.median([t for t, hard in zip(flat, kinds, strict=True) if not hard]),
+                statistics.median([t for t, hard in zip(flat, kinds, strict=True) if hard]),
+            )
         )
-    ]
     return timings
+
+
+def _call_step(
+    step: Callable[[FloatArray, FloatArray, FloatArray, float], object], state: State
+) -> None:
+    step(*state, DT)
+
+
+def _call_kinematics(source: EndEffectorKinematics, state: State) -> None:
+    source(state[0])
 
 
 def report(timings: list[Timing]) -> str:
     """The timings as a table, with each one's ratio to the Pinocchio step."""
     baseline = next(t.median_us for t in timings if t.method == PINOCCHIO)
     width = max(len(t.method) for t in timings)
-    lines = [f"{'method':<{width}}  {'median µs':>10}  {'÷ Pinocchio step':>17}"]
+    lines = [
+        f"{'method':<{width}}  {'median µs':>10}  {'÷ Pinocchio step':>17}  "
+        f"{'tracking µs':>12}  {'at a limit µs':>14}"
+    ]
     for t in timings:
-        lines.append(f"{t.method:<{width}}  {t.median_us:10.2f}  {t.median_us / baseline:16.2f}x")
+        lines.append(
+            f"{t.method:<{width}}  {t.median_us:10.2f}  {t.median_us / baseline:16.2f}x  "
+            f"{t.tracking_us:12.2f}  {t.limited_us:14.2f}"
+        )
     verdict = "meets" if baseline <= GOAL_US else "MISSES"
     lines.append(
         f"\ncontrol step with Pinocchio: {baseline:.2f} µs median ({verdict} the goal of "

@@ -217,6 +217,7 @@ class ResolvedRate:
         self._bounded = tuple(j for j in range(self.nq) if not limits.continuous[j])
         self._wrapped = tuple(j for j in range(self.nq) if limits.continuous[j])
         self._lowest_speed = min(limits.velocity)
+        self._uniform_speed = max(limits.velocity) == self._lowest_speed
         self._inverse_speed = tuple(1.0 / speed for speed in limits.velocity)
         self._position_bounds = tuple((j, limits.lower[j], limits.upper[j]) for j in self._bounded)
         self._wrap_ranges = tuple((j, limits.lower[j], limits.upper[j]) for j in self._wrapped)
@@ -299,8 +300,12 @@ class ResolvedRate:
         # 2. velocity limits: one factor for every joint keeps the direction
         scale = 1.0
         # below the lowest limit no joint is too fast: two C calls instead of a loop
-        if max(dq) > self._lowest_speed or -min(dq) > self._lowest_speed:
-            peak = max([abs(r) * w for r, w in zip(dq, self._inverse_speed, strict=True)])
+        fastest = max(max(dq), -min(dq))
+        if fastest > self._lowest_speed:
+            if self._uniform_speed:
+                peak = fastest / self._lowest_speed
+            else:
+                peak = max([abs(r) * w for r, w in zip(dq, self._inverse_speed, strict=True)])
             if peak > 1.0:
                 scale = 1.0 / peak
                 # the clamp only removes the rounding of the fastest joint's scaled speed
@@ -354,25 +359,25 @@ class ResolvedRate:
         fixed = [False] * self.nq
         free = list(range(self.nq))
         rest_x, rest_y, rest_z = v[0], v[1], v[2]
-        intervals = [((lo - q[j]) / dt, (hi - q[j]) / dt, j) for j, lo, hi in self._position_bounds]
         while free:
-            worst, overshoot, bound = -1, 0.0, 0.0
-            for low, high, j in intervals:
+            # the overshoot in radians orders the joints as in rad/s (times dt), without a division
+            worst, overshoot, limit = -1, 0.0, 0.0
+            for j, lo, hi in self._position_bounds:
                 if not fixed[j]:
-                    rate = dq[j]
-                    if rate - high > overshoot:
-                        worst, overshoot, bound = j, rate - high, high
-                    elif low - rate > overshoot:
-                        worst, overshoot, bound = j, low - rate, low
+                    reached = q[j] + dq[j] * dt
+                    if reached - hi > overshoot:
+                        worst, overshoot, limit = j, reached - hi, hi
+                    elif lo - reached > overshoot:
+                        worst, overshoot, limit = j, lo - reached, lo
             if worst < 0:
                 break
             fixed[worst] = True
             free.remove(worst)
-            dq[worst] = bound
+            rate = dq[worst] = (limit - q[worst]) / dt
             x, y, z = columns[worst]
-            rest_x -= x * bound
-            rest_y -= y * bound
-            rest_z -= z * bound
+            rest_x -= x * rate
+            rest_y -= y * rate
+            rest_z -= z * rate
             if free:
                 solved, lam2 = _dls(
                     [columns[j] for j in free], (rest_x, rest_y, rest_z), self.damping
