@@ -562,7 +562,12 @@ def fit_circle(points: FloatArray) -> tuple[FloatArray, float]:
 
 
 def _geometric_refinement(
-    points: ComplexArray, centre: complex, radius: float, steps: int, fixed_radius: bool = False
+    points: ComplexArray,
+    centre: complex,
+    radius: float,
+    steps: int,
+    fixed_radius: bool = False,
+    buffer: FloatArray | None = None,
 ) -> tuple[complex, float, bool]:
     r"""Gauss–Newton on :math:`\sum_i (\lvert p_i - c \rvert - r)^2` (over c alone if fixed).
 
@@ -584,9 +589,12 @@ def _geometric_refinement(
     """
     cu, cv = centre.real, centre.imag
     # columns: the unit vectors, 1, and the residuals; one product gives both the normal
-    # matrix (the first three columns) and the right-hand side (the fourth)
-    design = np.empty((len(points), 4))
-    design[:, 2] = 1.0
+    # matrix (the first three columns) and the right-hand side (the fourth). ``buffer``: room
+    # for them, (at least len(points), 4) with the third column 1, reused between calls
+    if buffer is None:
+        buffer = np.empty((len(points), 4))
+        buffer[:, 2] = 1.0
+    design = buffer[: len(points)]
     unit = design[:, :2].view(np.complex128)[:, 0]  # the first two columns as u + i v
     for _ in range(steps):
         offset = points - complex(cu, cv)
@@ -689,6 +697,8 @@ def fit_arc(points: FloatArray, expected_radius: float | None = None) -> Circle 
         return None
     a, b, radius = fitted
     centre = complex(a, b)
+    design = np.empty((m, 4))  # room for every refinement's columns (_geometric_refinement)
+    design[:, 2] = 1.0
     keep: BoolArray | None = None  # None: every point
     kept, kept_bytes = m, b""
     settled = False  # whether the last fit was a converged fixed-radius refinement of `keep`
@@ -699,7 +709,7 @@ def fit_arc(points: FloatArray, expected_radius: float | None = None) -> Circle 
         trim /= 2
     rounds = [*coarse, *[TRIM_PX] * FINAL_ROUNDS]
     distance = np.abs(local - centre)
-    if bool((distance >= max(radius - TRIM_PX, 0.0)).all()):
+    if float(distance.min()) >= max(radius - TRIM_PX, 0.0):
         # no point is cut at the finest trim, so none is at any coarser one either: an uncut
         # outline, whose every round would keep every point (the usual case)
         rounds = []
@@ -723,7 +733,7 @@ def fit_arc(points: FloatArray, expected_radius: float | None = None) -> Circle 
         if final and fixed:
             assert expected_radius is not None
             centre, radius, settled = _geometric_refinement(
-                local[keep], centre, float(expected_radius), 2, fixed_radius=True
+                local[keep], centre, float(expected_radius), 2, True, design
             )
         else:
             settled = False
@@ -738,7 +748,7 @@ def fit_arc(points: FloatArray, expected_radius: float | None = None) -> Circle 
         radius = float(expected_radius)
     if not settled:
         centre, radius, _ = _geometric_refinement(
-            local if keep is None else local[keep], centre, radius, 2, fixed_radius=fixed
+            local if keep is None else local[keep], centre, radius, 2, fixed, design
         )
     if not (math.isfinite(centre.real) and math.isfinite(centre.imag) and math.isfinite(radius)):
         return None
@@ -749,7 +759,8 @@ def fit_arc(points: FloatArray, expected_radius: float | None = None) -> Circle 
     keep = distance - radius >= -TRIM_PX
     kept = int(np.count_nonzero(keep))
     residual = distance[keep] - radius
-    angles = np.angle(offset[keep])
+    on_circle = offset[keep]
+    angles = np.arctan2(on_circle.imag, on_circle.real)
     covered = np.zeros(ARC_BINS, dtype=bool)
     covered[((angles + np.pi) * (ARC_BINS / (2 * np.pi))).astype(int) % ARC_BINS] = True
     centre += origin
