@@ -89,7 +89,8 @@ class PIDGains:
         - Kp = 10/s: the error halves in about 2 frames (Kp Δt = 1/3 at 30 Hz) and the loop keeps
           a margin of 6 for lag (Kp Δt = 2 is the stability limit of the sampled loop).
         - Ki = 2/s², well below Kp²/4: removes a steady offset (servo sag, a biased estimate)
-          within a few seconds without overshoot.
+          with a time constant of Kp/Ki = 5 s, without overshoot. It integrates only within
+          ``integral_band`` (0.1 m) of the target, so a transient leaves no integral behind.
         - Kd = 0: the arm is commanded in velocity, so the loop is first order already; a
           derivative would only feed velocity-estimate noise into the command.
         """
