@@ -148,13 +148,13 @@ def test_velocity_limits_are_never_exceeded_and_scaling_keeps_the_direction(
     assert scaled > 20
 
 
-def test_position_limits_are_respected_and_joint_one_wraps(
+def test_position_limits_are_respected_and_a_continuous_joint_wraps(
     arm: ArmModel, rate: ResolvedRate, rng: np.random.Generator
 ) -> None:
     lower, upper = arm.lower, arm.upper
     qs = random_configurations(arm, rng, 300)
-    # half of them on or a hair from a limit of joints 2-4
-    edge = rng.integers(1, 4, size=150)
+    # half of them on or a hair from a limit
+    edge = rng.integers(0, 4, size=150)
     qs[150:, edge] = np.where(rng.random(150) < 0.5, lower[edge], upper[edge]) * (
         1 - rng.uniform(0, 1e-3, size=150)
     )
@@ -163,15 +163,19 @@ def test_position_limits_are_respected_and_joint_one_wraps(
         v = rng.normal(size=3) * rng.uniform(0.1, 30.0)
         dt = float(rng.uniform(1e-3, 0.2))
         step = rate.step(jacobian, v, q, dt)
-        assert np.all(step.q[1:] >= lower[1:]) and np.all(step.q[1:] <= upper[1:])
-        assert -math.pi <= step.q[0] <= math.pi
-        # the command is the step: q + dq dt (joint 1 up to a whole turn)
-        np.testing.assert_allclose(step.q[1:], q[1:] + step.dq[1:] * dt, atol=1e-12)
-        turns = (q[0] + step.dq[0] * dt - step.q[0]) / (2 * math.pi)
-        assert turns == pytest.approx(round(turns), abs=1e-9)
+        assert np.all(step.q >= lower) and np.all(step.q <= upper)
+        np.testing.assert_allclose(step.q, q + step.dq * dt, atol=1e-12)  # the command is the step
+    # the arm's joint 1 has end stops at ±π: pushed past +π it stops there
     near_end = np.array([math.pi - 0.01, 0.3, 0.2, 0.4])
     jacobian = arm.frame_jacobian(near_end, "red")
-    turn = rate.step(jacobian, jacobian[:, 0] * 10.0, near_end, 0.1)  # mostly joint 1
+    stopped = rate.step(jacobian, jacobian[:, 0] * 10.0, near_end, 0.1)  # mostly joint 1
+    assert stopped.q[0] == math.pi and stopped.fixed[0]
+    # a joint declared continuous wraps across the seam instead
+    limits = JointLimits.from_arm(arm)
+    seamless = ResolvedRate(
+        JointLimits(limits.lower, limits.upper, limits.velocity, (True, False, False, False))
+    )
+    turn = seamless.step(jacobian, jacobian[:, 0] * 10.0, near_end, 0.1)
     assert turn.dq[0] * 0.1 > 0.01  # across +π ...
     assert turn.q[0] == pytest.approx(near_end[0] + turn.dq[0] * 0.1 - 2 * math.pi)  # ... to -π
     assert turn.q[0] < 0 and not any(turn.fixed)
@@ -218,9 +222,11 @@ def test_resolved_rate_rejects_bad_input_naming_it(arm: ArmModel, rate: Resolved
         JointLimits((-1.0,), (1.0,), (1.0,), (True,))
 
 
-def test_the_urdf_limits_make_joint_one_continuous(arm: ArmModel) -> None:
+def test_the_urdf_limits_have_end_stops_on_every_joint(arm: ArmModel) -> None:
+    # joint 1 spans a whole turn, but a revolute joint cannot be commanded across ±π
     limits = JointLimits.from_arm(arm)
-    assert limits.continuous == (True, False, False, False)
+    assert limits.continuous == (False, False, False, False)
+    assert limits.lower[0] == -math.pi and limits.upper[0] == math.pi
     assert limits.velocity == (5.0, 5.0, 5.0, 5.0)
     assert limits.upper[1:] == (math.pi / 2,) * 3
 

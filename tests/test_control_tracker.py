@@ -214,9 +214,9 @@ def test_before_any_command_a_refusal_holds_the_estimate_or_asks_for_a_start(
     fresh = TargetTracker(arm)
     with pytest.raises(InputError, match="reset"):
         fresh.step([np.nan] * 4, [2.0, 1.0, 6.0], [0.0] * 3, DT)
-    fresh.reset([7.0, 0.1, 2.0, 0.0])  # joint 1 wrapped, joint 3 clipped
+    fresh.reset([7.0, 0.1, 2.0, 0.0])  # joints 1 and 3 clipped into their limits
     started = fresh.step([np.nan] * 4, [2.0, 1.0, 6.0], [0.0] * 3, DT)
-    np.testing.assert_allclose(started.q, [7.0 - 2 * math.pi, 0.1, math.pi / 2, 0.0])
+    np.testing.assert_allclose(started.q, [math.pi, 0.1, math.pi / 2, 0.0])
     assert fresh.refusals == 1
 
 

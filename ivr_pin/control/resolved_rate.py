@@ -164,14 +164,16 @@ class JointLimits:
 
     @classmethod
     def from_arm(cls, arm: ArmModel) -> "JointLimits":
-        """The URDF's limits; a joint whose range spans 2π (joint 1) is continuous."""
+        """The URDF's limits. Every joint has end stops, joint 1 too: its range is a whole
+        turn, [−π, π], but a revolute joint cannot pass from +π to −π (the simulator stops it
+        there as a real drive would), so commanding it across would swing the arm the long way
+        round. (Estimation may still treat q₁ as an angle on a circle.)"""
         lower = tuple(float(x) for x in arm.lower)
-        upper = tuple(float(x) for x in arm.upper)
         return cls(
             lower=lower,
-            upper=upper,
+            upper=tuple(float(x) for x in arm.upper),
             velocity=tuple(float(x) for x in arm.velocity_limit),
-            continuous=tuple(hi - lo >= _TAU - 1e-9 for lo, hi in zip(lower, upper, strict=True)),
+            continuous=(False,) * len(lower),
         )
 
 

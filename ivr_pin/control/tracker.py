@@ -8,8 +8,7 @@ Each step, at the estimated joints :math:`\hat q` (rad) and for the target :math
    (:mod:`ivr_pin.control.pid`);
 3. damped least squares within the joint limits gives :math:`\dot q`
    (:mod:`ivr_pin.control.resolved_rate`);
-4. the command is :math:`q_{cmd} = \hat q + \dot q\,\Delta t` (joint 1 wrapped into
-   :math:`[-\pi, \pi)`, the others within their limits);
+4. the command is :math:`q_{cmd} = \hat q + \dot q\,\Delta t`, within the joint limits;
 5. the PID's integrator advances, unless the step was saturated and that would wind it up.
 
 The controller sees only estimates: it never reads the simulator's ground truth.
@@ -45,7 +44,7 @@ class JointCommand:
     """What one control step sends to the joints, and why.
 
     Attributes:
-        q: joint position command, ``(nq,)`` rad (joint 1 in ``[-π, π)``).
+        q: joint position command, ``(nq,)`` rad, within the joint limits.
         dq: the joint velocity it integrates over the step, ``(nq,)`` rad/s.
         error: the task error :math:`p^* - p(\\hat q)`, ``(3,)`` m, base frame (NaN when refused).
         task_velocity: the PID's command :math:`v`, ``(3,)`` m/s (zero when refused).
@@ -133,7 +132,7 @@ class TargetTracker:
             start = _floats(q, self.nq, "q")
             if not all(math.isfinite(x) for x in start):
                 raise InputError(f"q must be finite to start from; got {q!r}")
-            # the pose as the limits allow it: within its range, joint 1 wrapped
+            # the pose as the limits allow it
             self.last_command = _held(np.array(self.rate.within_limits(start)), refused=False)
 
     def step(
