@@ -438,10 +438,10 @@ def _add_blob(
 ) -> None:
     """Add the blob to ``found`` unless it is there already (reached from a second rectangle).
 
-    ``mask``: the blob's pixels (1) and nothing else within its bounding box, as an array with
-    its top-left pixel's (u, v): its edge points are then read off it (:func:`_crack_midpoints`)
-    instead of drawing the outline again, the same points (for a region without holes, filling
-    its outline gives back its pixels).
+    ``mask``: the blob's pixels (non-zero) and nothing else, as an array with its top-left
+    pixel's (u, v): its edge points are then read off it (:func:`_crack_midpoints`) instead of
+    drawing the outline again, the same points in the same order (for a region without holes,
+    filling its outline gives back its pixels).
     """
     key = (colour, bbox, float(area))
     if key in found:
@@ -450,9 +450,12 @@ def _add_blob(
     if mask is not None:
         pixels, mx, my = mask
         x, y, w, h = bbox
-        inside = np.zeros((h + 2, w + 2), dtype=np.uint8)
-        inside[1:-1, 1:-1] = pixels[y - my : y - my + h, x - mx : x - mx + w]
-        edges = _crack_midpoints(inside, x, y)
+        if x > mx and y > my and x + w < mx + pixels.shape[1] and y + h < my + pixels.shape[0]:
+            edges = _crack_midpoints(pixels, mx + 1, my + 1)  # a border of zeros already
+        else:
+            inside = np.zeros((h + 2, w + 2), dtype=np.uint8)
+            inside[1:-1, 1:-1] = pixels[y - my : y - my + h, x - mx : x - mx + w]
+            edges = _crack_midpoints(inside, x, y)
     found[key] = _blob(colour, centroid, area, bbox, outline.reshape(-1, 2).astype(np.int32), edges)
 
 
@@ -507,8 +510,8 @@ def edge_points(contour: IntArray) -> FloatArray:
 
 
 def _crack_midpoints(inside: npt.NDArray[np.uint8], x: int, y: int) -> FloatArray:
-    """:func:`edge_points` of a filled region: ``inside`` (h + 2, w + 2) holds the region's
-    pixels (non-zero) with a border of zeros around it, its pixel (1, 1) at (x, y) px."""
+    """:func:`edge_points` of a filled region: ``inside`` holds the region's pixels (non-zero)
+    and zeros elsewhere, with a border of zeros all round; its pixel (1, 1) is at (x, y) px."""
     # a crack lies between horizontal (vertical) neighbours of which one is inside: at u + ½
     # (v + ½) of the left (upper) one; the filled outline has no holes, so these are its edge.
     # findNonZero lists the (u, v) of the cracks row by row, like np.nonzero, in one call.
