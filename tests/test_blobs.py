@@ -23,6 +23,7 @@ from ivr_pin.vision.blobs import (
     MIN_ARC_POINTS,
     TRIM_PX,
     Blob,
+    BlobMemory,
     Circle,
     _hsv,
     blob_edges,
@@ -599,3 +600,41 @@ def test_the_opening_and_reconstruction_in_one_dilation(rng: np.random.Generator
         mask = (rng.random((height, width)) < rng.uniform(0.2, 0.95)).astype(np.uint8)
         expected = cv2.dilate(cv2.morphologyEx(mask, cv2.MORPH_OPEN, cross), np.ones((3, 3)))
         assert np.array_equal(cv2.dilate(cv2.erode(mask, cross), _RECONSTRUCT), expected)
+
+
+def test_a_blob_memory_gives_the_same_blobs_and_reuses_repeated_regions(
+    rng: np.random.Generator,
+) -> None:
+    """With a memory, regions that repeat the last call's keep their blobs (the same objects);
+    the blobs are the ones found without it, frame after frame, as parts change and stay."""
+    memory = BlobMemory()
+    still = disc_mask((160, 200), (40.0, 40.0), 12.0)  # a sphere that never moves
+    previous: dict[str, list[Blob]] | None = None
+    for frame in range(12):
+        canvas = background(160, 200, level=0.5 + 0.02 * frame)  # the light changes
+        paint(canvas, still, "yellow")
+        moving = disc_mask((160, 200), (100.0 + 3 * frame, 90.0), 10.0)
+        paint(canvas, moving, "green")
+        if frame % 4 == 0:
+            paint(canvas, box_mask((160, 200), (150.0, 40.0), (20, 10), 15.0 * frame), "orange")
+        image = np.clip(np.rint(canvas), 0, 255).astype(np.uint8)  # no noise: regions repeat
+        for regions in (None, [(10, 10, 70, 70), (60, 50, 140, 100)]):
+            plain = find_blobs(image, regions=regions)
+            remembered = find_blobs(image, regions=regions, memory=memory)
+            for colour in BLOB_COLOURS:
+                assert len(plain[colour]) == len(remembered[colour])
+                assert all(map(same_blob, plain[colour], remembered[colour]))
+                assert all(
+                    np.array_equal(a.edges, b.edges)  # type: ignore[arg-type]
+                    for a, b in zip(plain[colour], remembered[colour], strict=True)
+                )
+        if previous is not None:
+            (yellow,) = remembered["yellow"]
+            assert yellow is previous["yellow"][0]  # the still sphere: not segmented again
+            assert remembered["green"][0] is not previous["green"][0]  # the moving one is
+        previous = remembered
+    # other colours or another least area: nothing is taken from the memory
+    image = np.clip(np.rint(canvas), 0, 255).astype(np.uint8)
+    first = find_blobs(image, memory=memory)
+    assert find_blobs(image, ["yellow"], memory=memory)["yellow"][0] is not first["yellow"][0]
+    assert find_blobs(image, memory=memory, min_area=5)["yellow"][0] is not first["yellow"][0]

@@ -214,6 +214,7 @@ def find_blobs(
     *,
     regions: Sequence[tuple[int, int, int, int]] | None = None,
     min_area: float = 4.0,
+    memory: "BlobMemory | None" = None,
 ) -> dict[str, list[Blob]]:
     """The blobs of each colour in an RGB image, largest first.
 
@@ -231,6 +232,9 @@ def find_blobs(
             are clipped to the image, and overlapping or touching ones are merged, so no blob
             comes out twice. A blob cut by a rectangle's edge comes out cut: give a margin.
         min_area: smallest blob kept, pixels.
+        memory: the blobs of the last call given the same memory (a camera's last frame); a
+            coloured region whose pixels are the same as then gets the same blobs without
+            segmenting it again (see :class:`BlobMemory`).
 
     Returns:
         For every requested colour (even with none found) its blobs, largest area first.
@@ -255,12 +259,24 @@ def find_blobs(
         rectangles, grow = _merged_rectangles(checked, width, height), False
     classes = [_COLOUR_CLASS[c] for c in wanted]
     found: dict[tuple[str, tuple[int, int, int, int], float], Blob] = {}
+    last = memory._start((tuple(classes), least)) if memory is not None else None
     for rectangle in rectangles:
         hues, outlines, (x0, y0) = _coloured_regions(rgb, rectangle, grow)
         for outline in outlines:
             x, y, w, h = cv2.boundingRect(outline)
-            if w * h >= least:
+            if w * h < least:
+                continue
+            if memory is None or last is None:
                 _region_blobs(hues, outline, (x, y, w, h), (x0, y0), classes, least, found)
+                continue
+            key = _region_key(hues, outline, (x, y, w, h), (x0, y0))
+            made = last.get(key)
+            if made is None:
+                made = _region_blobs(hues, outline, (x, y, w, h), (x0, y0), classes, least, found)
+            else:
+                for blob in made:
+                    found.setdefault(_blob_key(blob), blob)
+            memory._keep(key, made)
     blobs: dict[str, list[Blob]] = {colour: [] for colour in wanted}
     for blob in found.values():
         blobs[blob.colour].append(blob)
@@ -367,6 +383,64 @@ def _clipped(
     return x1, y1, max(min(right, width) - x1, 0), max(min(bottom, height) - y1, 0)
 
 
+def _region_window(
+    hues: npt.NDArray[np.uint8], box: tuple[int, int, int, int]
+) -> tuple[int, int, int, int]:
+    """The window (x1, y1, x2, y2) of a rectangle's arrays in which one region is segmented:
+    its bounding box ``box`` with :data:`_PAD` px round it for the morphology."""
+    x, y, w, h = box
+    x1, y1 = max(x - _PAD, 0), max(y - _PAD, 0)
+    return x1, y1, min(x + w + _PAD, hues.shape[1]), min(y + h + _PAD, hues.shape[0])
+
+
+def _region_key(
+    hues: npt.NDArray[np.uint8],
+    outline: IntArray,
+    box: tuple[int, int, int, int],
+    origin: tuple[int, int],
+) -> tuple[int, int, bytes, bytes, tuple[int, ...]]:
+    """Everything :func:`_region_blobs` makes a region's blobs from, in full-image terms: its
+    window's top-left pixel, the hue classes in the window, and the outline in the window."""
+    x1, y1, x2, y2 = _region_window(hues, box)
+    window = hues[y1:y2, x1:x2]
+    local = outline - np.array([x1, y1], dtype=np.int32)
+    return x1 + origin[0], y1 + origin[1], window.tobytes(), local.tobytes(), window.shape
+
+
+def _blob_key(blob: Blob) -> tuple[str, tuple[int, int, int, int], float]:
+    """What tells blobs apart in :func:`find_blobs` (one reached from two rectangles)."""
+    return blob.colour, blob.bbox, blob.area
+
+
+class BlobMemory:
+    """One camera's coloured regions of the last :func:`find_blobs` call, and their blobs.
+
+    A region's blobs are a function of its window's pixels alone (the hue classes there, the
+    region's outline, the window's place in the image, the colours and least area asked for):
+    where all of these are the same as in the last call, :func:`find_blobs` takes the blobs
+    made then (the same objects) instead of segmenting the region again. That is most frames
+    for what does not move: the yellow sphere on the base (four frames in five of the standard
+    run), the blue one turning in place, a target standing still; over the standard run a
+    quarter of all regions. Only the last call's regions are kept.
+    """
+
+    def __init__(self) -> None:
+        self._settings: tuple[tuple[int, ...], float] | None = None
+        self._now: dict[object, tuple[Blob, ...]] = {}
+
+    def _start(
+        self, settings: tuple[tuple[int, ...], float]
+    ) -> dict[object, tuple[Blob, ...]] | None:
+        """Begin a call with these (classes, least area): the last call's regions, if made
+        with the same settings."""
+        last = self._now if self._settings == settings else None
+        self._settings, self._now = settings, {}
+        return last
+
+    def _keep(self, key: object, blobs: tuple[Blob, ...]) -> None:
+        self._now[key] = blobs
+
+
 def _region_blobs(
     hues: npt.NDArray[np.uint8],
     outline: IntArray,
@@ -375,13 +449,13 @@ def _region_blobs(
     classes: list[int],
     min_area: float,
     found: dict[tuple[str, tuple[int, int, int, int], float], Blob],
-) -> None:
+) -> tuple[Blob, ...]:
     """Blobs of the wanted colours in one connected region of coloured pixels (``outline``),
-    from the hue classes ``hues`` of its rectangle (see :func:`_coloured_regions`)."""
-    x, y, w, h = box
-    x1, y1 = max(x - _PAD, 0), max(y - _PAD, 0)
-    x2, y2 = min(x + w + _PAD, hues.shape[1]), min(y + h + _PAD, hues.shape[0])
-    region = np.zeros((y2 - y1, x2 - x1), dtype=np.uint8)
+    from the hue classes ``hues`` of its rectangle (see :func:`_coloured_regions`): added to
+    ``found`` and returned (those already in ``found`` as found there)."""
+    made: list[Blob] = []
+    x1, y1, x2, y2 = _region_window(hues, box)
+    region: npt.NDArray[np.uint8] = np.zeros((y2 - y1, x2 - x1), dtype=np.uint8)
     # only this region's pixels: a neighbour's bounding box may overlap this one
     cv2.drawContours(region, [outline], 0, 255, thickness=cv2.FILLED, offset=(-x1, -y1))
     labels = cv2.bitwise_and(hues[y1:y2, x1:x2], region)
@@ -395,7 +469,7 @@ def _region_blobs(
         # opening by one step of reconstruction: what the opening removed next to what it kept
         # (a box's corners) comes back, isolated specks and thin slivers do not
         kept = cv2.dilate(cv2.erode(mask, _CROSS), _RECONSTRUCT) & mask
-        mask = cv2.morphologyEx(kept, cv2.MORPH_CLOSE, _CROSS) & region
+        mask = np.asarray(cv2.morphologyEx(kept, cv2.MORPH_CLOSE, _CROSS), np.uint8) & region
         colour = BLOB_COLOURS[k - 1]
         # the usual case, one component without holes: its only contour and its moments give
         # what the connected-components pass would (same pixels, so the same sums), for less
@@ -404,10 +478,12 @@ def _region_blobs(
             moments = cv2.moments(mask, binaryImage=True)
             area = int(moments["m00"])
             if area >= min_area:
-                outline = outlines[0]
-                x, y, w, h = cv2.boundingRect(outline)
+                contour = np.asarray(outlines[0], np.int32)
+                x, y, w, h = cv2.boundingRect(contour)
                 centroid = np.array([moments["m10"], moments["m01"]]) / area + (ox, oy)
-                _add_blob(found, colour, centroid, area, (x, y, w, h), outline, (mask, ox, oy))
+                made.append(
+                    _add_blob(found, colour, centroid, area, (x, y, w, h), contour, (mask, ox, oy))
+                )
             continue
         n, components, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
         for i in range(1, n):
@@ -424,7 +500,9 @@ def _region_blobs(
                 int(stats[i, cv2.CC_STAT_WIDTH]),
                 int(stats[i, cv2.CC_STAT_HEIGHT]),
             )
-            _add_blob(found, colour, centroids[i] + (ox, oy), area, bbox, max(contours, key=len))
+            contour = np.asarray(max(contours, key=len), np.int32)
+            made.append(_add_blob(found, colour, centroids[i] + (ox, oy), area, bbox, contour))
+    return tuple(made)
 
 
 def _add_blob(
@@ -435,8 +513,9 @@ def _add_blob(
     bbox: tuple[int, int, int, int],
     outline: IntArray,
     mask: tuple[npt.NDArray[np.uint8], int, int] | None = None,
-) -> None:
-    """Add the blob to ``found`` unless it is there already (reached from a second rectangle).
+) -> Blob:
+    """Add the blob to ``found`` unless it is there already (reached from a second rectangle);
+    return the one in ``found``.
 
     ``mask``: the blob's pixels (non-zero) and nothing else, as an array with its top-left
     pixel's (u, v): its edge points are then read off it (:func:`_crack_midpoints`) instead of
@@ -445,7 +524,7 @@ def _add_blob(
     """
     key = (colour, bbox, float(area))
     if key in found:
-        return
+        return found[key]
     edges = None
     if mask is not None:
         pixels, mx, my = mask
@@ -456,7 +535,9 @@ def _add_blob(
             inside = np.zeros((h + 2, w + 2), dtype=np.uint8)
             inside[1:-1, 1:-1] = pixels[y - my : y - my + h, x - mx : x - mx + w]
             edges = _crack_midpoints(inside, x, y)
-    found[key] = _blob(colour, centroid, area, bbox, outline.reshape(-1, 2).astype(np.int32), edges)
+    blob = _blob(colour, centroid, area, bbox, outline.reshape(-1, 2).astype(np.int32), edges)
+    found[key] = blob
+    return blob
 
 
 def _blob(
