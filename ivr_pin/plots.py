@@ -22,6 +22,7 @@ def plot_series_against_truth(
     labels: Sequence[str],
     unit: str,
     title: str,
+    truth_label: str = "true",
 ) -> Path:
     """One panel per column of ``truth`` (N, k): the truth in black, each estimate in colour.
 
@@ -33,13 +34,14 @@ def plot_series_against_truth(
         labels: k panel titles (``joint1``, ``x``, …).
         unit: the values' unit, for the y axes.
         title: the figure's title.
+        truth_label: the legend's name for the truth.
     """
     t = np.asarray(times, dtype=np.float64)
     true: FloatArray = np.asarray(truth, dtype=np.float64)
     figure = Figure(figsize=(10, 2.2 * len(labels)))
     axes = np.atleast_1d(figure.subplots(len(labels), 1, sharex=True))
     for column, (axis, label) in enumerate(zip(axes, labels, strict=True)):
-        axis.plot(t, true[:, column], color="black", linewidth=2.0, label="true")
+        axis.plot(t, true[:, column], color="black", linewidth=2.0, label=truth_label)
         for index, (name, values) in enumerate(estimates.items()):
             series = np.asarray(values, dtype=np.float64)[:, column]
             axis.plot(t, series, _STYLES[index % len(_STYLES)], linewidth=1.2, label=name)

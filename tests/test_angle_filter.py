@@ -123,3 +123,16 @@ def test_bad_settings_are_refused(field: int, bad: float) -> None:
     settings[field] = bad
     with pytest.raises(InputError, match="must be a finite number > 0"):
         DampedRateFilter(*settings)
+
+
+def test_a_known_destination_replaces_the_models_prediction() -> None:
+    free, told = DampedRateFilter(), DampedRateFilter()
+    for f in (free, told):
+        f.reset(np.array([0.1, -0.2]))
+        f.rate = np.array([0.5, 0.0])
+    free.predict(0.1)
+    predicted = told.predict(0.1, towards=np.array([0.3, -0.25]))
+    np.testing.assert_allclose(predicted, [0.3, -0.25])
+    np.testing.assert_allclose(told.rate, [(0.3 - 0.1) / 0.1, (-0.25 + 0.2) / 0.1])
+    for name in ("angle_variance", "covariance_angle_rate", "rate_variance"):
+        np.testing.assert_array_equal(getattr(told, name), getattr(free, name))

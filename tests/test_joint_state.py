@@ -490,3 +490,23 @@ def test_bad_input_is_refused(arm: ArmModel, estimator: JointStateEstimator) -> 
     with pytest.raises(InputError):
         estimator.update({"camera1": {**seen["camera1"], "blue": "left"}})
     np.testing.assert_array_equal(estimator.q, [0.1, 0.2, 0.3, 0.4])
+
+
+def test_the_command_the_arm_follows_is_its_prediction(arm: ArmModel) -> None:
+    # at rest for a second, then a commanded step of 0.05 rad on joint 2 (a servo reaches it
+    # within the frame): told the command, the fit is on the new pose at once; left to its
+    # smooth-motion model, the prior holds it back
+    q = np.array([0.4, 0.3, -0.2, 0.7])
+    errors = {}
+    for told in (False, True):
+        estimator = JointStateEstimator(arm, CAMERAS)
+        estimator.reset(q)
+        for k in range(30):
+            estimator.update(observe(arm, q), t=k / 30, q_command=q if told else None)
+        moved = q + np.array([0.0, 0.05, 0.0, 0.0])
+        fit = estimator.update(observe(arm, moved), t=1.0, q_command=moved if told else None)
+        errors[told] = float(np.max(np.abs(angle_error(fit.q, moved))))
+    assert errors[True] < 1e-6
+    assert errors[False] > 100 * errors[True]
+    with pytest.raises(InputError, match="q_command"):
+        JointStateEstimator(arm, CAMERAS).update(observe(arm, q), q_command=[0.0, np.nan, 0, 0])

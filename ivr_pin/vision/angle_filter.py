@@ -91,13 +91,21 @@ class DampedRateFilter:
         self.covariance_angle_rate = np.zeros(size)
         self.rate_variance = np.full(size, self.initial_rate_std**2)
 
-    def predict(self, dt: float) -> FloatArray:
+    def predict(self, dt: float, towards: FloatArray | None = None) -> FloatArray:
         """Move every belief ``dt`` seconds on and return the predicted angles (n,), rad.
 
-        A ``dt`` ≤ 0 (a repeated or out-of-order frame) leaves the beliefs as they are.
+        Args:
+            dt: s. A ``dt`` ≤ 0 (a repeated or out-of-order frame) leaves the beliefs as they
+                are.
+            towards: (n,) rad, where the angles are known to be by then (a servo's command,
+                reached within the interval): the predicted angles are these, and the rates the
+                ones that take the angles there, instead of the model's. The uncertainties
+                grow as the model says either way.
         """
         if not dt > 0:
             return self.angle.copy()
+        if towards is not None:
+            self.rate = self._wrapped_difference(np.asarray(towards, dtype=np.float64)) / dt
         tau = self.rate_time_constant
         decay = math.exp(-dt / tau)
         reach = tau * (1.0 - decay)  # the angle's change per unit of rate over dt
@@ -107,8 +115,11 @@ class DampedRateFilter:
         self.angle_variance = pqq + 2 * reach * pqv + reach**2 * pvv + density * dt**3 / 3
         self.covariance_angle_rate = decay * (pqv + reach * pvv) + density * dt**2 / 2
         self.rate_variance = decay**2 * pvv + density * dt
-        self.angle = self._wrapped(self.angle + reach * self.rate)
-        self.rate = self.rate * decay
+        if towards is None:
+            self.angle = self._wrapped(self.angle + reach * self.rate)
+            self.rate = self.rate * decay
+        else:
+            self.angle = self._wrapped(np.array(towards, dtype=np.float64))
         return self.angle.copy()
 
     def correct(self, measured: FloatArray, variance: FloatArray) -> None:

@@ -436,6 +436,7 @@ class JointStateEstimator:
         self,
         observations: Mapping[str, Mapping[str, npt.ArrayLike | None]],
         t: float | None = None,
+        q_command: npt.ArrayLike | None = None,
     ) -> JointStateEstimate:
         """Fit q to one frame's sphere pixels, warm-started from the prediction.
 
@@ -445,17 +446,25 @@ class JointStateEstimator:
                 left out (hidden as well).
             t: the frame's time, s, for the joints' filters; without it frames are taken to
                 come :data:`FRAME_INTERVAL` apart.
+            q_command: the joint position command the arm's servos have been following since
+                the previous frame (rad), when the caller is the controller: the joints are
+                predicted to be there (a servo reaches its command within a frame) instead of
+                where their rates would take them. Without it a commanded jerk, which no
+                smooth-motion model foresees, would be half believed and half lagged.
 
         Returns:
             The fit; it also becomes the next warm start. With no observation of a sphere that
             the joints move, q is the previous estimate and ``converged`` is False.
 
         Raises:
-            InputError: an unknown camera or sphere, a pixel that is not a finite (u, v), or a
-                ``t`` that is not finite.
+            InputError: an unknown camera or sphere, a pixel that is not a finite (u, v), a
+                ``t`` that is not finite, or a ``q_command`` that is not a finite (nq,) array.
         """
         if t is not None and not math.isfinite(t):
             raise InputError(f"t must be a finite time, s; got {t!r}")
+        command = (
+            None if q_command is None else as_joint_vector(q_command, self.arm.nq, "q_command")
+        )
         observed = self._observed(observations)
         count = len(observed.sphere)
         previous = self._q
@@ -468,7 +477,8 @@ class JointStateEstimator:
         if t is not None:
             self._t = t
         joints = self.joint_filter
-        start = self._project(joints.predict(interval))
+        towards = None if command is None else self._project(command)
+        start = self._project(joints.predict(interval, towards))
         fit = self._fit(start, observed)
         iterations = fit.iterations
         rms = self._reprojection_rms(fit.q, observed)

@@ -134,11 +134,24 @@ class Perception:
         self._frames_since_full = {}
         self._spheres = {}
 
-    def perceive(self, images: Mapping[str, Image], t: float) -> Estimate:
+    def perceive(
+        self,
+        images: Mapping[str, Image],
+        t: float,
+        q_command: npt.ArrayLike | None = None,
+    ) -> Estimate:
         """Estimate the arm and the targets from one image per camera taken at time ``t`` (s).
 
+        Args:
+            images: one RGB image per camera, by camera name.
+            t: when they were taken, s.
+            q_command: in a closed loop, the joint position command (rad) the arm has been
+                following since the previous frame: the joint fit predicts the arm there (see
+                :meth:`JointStateEstimator.update`).
+
         Raises:
-            InputError: an image is missing for a camera, or is not an H×W×3 uint8 array.
+            InputError: an image is missing for a camera, or is not an H×W×3 uint8 array; a
+                ``q_command`` that is not a finite (4,) array.
         """
         missing = [name for name in self.cameras if name not in images]
         if missing:
@@ -186,6 +199,7 @@ class Perception:
                 for name, seen in sphere_pixels.items()
             },
             t=t,
+            q_command=q_command,
         )
         self._q = fit.q
         sphere = self.sphere_track.update(t, self._triangulate(views, "sphere"))

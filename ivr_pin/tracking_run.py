@@ -1,0 +1,261 @@
+r"""The closed loop: the end effector tracks the orange sphere from the two camera images alone.
+
+Each camera frame (30 Hz): the World renders both views → :class:`Perception` estimates the
+joints and the targets → :class:`~ivr_pin.control.TargetTracker` turns the estimated joints and
+the filtered sphere (position and velocity) into a joint position command → the World's servos
+follow it over the next frame, the physics stepping at 500 Hz. Perception is told the command
+the arm was following: its joint filters predict the arm there rather than on a smooth path (a
+controller's 30 Hz velocity steps are jerks that no smooth-motion model foresees; predicted
+smoothly, the fit half lags them, and the loop, seeing that lag as error, rings: 0.11 m RMS
+instead of 0.006 m over the first 12 s of the standard run). The controller never reads
+ground truth; ``state_feedback=True`` swaps in the true joint angles (the targets still come
+from the cameras), only to compare. Ground truth is read for scoring.
+
+Scoring. The tracking error is the distance from the true end effector to the true sphere. Part
+of it no controller can remove: the original sphere leaves the arm's reach for about 45 % of its
+orbit (:mod:`ivr_pin.workspace`), so every run also reports that floor and the error above it.
+"""
+
+import csv
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ivr_pin.control import PIDGains, TargetTracker
+from ivr_pin.joint_vectors import FloatArray
+from ivr_pin.overlay import draw_detections
+from ivr_pin.plots import plot_series_against_truth
+from ivr_pin.sim import World
+from ivr_pin.trajectories import Scenario
+from ivr_pin.video import VideoWriter, label, side_by_side
+from ivr_pin.vision.perception import Perception
+from ivr_pin.workspace import reach_gap
+
+CAMERA_RATE = 30.0
+"""Camera frames (and control steps) per second, Hz."""
+SETTLE_S = 5.0
+"""Seconds at the start that the tracking metrics leave out (the approach from the start pose)."""
+GAINS = {"default": PIDGains.default, "report": PIDGains.report}
+"""The named gain presets."""
+
+
+@dataclass(frozen=True, eq=False)
+class TrackingLog:
+    """Per-frame arrays of one closed-loop run (N frames); positions in the base frame.
+
+    Attributes:
+        t: (N,) s, when the frame was taken.
+        end_effector: (N, 3) the true end effector, m.
+        sphere_true, sphere_estimated: (N, 3) m.
+        q_true, q_estimated, q_command: (N, 4) rad.
+        reach_gap: (N,) how far the true sphere is outside the arm's reach, m.
+        step_us: (N,) the controller's step, µs.
+        vision_ms: (N,) perception per frame pair, ms.
+        refused: (N,) 1 where the controller refused a non-finite estimate.
+        saturated: (N,) 1 where the joints could not deliver the task velocity.
+        joint_limit_violations: frames where a true joint angle was outside its limits (by
+            more than 1e-6 rad).
+        clipped_commands: commands the World clipped to the joint limits, over the run.
+        velocity_limit_exceeded_steps: physics steps with a joint over its velocity limit.
+    """
+
+    t: FloatArray
+    end_effector: FloatArray
+    sphere_true: FloatArray
+    sphere_estimated: FloatArray
+    q_true: FloatArray
+    q_estimated: FloatArray
+    q_command: FloatArray
+    reach_gap: FloatArray
+    step_us: FloatArray
+    vision_ms: FloatArray
+    refused: FloatArray
+    saturated: FloatArray
+    joint_limit_violations: int
+    clipped_commands: int
+    velocity_limit_exceeded_steps: int
+
+
+def run_tracking(
+    duration: float = 30.0,
+    gains: PIDGains | None = None,
+    scenario: Scenario | None = None,
+    state_feedback: bool = False,
+    q0: FloatArray | None = None,
+    video: Path | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> TrackingLog:
+    """Run the closed loop for ``duration`` seconds and log it.
+
+    Args:
+        duration: s.
+        gains: the PID's gains (default :meth:`PIDGains.default`).
+        scenario: the targets' trajectories (default the original world's orbits).
+        state_feedback: control on the true joint angles instead of the estimated ones.
+        q0: the starting pose, rad (default q = 0, the arm upright: a singular pose).
+        video: write both camera views with the detections drawn to ``<video>.mp4`` (or .gif).
+        progress: called with (frames done, frames in all) after every frame.
+    """
+    frames = max(1, round(duration * CAMERA_RATE))
+    dt = 1.0 / CAMERA_RATE
+    rows: dict[str, list[object]] = {name: [] for name in _ROW_FIELDS}
+    with World(scenario=scenario) as world:
+        start = np.zeros(world.arm.nq) if q0 is None else np.asarray(q0, dtype=np.float64)
+        world.reset(start)
+        cameras = world.camera_models()
+        perception = Perception(cameras, world.arm)
+        perception.reset(start)
+        tracker = TargetTracker(world.arm, gains)
+        tracker.reset(start)
+        writer = _video(video, world)
+        q_command: FloatArray | None = None  # none before the first step
+        try:
+            for frame in range(frames):
+                images = world.render()
+                began = time.perf_counter()
+                estimate = perception.perceive(images, world.t, q_command)
+                vision_ms = (time.perf_counter() - began) * 1e3
+                truth = world.truth()
+                q_control = truth.q if state_feedback else estimate.q
+                began = time.perf_counter_ns()
+                command = tracker.step(
+                    q_control, estimate.sphere.position, estimate.sphere.velocity, dt
+                )
+                step_us = (time.perf_counter_ns() - began) / 1e3
+                for name, value in (
+                    ("t", truth.t),
+                    ("end_effector", truth.joint_spheres["red"]),
+                    ("sphere_true", truth.sphere),
+                    ("sphere_estimated", estimate.sphere.position),
+                    ("q_true", truth.q),
+                    ("q_estimated", estimate.q),
+                    ("q_command", command.q),
+                    ("step_us", step_us),
+                    ("vision_ms", vision_ms),
+                    ("refused", command.refused),
+                    ("saturated", command.saturated),
+                ):
+                    rows[name].append(value)
+                if writer is not None:
+                    views = [
+                        label(draw_detections(images[n], estimate, cameras[n], world.arm), n)
+                        for n in cameras
+                    ]
+                    writer.write(side_by_side(views))
+                world.step(command.q, dt)
+                q_command = command.q
+                if progress is not None:
+                    progress(frame + 1, frames)
+        finally:
+            if writer is not None:
+                writer.close()
+        arrays = {name: np.array(values, dtype=float) for name, values in rows.items()}
+        q_true = arrays["q_true"]
+        lower, upper = world.arm.lower - 1e-6, world.arm.upper + 1e-6
+        return TrackingLog(
+            **arrays,
+            reach_gap=reach_gap(world.arm, arrays["sphere_true"]),
+            joint_limit_violations=int(((q_true < lower) | (q_true > upper)).any(axis=1).sum()),
+            clipped_commands=world.clipped_commands,
+            velocity_limit_exceeded_steps=world.velocity_limit_exceeded_steps,
+        )
+
+
+_ROW_FIELDS = (
+    "t",
+    "end_effector",
+    "sphere_true",
+    "sphere_estimated",
+    "q_true",
+    "q_estimated",
+    "q_command",
+    "step_us",
+    "vision_ms",
+    "refused",
+    "saturated",
+)
+
+
+def _video(stem: Path | None, world: World) -> VideoWriter | None:
+    if stem is None:
+        return None
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    cameras = world.camera_models()
+    width = sum(c.width for c in cameras.values()) + 4 * (len(cameras) - 1)
+    height = max(c.height for c in cameras.values())
+    return VideoWriter(stem, fps=CAMERA_RATE, frame_size=(width, height))
+
+
+def tracking_metrics(log: TrackingLog, settle_s: float = SETTLE_S) -> dict[str, object]:
+    """The run's figures, after the first ``settle_s`` seconds where it says so.
+
+    ``tracking_rms_m`` and ``tracking_max_m`` are the true end effector's distance to the true
+    sphere; ``reach_floor_rms_m`` is what no controller can do better than (the sphere's
+    distance from the reachable workspace), ``tracking_excess_rms_m`` the error above it, and
+    ``tracking_reachable_rms_m`` the error over the frames where the sphere is within reach.
+    """
+    error = np.linalg.norm(log.end_effector - log.sphere_true, axis=1)
+    settled = log.t >= log.t[0] + settle_s
+    if not settled.any():
+        settled = np.ones_like(settled)
+    reachable = settled & (log.reach_gap < 1e-3)
+    excess = np.maximum(error - log.reach_gap, 0.0)
+    return {
+        "tracking_rms_m": _rms(error[settled]),
+        "tracking_max_m": float(error[settled].max()),
+        "reach_floor_rms_m": _rms(log.reach_gap[settled]),
+        "tracking_excess_rms_m": _rms(excess[settled]),
+        "tracking_excess_max_m": float(excess[settled].max()),
+        "tracking_reachable_rms_m": _rms(error[reachable]) if reachable.any() else math.nan,
+        "reachable_fraction": float(reachable.sum() / settled.sum()),
+        "joint_limit_violations": log.joint_limit_violations,
+        "clipped_commands": log.clipped_commands,
+        "velocity_limit_exceeded_steps": log.velocity_limit_exceeded_steps,
+        "refused_steps": int(log.refused.sum()),
+        "saturated_steps": int(log.saturated.sum()),
+        "step_median_us": float(np.median(log.step_us)),
+        "step_p99_us": float(np.percentile(log.step_us, 99)),
+        "vision_ms_median": float(np.median(log.vision_ms)),
+        "frames": len(log.t),
+        "settle_s": settle_s,
+    }
+
+
+def write_tracking_outputs(log: TrackingLog, out: Path) -> dict[str, object]:
+    """Write ``metrics.json``, ``log.csv`` and ``tracking.png`` into ``out``; return the metrics."""
+    out.mkdir(parents=True, exist_ok=True)
+    metrics = tracking_metrics(log)
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2, allow_nan=True) + "\n")
+    columns: dict[str, FloatArray] = {"t": log.t[:, None]}
+    for name in ("end_effector", "sphere_true", "sphere_estimated"):
+        columns.update(
+            {f"{name}_{axis}": getattr(log, name)[:, i : i + 1] for i, axis in enumerate("xyz")}
+        )
+    for name in ("q_true", "q_estimated", "q_command"):
+        columns.update({f"{name}_{j + 1}": getattr(log, name)[:, j : j + 1] for j in range(4)})
+    for name in ("reach_gap", "step_us", "vision_ms", "refused", "saturated"):
+        columns[name] = getattr(log, name)[:, None]
+    with (out / "log.csv").open("w", newline="") as file:
+        writer = csv.writer(file)
+        writer.writerow(list(columns))
+        writer.writerows(np.hstack(list(columns.values())).tolist())
+    plot_series_against_truth(
+        out / "tracking.png",
+        log.t,
+        log.sphere_true,
+        {"end effector": log.end_effector},
+        ("x", "y", "z"),
+        "m",
+        "The end effector (true) against the orange sphere (true), base frame",
+        truth_label="sphere",
+    )
+    return metrics
+
+
+def _rms(values: FloatArray) -> float:
+    return float(np.sqrt(np.mean(np.square(values))))
