@@ -33,4 +33,5 @@ def test_the_metrics_and_files(log: TrackingLog, tmp_path: Path) -> None:
     assert header[:4] == ["t", "end_effector_x", "end_effector_y", "end_effector_z"]
     assert (tmp_path / "tracking.png").stat().st_size > 10_000
     # with a settling time longer than the run every frame counts
-    assert tracking_metrics(log, settle_s=10.0)["tracking_max_m"] > 2.0
+    longest = tracking_metrics(log, settle_s=10.0)["tracking_max_m"]
+    assert isinstance(longest, float) and longest > 2.0
