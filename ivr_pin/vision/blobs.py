@@ -22,17 +22,17 @@ margins are for image noise: with Gaussian noise of σ = 3 levels a dark grey pi
 Speed: a whole image is first searched on every third row only (HSV conversion, one ``inRange``
 and an external-contour trace: a third of the full cost, and any blob that survives the
 morphology spans three rows); then each rectangle around what was found is converted and
-thresholded in full, and hue classes, morphology and connected components run in the small
-bounding box of each coloured region. ``find_blobs(..., regions=...)`` searches only the
-rectangles given. Measured on 800 × 800 views of the world with six blobs, on two cores shared
-with other work: 1.2–1.6 ms for the whole image (the part that visits every pixel: 0.3 ms),
-0.7–0.8 ms for five 40 × 40 px regions (about 0.1 ms a blob, mostly its outline and circle).
+thresholded in full (copied out of the frame first, and at least 64 px wide: see :func:`_hsv`),
+its hue classes looked up once, and morphology and contours run in the small bounding box of
+each coloured region. ``find_blobs(..., regions=...)`` searches only the rectangles given, and
+with a :class:`BlobMemory` a region that repeats the last frame's keeps its blobs. Most of the
+cost is per region, a few dozen OpenCV and numpy calls on small arrays (about 50–70 µs a blob
+on this two-core machine when it is quiet), not per pixel.
 
-Each blob keeps its outline's edge points (:attr:`Blob.edges`), which every later circle fit
-reuses, and the trimmed circle fit (:func:`fit_arc`) refits each round from nine sums over
-them (one product with the kept mask) with the small solves in scalars: the same circles to
-1e-13 px at 0.55–0.65 of the former cost on the world's blobs (≈ 0.2 ms → 0.13 ms on this
-loaded two-core machine; an uncut outline skips the trimming rounds altogether).
+Each blob keeps its outline's edge points (:attr:`Blob.edges`, read off its mask), which every
+later circle fit reuses; the trimmed circle fit (:func:`fit_arc`) works on them as complex
+numbers, refits each round from the sums of one small table product, and skips the rounds of
+an uncut outline altogether.
 
 Centres of spheres come from a circle fitted to the outline (:func:`sphere_centre`), which is
 better than the centroid even for a whole sphere and the only usable centre for a cut one.
@@ -990,9 +990,11 @@ def _same_sphere_blob(before: SphereObservation, blob: Blob, quality: float) -> 
     """Whether ``blob`` (with ``quality``) would give ``before``'s centre: the same edge points,
     centroid and area, and the same quality (so the same expected radius, or none)."""
     old = before.blob
-    if old is None or old.area != blob.area or old.centroid.tolist() != blob.centroid.tolist():
-        return False
     if not (before.quality == quality or (math.isnan(before.quality) and math.isnan(quality))):
+        return False
+    if old is blob:
+        return True  # the blob itself kept (see BlobMemory)
+    if old is None or old.area != blob.area or old.centroid.tolist() != blob.centroid.tolist():
         return False
     old_edges, edges = blob_edges(old), blob_edges(blob)
     return old_edges.shape == edges.shape and old_edges.tobytes() == edges.tobytes()
