@@ -11,7 +11,13 @@ both cameras at 30 Hz), then times ``perceive`` over the same frame pairs two wa
 For each it prints the median time per frame pair of each stage (colour blobs, joint-sphere
 centres, target classification, joint fit, triangulation; summed over both cameras where a
 stage runs per camera), of the whole ``perceive`` call, and each one's ratio to the baseline.
-Goal: ≤ 3 ms per frame pair with regions.
+Both ways carry what ``Perception`` keeps from frame to frame: each camera's coloured regions
+of the last frame (a region that repeats keeps its blobs) and its joint spheres' centres (a
+blob that repeats keeps its centre). The stage medians need not add up to the total's (each is
+a median on its own), and the rest of ``perceive`` (predictions, regions, the report's
+baseline, the target filters) is not a stage of its own (about 0.15 ms).
+Goal: ≤ 3 ms per frame pair with regions. On a shared machine the figures move by a factor of
+two from run to run: compare runs made at the same time.
 """
 
 import argparse
