@@ -23,7 +23,7 @@ from ivr_pin.camera import CameraModel
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.model import ArmModel
-from ivr_pin.vision.blobs import SphereObservation, find_blobs, observe_spheres
+from ivr_pin.vision.blobs import BlobMemory, SphereObservation, find_blobs, observe_spheres
 from ivr_pin.vision.joint_state import JointStateEstimator, joint_angles_arctan2
 from ivr_pin.vision.targets import TargetObservation, classify_targets
 from ivr_pin.vision.tracking import ConstantVelocityFilter, TrackedTarget
@@ -115,6 +115,8 @@ class Perception:
         self._q = np.zeros(self.arm.nq)
         self._frames_since_full: dict[str, int] = {}
         self._spheres: dict[str, dict[str, SphereObservation]] = {}  # last frame's, per camera
+        # each camera's coloured regions of the last frame: one that repeats keeps its blobs
+        self._memories = {name: BlobMemory() for name in self.cameras}
         self._first_two = tuple(self.cameras)[:2]  # the views of the report's baseline
         # each camera's P (3 rows) and the depth row of [R | t], stacked: (4 × cameras, 4)
         self._rows = np.vstack(
@@ -133,6 +135,7 @@ class Perception:
         self.box_track.reset()
         self._frames_since_full = {}
         self._spheres = {}
+        self._memories = {name: BlobMemory() for name in self.cameras}
 
     def perceive(
         self,
@@ -163,7 +166,8 @@ class Perception:
         for name, frame in geometry.items():
             radii = frame.sphere_radii
             regions = self._regions(name, frame)
-            blobs = find_blobs(images[name], regions=regions)
+            memory = self._memories[name]
+            blobs = find_blobs(images[name], regions=regions, memory=memory)
             # a sphere whose blob is the same as last frame's keeps its centre (no new fit)
             spheres = observe_spheres(blobs, radii, self._spheres.get(name))
             targets_seen = len(blobs.get("orange", []))
@@ -173,7 +177,7 @@ class Perception:
                 # something expected is missing: look at the whole frame now and then
                 since = self._frames_since_full.get(name, 0) + 1
                 if since >= REACQUIRE_EVERY:
-                    blobs = find_blobs(images[name])
+                    blobs = find_blobs(images[name], memory=memory)
                     spheres = observe_spheres(blobs, radii, self._spheres.get(name))
                     since = 0
                 self._frames_since_full[name] = since
