@@ -204,6 +204,54 @@ def _estimate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _track(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from ivr_pin.tracking_run import CAMERA_RATE, GAINS, run_tracking, write_tracking_outputs
+    from ivr_pin.trajectories import load_scenario
+
+    scenario = None if args.scenario is None else load_scenario(args.scenario)
+    out = _output_dir(args.out)
+    frames = max(1, round(args.duration * CAMERA_RATE))
+    with tqdm(total=frames, desc="track", unit="frame", file=sys.stderr) as bar:
+        log = run_tracking(
+            args.duration,
+            GAINS[args.gains](),
+            scenario=scenario,
+            state_feedback=args.state_feedback,
+            video=out / "video" if args.video else None,
+            progress=lambda done, total: bar.update(done - bar.n),
+        )
+    metrics = write_tracking_outputs(log, out)
+    print(_tracking_summary(metrics, args.gains, args.state_feedback))
+    names = ["metrics.json", "log.csv", "tracking.png"]
+    names += [p.name for p in sorted(out.glob("video.*"))] if args.video else []
+    for name in names:
+        print(out / name)
+    return 0
+
+
+def _tracking_summary(metrics: dict[str, object], gains: str, state_feedback: bool) -> str:
+    """The headline figures of a tracking run."""
+    source = "true joint angles (comparison only)" if state_feedback else "the cameras alone"
+    return "\n".join(
+        [
+            f"gains {gains}, joints from {source}; after the first {metrics['settle_s']:.0f} s:",
+            f"  tracking error RMS {metrics['tracking_rms_m']:.3f} m, max "
+            f"{metrics['tracking_max_m']:.3f} m",
+            f"  of which out of reach (no controller can do better): RMS "
+            f"{metrics['reach_floor_rms_m']:.3f} m; above that floor: RMS "
+            f"{metrics['tracking_excess_rms_m']:.3f} m, "
+            f"max {metrics['tracking_excess_max_m']:.3f} m",
+            f"  where the sphere is within reach ({metrics['reachable_fraction']:.0%} of the "
+            f"time): RMS {metrics['tracking_reachable_rms_m']:.3f} m",
+            f"  joint limit violations {metrics['joint_limit_violations']}, refused estimates "
+            f"{metrics['refused_steps']}; controller step median {metrics['step_median_us']:.1f} "
+            f"µs, p99 {metrics['step_p99_us']:.1f} µs; vision {metrics['vision_ms_median']:.2f} ms",
+        ]
+    )
+
+
 def _estimation_summary(metrics: dict[str, object]) -> str:
     """The headline figures of an estimation run, as a short table."""
     rms = metrics["joint_rms_rad"]
@@ -377,6 +425,45 @@ def build_parser() -> argparse.ArgumentParser:
     )
     estimate.add_argument("--joint1", action="store_true", help="move joint 1 too: π sin(πt/15)")
     estimate.set_defaults(run=_estimate)
+
+    track = commands.add_parser(
+        "track",
+        help="track the orange sphere with the end effector, from the cameras alone, scored",
+        description=(
+            "Close the loop: both camera images, 30 times a second, go through perception "
+            "(joint angles and the filtered sphere) to the task-space controller, whose joint "
+            "position commands the simulated servos follow (physics at 500 Hz). Scored against "
+            "the world's ground truth: DIR/metrics.json, DIR/log.csv, DIR/tracking.png "
+            "(the end effector against the sphere), and with --video DIR/video.mp4 (both views "
+            "with the detections drawn). The original sphere leaves the arm's reach for part "
+            "of its orbit; the metrics give that floor beside the error."
+        ),
+    )
+    track.add_argument(
+        "--out", required=True, metavar="DIR", help="output directory (created if need be)"
+    )
+    track.add_argument(
+        "--duration", type=_positive_float, metavar="S", default=30.0, help="seconds (default 30)"
+    )
+    track.add_argument(
+        "--gains",
+        choices=("default", "report"),
+        default="default",
+        help="the PID preset: default, or the 2020 report's Kp 0.5, Kd 0.2, Ki 1e-5",
+    )
+    track.add_argument(
+        "--scenario",
+        metavar="FILE",
+        default=None,
+        help="TOML file of the targets' trajectories (default: the original orbits)",
+    )
+    track.add_argument("--video", action="store_true", help="also write both views, annotated")
+    track.add_argument(
+        "--state-feedback",
+        action="store_true",
+        help="control on the true joint angles instead of the estimated ones (comparison only)",
+    )
+    track.set_defaults(run=_track)
     return parser
 
 

@@ -40,6 +40,8 @@ CAMERA_RATE = 30.0
 """Camera frames (and control steps) per second, Hz."""
 SETTLE_S = 5.0
 """Seconds at the start that the tracking metrics leave out (the approach from the start pose)."""
+LIMIT_TOLERANCE = 1e-4
+"""How far past a joint limit (rad) a true joint angle may be before it counts as a violation."""
 GAINS = {"default": PIDGains.default, "report": PIDGains.report}
 """The named gain presets."""
 
@@ -59,7 +61,7 @@ class TrackingLog:
         refused: (N,) 1 where the controller refused a non-finite estimate.
         saturated: (N,) 1 where the joints could not deliver the task velocity.
         joint_limit_violations: frames where a true joint angle was outside its limits (by
-            more than 1e-6 rad).
+            more than :data:`LIMIT_TOLERANCE`).
         clipped_commands: commands the World clipped to the joint limits, over the run.
         velocity_limit_exceeded_steps: physics steps with a joint over its velocity limit.
     """
@@ -156,7 +158,8 @@ def run_tracking(
                 writer.close()
         arrays = {name: np.array(values, dtype=float) for name, values in rows.items()}
         q_true = arrays["q_true"]
-        lower, upper = world.arm.lower - 1e-6, world.arm.upper + 1e-6
+        # MuJoCo's soft joint limits let a joint 2e-5 rad past its stop: not a violation
+        lower, upper = world.arm.lower - LIMIT_TOLERANCE, world.arm.upper + LIMIT_TOLERANCE
         return TrackingLog(
             **arrays,
             reach_gap=reach_gap(world.arm, arrays["sphere_true"]),
