@@ -7,7 +7,8 @@ import pytest
 
 from ivr_pin import InputError
 from ivr_pin.sim import World
-from ivr_pin.trajectories import Scenario, WaypointTrajectory
+from ivr_pin.trajectories import Scenario, WaypointTrajectory, original_joint_motion
+from ivr_pin.vision.blobs import BlobMemory
 from ivr_pin.vision.perception import Perception
 
 
@@ -123,3 +124,42 @@ def test_perception_needs_two_cameras(world: World) -> None:
     cameras = world.camera_models()
     with pytest.raises(InputError, match="at least two cameras"):
         Perception({"camera1": cameras["camera1"]}, world.arm)
+
+
+def test_what_is_kept_from_frame_to_frame_changes_no_estimate() -> None:
+    """Regions and sphere blobs that repeat the last frame's keep their blobs and centres: the
+    estimates are the ones perception makes when it forgets them before every frame."""
+    motion = original_joint_motion()
+    with World() as world:  # the light sweeping: the pixels change, the hue classes do not
+        world.reset(motion(0.0))
+        frames = []
+        for _ in range(24):
+            world.step(motion(world.t + 1 / 30), 1 / 30)
+            frames.append((world.t, world.render()))
+        keeping = Perception(world.camera_models(), world.arm)
+        forgetting = Perception(world.camera_models(), world.arm)
+    for perception in (keeping, forgetting):
+        perception.reset(motion(0.0))
+    kept = 0
+    for t, images in frames:
+        forgetting._memories = {name: BlobMemory() for name in forgetting.cameras}
+        forgetting._spheres = {}
+        before = dict(keeping._spheres)
+        a, b = keeping.perceive(images, t), forgetting.perceive(images, t)
+        kept += sum(
+            observation.centroid is before[name][sphere].centroid
+            for name, seen in keeping._spheres.items()
+            if name in before
+            for sphere, observation in seen.items()
+            if observation.centroid is not None
+        )
+        assert np.array_equal(a.q, b.q)
+        assert np.array_equal(a.sphere.position, b.sphere.position)
+        assert np.array_equal(a.box.position, b.box.position)
+        assert a.hidden == b.hidden
+        for name in keeping.cameras:
+            for centre in ("sphere_centre", "box_centre"):
+                here, there = getattr(a.views[name], centre), getattr(b.views[name], centre)
+                assert (here is None) == (there is None)
+                assert here is None or np.array_equal(here, there)
+    assert kept > 20  # the yellow sphere at least, in both cameras: the test is not vacuous

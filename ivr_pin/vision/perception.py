@@ -99,6 +99,12 @@ class _FrameGeometry:
 class Perception:
     """The vision pipeline, with the state it carries from frame to frame.
 
+    That state: the last joint estimate and the targets' filters (for the predictions, the
+    regions of interest and the expected radii), and, per camera, the last frame's coloured
+    regions (:class:`~ivr_pin.vision.blobs.BlobMemory`) and joint-sphere observations, so that
+    what repeats (the still yellow sphere, most of the time) is not segmented or fitted again;
+    they change no estimate, only its cost.
+
     Args:
         cameras: the calibrated cameras by name (two or more), as the world exports them.
         arm: the robot model; ``None`` loads the bundled arm.
