@@ -129,6 +129,27 @@ class ArmModel:
         )[:3]
         return jacobian
 
+    def frame_kinematics(
+        self, q: npt.ArrayLike, frames: Sequence[str]
+    ) -> tuple[FloatArray, FloatArray]:
+        """Positions ``(k, 3)`` m and linear Jacobians ``(k, 3, nq)`` of ``frames`` at ``q``.
+
+        The same as :meth:`frame_position` and :meth:`frame_jacobian` frame by frame, from one
+        kinematics pass (``computeJointJacobians``) for them all: what an estimator evaluating
+        several markers at once wants.
+        """
+        q = as_joint_vector(q, self.nq)
+        ids = [self._frame_ids[f] if f in self._frame_ids else self.frame_id(f) for f in frames]
+        model, data = self.model, self.data
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        positions = np.empty((len(ids), 3))
+        jacobians = np.empty((len(ids), 3, self.nq))
+        for index, frame_id in enumerate(ids):
+            positions[index] = data.oMf[frame_id].translation
+            jacobians[index] = pin.getFrameJacobian(model, data, frame_id, _LOCAL_WORLD_ALIGNED)[:3]
+        return positions, jacobians
+
 
 def _read_only(values: FloatArray) -> FloatArray:
     array = np.array(values, dtype=np.float64)

@@ -256,3 +256,17 @@ def test_any_urdf_loads(tmp_path: Path) -> None:
     assert set(panda.frame_positions(q)) == {"panda_hand"}
     assert panda.frame_jacobian(q, "panda_hand").shape == (3, 9)
     assert ArmModel(PandaLoader().df_path).marker_frames == ()
+
+
+def test_frame_kinematics_is_frame_position_and_jacobian_in_one_pass(
+    arm: ArmModel, rng: np.random.Generator
+) -> None:
+    frames = ("green", "red", "blue", "green")
+    for q in rng.uniform(arm.lower, arm.upper, size=(200, arm.nq)):
+        positions, jacobians = arm.frame_kinematics(q, frames)
+        assert positions.shape == (4, 3) and jacobians.shape == (4, 3, arm.nq)
+        for index, frame in enumerate(frames):
+            np.testing.assert_allclose(positions[index], arm.frame_position(q, frame), atol=1e-12)
+            np.testing.assert_allclose(jacobians[index], arm.frame_jacobian(q, frame), atol=1e-12)
+    with pytest.raises(UnknownFrameError):
+        arm.frame_kinematics(np.zeros(arm.nq), ("red", "purple"))

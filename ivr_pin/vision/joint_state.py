@@ -264,10 +264,16 @@ class _Observed:
 class _Fit:
     q: FloatArray
     cost: float
+    residual: FloatArray  # at q, the pixels' rows then the prior's
     jacobian: FloatArray
     iterations: int
     converged: bool
     held: bool = False  # joint 1 was held at its prediction
+
+    def reprojection_rms(self, observations: int) -> float:
+        """RMS over the observations of the pixel distance to the spheres' images, px."""
+        pixels = self.residual[: 2 * observations]
+        return math.sqrt(float(pixels @ pixels) / observations)
 
 
 class JointStateEstimator:
@@ -388,6 +394,7 @@ class JointStateEstimator:
             raise InputError(f"joint_filter must be a DampedRateFilter; got {joint_filter!r}")
         self.joint_filter = joint_filter
         self._t: float | None = None
+        self._prior_cache: tuple[FloatArray, FloatArray, FloatArray] | None = None
         self.restart_rms_px = float(restart_rms_px)
         self._projections = {name: camera.P for name, camera in self.cameras.items()}
         self._lower = np.array(arm.lower, dtype=np.float64)
@@ -479,9 +486,10 @@ class JointStateEstimator:
         joints = self.joint_filter
         towards = None if command is None else self._project(command)
         start = self._project(joints.predict(interval, towards))
+        self._prior_cache = None
         fit = self._fit(start, observed)
         iterations = fit.iterations
-        rms = self._reprojection_rms(fit.q, observed)
+        rms = fit.reprojection_rms(count)
         if rms > self.restart_rms_px:
             # lost (a cold start far off, or a jump): try again from the closed-form pose, with
             # the filters started afresh there
@@ -489,13 +497,15 @@ class JointStateEstimator:
             if guess is not None:
                 kept = copy.copy(joints)
                 joints.reset(guess, self._wraps)
+                self._prior_cache = None
                 retry = self._fit(guess, observed)
                 iterations += retry.iterations
-                retry_rms = self._reprojection_rms(retry.q, observed)
+                retry_rms = retry.reprojection_rms(count)
                 if retry_rms < rms:
                     fit, rms = retry, retry_rms
                 else:
                     self.joint_filter = joints = kept
+                    self._prior_cache = None
         sensitivities = self._sensitivities(fit.jacobian[: 2 * count])
         with np.errstate(divide="ignore"):
             variances = (self.pixel_noise_px / sensitivities) ** 2
@@ -538,7 +548,7 @@ class JointStateEstimator:
         """
         residual, jacobian = self._evaluate(start, observed)
         if not np.isfinite(residual).all():
-            return _Fit(start.copy(), math.inf, jacobian, 0, False, True)  # behind a camera
+            return _Fit(start.copy(), math.inf, residual, jacobian, 0, False, True)  # behind
         free = np.ones(self.arm.nq, dtype=bool)
         fit = self._solve(start, observed, residual, jacobian, free)
         rows = 2 * len(observed.sphere)  # the pixels' rows, without the prior's
@@ -671,12 +681,9 @@ class JointStateEstimator:
         """Residuals (2m,) px (inf where a sphere is behind a camera) and Jacobian (2m, nq),
         followed by the prior's nq rows (:meth:`_prior`) when ``with_prior``."""
         arm = self.arm
-        positions = arm.frame_positions(q)  # one kinematics pass for every sphere
-        points = np.array([positions[name] for name in observed.spheres])[observed.sphere]
-        jacobians = np.zeros((len(observed.spheres), 3, arm.nq))
-        for index, name in enumerate(observed.spheres):
-            if name not in self._fixed:
-                jacobians[index] = arm.frame_jacobian(q, name)
+        # one kinematics pass for every sphere
+        positions, jacobians = arm.frame_kinematics(q, observed.spheres)
+        points = positions[observed.sphere]
         rotation = observed.rotation
         # h = P [X; 1] = P[:, :3] X + P[:, 3], every observation at once
         h = (rotation @ points[:, :, None])[:, :, 0] + observed.translation
@@ -690,17 +697,22 @@ class JointStateEstimator:
         jacobian = (d_image @ jacobians[observed.sphere]).reshape(-1, arm.nq)
         residual: FloatArray = (image - observed.pixels).ravel()
         if with_prior:
-            weights, centre = self._prior()
+            weights, centre, prior_rows = self._prior()
             offset = q - centre
             offset = np.where(self._wraps, (offset + np.pi) % (2 * np.pi) - np.pi, offset)
             residual = np.concatenate([residual, weights * offset])
-            jacobian = np.vstack([jacobian, np.diag(weights)])
+            jacobian = np.vstack([jacobian, prior_rows])
         return residual, jacobian
 
-    def _prior(self) -> tuple[FloatArray, FloatArray]:
-        """The prior's weights σ_px/√P (nq,) px/rad and centre (nq,) rad: the predictions."""
-        joints = self.joint_filter
-        return self.pixel_noise_px / np.sqrt(joints.angle_variance), joints.angle
+    def _prior(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The prior's weights σ_px/√P (nq,) px/rad, centre (nq,) rad (the predictions) and
+        Jacobian rows diag(weights) (nq, nq); made once per prediction (``_prior_cache`` is
+        cleared whenever the filters change)."""
+        if self._prior_cache is None:
+            joints = self.joint_filter
+            weights = self.pixel_noise_px / np.sqrt(joints.angle_variance)
+            self._prior_cache = (weights, joints.angle.copy(), np.diag(weights))
+        return self._prior_cache
 
     def _project(self, q: FloatArray) -> FloatArray:
         """``q`` inside the limits: joints with a seam wrap round, the others are clipped."""
@@ -771,7 +783,7 @@ class JointStateEstimator:
             if cost == 0.0:
                 converged = True
                 break
-        return _Fit(q, cost, jacobian, iterations, converged)
+        return _Fit(q, cost, residual, jacobian, iterations, converged)
 
     def _step(
         self,
