@@ -49,6 +49,7 @@ import numpy.typing as npt
 
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
+from ivr_pin.vision.silhouette import SphereSilhouette, sphere_image_centre
 
 IntArray = npt.NDArray[np.int32]
 BoolArray = npt.NDArray[np.bool_]
@@ -911,7 +912,9 @@ def longest_runs(covered: BoolArray) -> npt.NDArray[np.int_]:
     return longest
 
 
-def sphere_centre(blob: Blob, expected_radius: float | None = None) -> FloatArray:
+def sphere_centre(
+    blob: Blob, expected_radius: float | SphereSilhouette | None = None
+) -> FloatArray:
     """The best estimate of the image of a sphere's centre from its blob, (2,) ``(u, v)`` px.
 
     The centre of :func:`fit_sphere_circle`'s circle when that fit is sound (at least
@@ -926,34 +929,49 @@ def sphere_centre(blob: Blob, expected_radius: float | None = None) -> FloatArra
     hidden (the centroid: 0.8 and 6 px). For a cut sphere (a link across it, another sphere in
     front, the base under the yellow one) only the fit is usable.
 
-    Both estimate the centre of the sphere's image; under perspective that lies a little
-    outwards from the image of its 3-D centre, by about ``f tanθ (r/d)²`` (θ the angle off the
-    optical axis): up to 0.1–0.3 px for the joint spheres in these cameras.
+    Given the sphere's predicted :class:`~ivr_pin.vision.silhouette.SphereSilhouette`, the same
+    trimmed fit runs on the outline stretched into a circle and lands on the image of the
+    sphere's 3-D centre (:func:`~ivr_pin.vision.silhouette.sphere_image_centre`): under
+    perspective a sphere's image is an ellipse up to 8 % wider radially than ``f R / z`` here,
+    centred outwards of that point, so a circle of radius ``f R / z`` fitted to a cut outline
+    (a sphere sunk in the floor) misses by up to 0.9 px; the stretched fit, by about 0.1 px.
 
     Args:
         blob: a blob of the sphere's colour.
-        expected_radius: the sphere's radius in the image, px, when known (e.g. from a tracker):
-            steadies the fit of short arcs (see :func:`fit_sphere_circle`).
+        expected_radius: the sphere's radius in the image, px, or its predicted silhouette,
+            when known (e.g. from a tracker): steadies the fit of short arcs (see
+            :func:`fit_sphere_circle`).
     """
+    if isinstance(expected_radius, SphereSilhouette):
+        centre = sphere_image_centre(blob_edges(blob), expected_radius, _sound_arc_centre)
+        return blob.centroid if centre is None else centre
     circle = fit_sphere_circle(blob, expected_radius)
     if circle is None or circle.arc < MIN_ARC:
         return blob.centroid
     return circle.centre
 
 
+def _sound_arc_centre(points: FloatArray, radius: float) -> FloatArray | None:
+    """The trimmed fixed-radius fit's centre, or None unless it is sound (see
+    :func:`sphere_centre`)."""
+    circle = fit_arc(points, radius)
+    return None if circle is None or circle.arc < MIN_ARC else circle.centre
+
+
 def observe_spheres(
     blobs: Mapping[str, Sequence[Blob]],
-    expected_radius_px: Mapping[str, float] | None = None,
+    expected_radius_px: Mapping[str, float | SphereSilhouette] | None = None,
     previous: Mapping[str, SphereObservation] | None = None,
 ) -> dict[str, SphereObservation]:
     """What one image shows of the four joint spheres, from :func:`find_blobs`'s blobs.
 
     Each sphere is the largest blob of its colour (there is one sphere of each joint colour;
     smaller blobs are pieces of it cut off by a link, or noise). Its centre is
-    :func:`sphere_centre`'s. With ``expected_radius_px`` (a sphere's predicted radius in px) a
-    sphere is visible only when its blob shows at least :data:`MIN_QUALITY` (15 %) of the
-    expected area ``π r²``: a smaller sliver has too short an outline to place the centre within
-    a fraction of the radius. Without it every blob of at least ``min_area`` counts.
+    :func:`sphere_centre`'s. With ``expected_radius_px`` (a sphere's predicted radius in px, or
+    its predicted silhouette, an ellipse of semi-axes a, b) a sphere is visible only when its
+    blob shows at least :data:`MIN_QUALITY` (15 %) of the expected area ``π r²`` (``π a b``): a
+    smaller sliver has too short an outline to place the centre within a fraction of the
+    radius. Without it every blob of at least ``min_area`` counts.
 
     ``previous``: the same camera's observations of the last frame. A sphere whose blob has the
     same edge points and centroid as then, and the same expected radius, gets the same centre
@@ -966,14 +984,20 @@ def observe_spheres(
     """
     observations = {}
     for name in JOINT_SPHERE_COLOURS:
-        expected = expected_radius_of(expected_radius_px, name)
+        given = None if expected_radius_px is None else expected_radius_px.get(name)
+        expected: float | SphereSilhouette | None
+        if isinstance(given, SphereSilhouette):
+            expected, area = given, math.pi * given.radial_semi_axis * given.tangential_semi_axis
+        else:
+            expected = radius = expected_radius_of(expected_radius_px, name)
+            area = math.nan if radius is None else math.pi * radius**2
         candidates = blobs.get(name, ())
         if not candidates:
             quality = 0.0 if expected is not None else float("nan")
             observations[name] = SphereObservation(name, None, False, quality, None)
             continue
         blob = max(candidates, key=lambda b: b.area)
-        quality = float("nan") if expected is None else blob.area / (math.pi * expected**2)
+        quality = float("nan") if expected is None else blob.area / area
         before = previous.get(name) if previous is not None else None
         if before is not None and _same_sphere_blob(before, blob, quality):
             observations[name] = SphereObservation(
@@ -1003,16 +1027,22 @@ def _same_sphere_blob(before: SphereObservation, blob: Blob, quality: float) -> 
 # -- input checks -------------------------------------------------------------------------
 
 
-def expected_radius_of(radii: Mapping[str, float] | None, name: str) -> float | None:
-    """``radii[name]`` as a radius in px, or ``None`` when not given or NaN (unknown).
+def expected_radius_of(
+    radii: Mapping[str, float | SphereSilhouette] | None, name: str
+) -> float | None:
+    """``radii[name]`` as a radius in px, or ``None`` when not given or NaN (unknown); for a
+    silhouette its tangential semi-axis (what ``f R / z`` approximates).
 
     Raises:
         InputError: a radius that is not a number, or ≤ 0, or infinite.
     """
     if radii is None or radii.get(name) is None:
         return None
+    given = radii[name]
+    if isinstance(given, SphereSilhouette):
+        return float(given.tangential_semi_axis)
     try:
-        radius = float(radii[name])
+        radius = float(given)
     except (TypeError, ValueError):
         radius = -1.0
     if math.isnan(radius):

@@ -25,6 +25,7 @@ from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.model import ArmModel
 from ivr_pin.vision.blobs import BlobMemory, SphereObservation, find_blobs, observe_spheres
 from ivr_pin.vision.joint_state import JointStateEstimator, joint_angles_arctan2
+from ivr_pin.vision.silhouette import SphereSilhouette, sphere_silhouettes
 from ivr_pin.vision.targets import TargetObservation, classify_targets
 from ivr_pin.vision.tracking import ConstantVelocityFilter, TrackedTarget
 from ivr_pin.vision.triangulation import orthographic_fusion, triangulate
@@ -84,6 +85,8 @@ class _FrameGeometry:
 
     Attributes:
         sphere_radii: each joint sphere's image radius, px (NaN where unknown).
+        sphere_expected: what each joint sphere's blob should be: its perspective silhouette
+            (an ellipse, see :mod:`~ivr_pin.vision.silhouette`), or NaN where unknown.
         sphere_pixels: (4, 2) the joint spheres' centres, px, in :data:`JOINT_SPHERES` order.
         target_radii: the image radius of the target sphere and of the box's enclosing circle
             for each target with a track, px, or None for neither.
@@ -91,6 +94,7 @@ class _FrameGeometry:
     """
 
     sphere_radii: dict[str, float]
+    sphere_expected: dict[str, SphereSilhouette | float]
     sphere_pixels: FloatArray
     target_radii: dict[str, float] | None
     target_pixels: dict[str, FloatArray]
@@ -170,12 +174,12 @@ class Perception:
         hidden: list[tuple[str, str]] = []
         geometry = self._frame_geometry(t)
         for name, frame in geometry.items():
-            radii = frame.sphere_radii
+            expected = frame.sphere_expected
             regions = self._regions(name, frame)
             memory = self._memories[name]
             blobs = find_blobs(images[name], regions=regions, memory=memory)
             # a sphere whose blob is the same as last frame's keeps its centre (no new fit)
-            spheres = observe_spheres(blobs, radii, self._spheres.get(name))
+            spheres = observe_spheres(blobs, expected, self._spheres.get(name))
             targets_seen = len(blobs.get("orange", []))
             if regions is not None and (
                 not all(o.visible for o in spheres.values()) or targets_seen < 2
@@ -184,7 +188,7 @@ class Perception:
                 since = self._frames_since_full.get(name, 0) + 1
                 if since >= REACQUIRE_EVERY:
                     blobs = find_blobs(images[name], memory=memory)
-                    spheres = observe_spheres(blobs, radii, self._spheres.get(name))
+                    spheres = observe_spheres(blobs, expected, self._spheres.get(name))
                     since = 0
                 self._frames_since_full[name] = since
             elif regions is None:
@@ -271,12 +275,18 @@ class Perception:
             pixels = images[..., :2] / depth[..., None]
         pixels = np.where(depth[..., None] > 0, pixels, np.nan)  # behind the camera: no image
         geometry = {}
+        sphere_sizes = sizes[:spheres]
         for index, (name, radii_seen) in enumerate(
             zip(self.cameras, image_radii.T.tolist(), strict=True)
         ):
             seen = pixels[:, index]
+            silhouettes = sphere_silhouettes(self.cameras[name], xyz[:spheres], sphere_sizes)
             geometry[name] = _FrameGeometry(
                 sphere_radii=dict(zip(SPHERE_RADII, radii_seen[:spheres], strict=True)),
+                sphere_expected={
+                    sphere: math.nan if silhouette is None else silhouette
+                    for sphere, silhouette in zip(SPHERE_RADII, silhouettes, strict=True)
+                },
                 sphere_pixels=seen[:spheres],
                 target_radii=dict(zip(sized, radii_seen[spheres:targets], strict=True)) or None,
                 target_pixels=dict(zip(predicted, seen[targets:], strict=True)),

@@ -63,28 +63,42 @@ def sphere_silhouette(
         The silhouette, or None when the camera cannot see the whole sphere in front of it (the
         camera inside the sphere, or the cone reaching 90° off the optical axis).
     """
-    local = camera.R @ np.asarray(centre, dtype=np.float64) + camera.t
-    distance = float(np.linalg.norm(local))
-    if not (distance > radius > 0 and local[2] > 0):
-        return None
+    return sphere_silhouettes(camera, np.reshape(centre, (1, 3)), np.array([radius]))[0]
+
+
+def sphere_silhouettes(
+    camera: CameraModel, centres: FloatArray, radii: FloatArray
+) -> list[SphereSilhouette | None]:
+    """:func:`sphere_silhouette` of k spheres at once: centres (k, 3) m, radii (k,) m."""
+    local = centres @ camera.R.T + camera.t
+    distance = np.linalg.norm(local, axis=1)
+    off_axis = np.hypot(local[:, 0], local[:, 1])
+    theta = np.arctan2(off_axis, local[:, 2])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        alpha = np.arcsin(np.minimum(radii / distance, 1.0))
+        seen = (distance > radii) & (radii > 0) & (local[:, 2] > 0) & (theta + alpha < np.pi / 2)
+        near, far = np.tan(theta - alpha), np.tan(theta + alpha)
+        tangential = np.sin(alpha) / np.sqrt(np.cos(theta) ** 2 - np.sin(alpha) ** 2)
+        radial = np.where(
+            off_axis[:, None] > 0, local[:, :2] / off_axis[:, None], np.array([1.0, 0.0])
+        )
     focal = float(camera.K[1, 1])
     principal = camera.K[:2, 2]
-    off_axis = float(math.hypot(local[0], local[1]))
-    theta = math.atan2(off_axis, float(local[2]))
-    alpha = math.asin(radius / distance)
-    if theta + alpha >= math.pi / 2:
-        return None
-    radial = np.array([1.0, 0.0]) if off_axis == 0 else local[:2] / off_axis
-    near, far = math.tan(theta - alpha), math.tan(theta + alpha)
-    return SphereSilhouette(
-        centre=principal + focal * (far + near) / 2 * radial,
-        projected_centre=principal + focal * math.tan(theta) * radial,
-        radial=radial,
-        radial_semi_axis=focal * (far - near) / 2,
-        tangential_semi_axis=focal
-        * math.sin(alpha)
-        / math.sqrt(math.cos(theta) ** 2 - math.sin(alpha) ** 2),
-    )
+    silhouettes: list[SphereSilhouette | None] = []
+    for i in range(len(local)):
+        if not seen[i]:
+            silhouettes.append(None)
+            continue
+        silhouettes.append(
+            SphereSilhouette(
+                centre=principal + focal * (far[i] + near[i]) / 2 * radial[i],
+                projected_centre=principal + focal * math.tan(theta[i]) * radial[i],
+                radial=radial[i],
+                radial_semi_axis=focal * float(far[i] - near[i]) / 2,
+                tangential_semi_axis=focal * float(tangential[i]),
+            )
+        )
+    return silhouettes
 
 
 CircleFit = Callable[[FloatArray, float], FloatArray | None]
