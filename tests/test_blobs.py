@@ -32,6 +32,7 @@ from ivr_pin.vision.blobs import (
     fit_arc,
     fit_sphere_circle,
     observe_spheres,
+    shows_colour,
     sphere_centre,
 )
 from segmentation import geom_ids, object_geoms
@@ -638,3 +639,15 @@ def test_a_blob_memory_gives_the_same_blobs_and_reuses_repeated_regions(
     first = find_blobs(image, memory=memory)
     assert find_blobs(image, ["yellow"], memory=memory)["yellow"][0] is not first["yellow"][0]
     assert find_blobs(image, memory=memory, min_area=5)["yellow"][0] is not first["yellow"][0]
+
+
+def test_shows_colour_checks_the_pixels_around_a_point() -> None:
+    image = np.zeros((40, 40, 3), dtype=np.uint8)
+    image[10:20, 10:20] = (230, 200, 0)  # yellow
+    image[25:35, 25:35] = (20, 40, 220)  # blue
+    assert shows_colour(image, np.array([15.0, 15.0]), "yellow")
+    assert not shows_colour(image, np.array([15.0, 15.0]), "blue")
+    assert shows_colour(image, np.array([30.2, 29.6]), "blue")
+    assert not shows_colour(image, np.array([19.6, 15.0]), "yellow")  # half on the edge
+    assert not shows_colour(image, np.array([0.0, 15.0]), "yellow")  # off the image
+    assert not shows_colour(np.zeros_like(image), np.array([15.0, 15.0]), "yellow")

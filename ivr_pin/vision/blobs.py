@@ -112,6 +112,23 @@ _HUE_CLASS = _hue_classes()
 _COLOUR_CLASS = {colour: index + 1 for index, colour in enumerate(BLOB_COLOURS)}
 
 
+def shows_colour(image: npt.NDArray[np.uint8], pixel: FloatArray, colour: str) -> bool:
+    """Whether the 3 × 3 pixels around ``pixel`` (u, v) of the RGB ``image`` are all of
+    ``colour`` (the segmentation's hue, saturation and value thresholds): a quick check that a
+    blob seen there before is still there. False off the image."""
+    u, v = round(float(pixel[0])), round(float(pixel[1]))
+    height, width = image.shape[:2]
+    if not (1 <= u < width - 1 and 1 <= v < height - 1):
+        return False
+    hsv = cv2.cvtColor(np.ascontiguousarray(image[v - 1 : v + 2, u - 1 : u + 2]), cv2.COLOR_RGB2HSV)
+    hue, saturation, value = hsv[..., 0], hsv[..., 1], hsv[..., 2]
+    return bool(
+        np.all(_HUE_CLASS[hue] == _COLOUR_CLASS[colour])
+        and np.all(saturation >= MIN_SATURATION)
+        and np.all(value >= MIN_VALUE)
+    )
+
+
 @dataclass(frozen=True, eq=False)
 class Blob:
     """One connected region of one colour in an image. Coordinates are full-image pixels.

@@ -414,7 +414,7 @@ class JointStateEstimator:
         ]
         # spheres no joint moves (yellow at the base, blue on joint 1's axis) need no Jacobian
         probes = np.random.default_rng(0).uniform(self._lower, self._upper, size=(3, arm.nq))
-        self._fixed = frozenset(
+        self.fixed_spheres: frozenset[str] = frozenset(
             name
             for name in self.spheres
             if all(not np.any(arm.frame_jacobian(probe, name)) for probe in probes)
@@ -573,7 +573,7 @@ class JointStateEstimator:
 
     def _moves_anything(self, observed: _Observed) -> bool:
         """Whether some observed sphere moves with the joints (not only yellow or blue)."""
-        return any(name not in self._fixed for name in observed.spheres)
+        return any(name not in self.fixed_spheres for name in observed.spheres)
 
     def _closed_form(self, observed: _Observed, start: FloatArray) -> FloatArray | None:
         """The pose of the triangulated green and red spheres (the twin nearer ``start``).

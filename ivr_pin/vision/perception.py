@@ -23,7 +23,13 @@ from ivr_pin.camera import CameraModel
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.model import ArmModel
-from ivr_pin.vision.blobs import BlobMemory, SphereObservation, find_blobs, observe_spheres
+from ivr_pin.vision.blobs import (
+    BlobMemory,
+    SphereObservation,
+    find_blobs,
+    observe_spheres,
+    shows_colour,
+)
 from ivr_pin.vision.joint_state import JointStateEstimator, joint_angles_arctan2
 from ivr_pin.vision.silhouette import SphereSilhouette, sphere_silhouettes
 from ivr_pin.vision.targets import TargetObservation, classify_targets
@@ -43,6 +49,12 @@ Image = npt.NDArray[np.uint8]
 REACQUIRE_EVERY = 10
 """While something expected is missing, search a camera's whole frame every this many frames
 (the other frames search only the regions of interest around the predictions)."""
+STATIC_EVERY = 10
+"""The joint spheres no joint moves (yellow on the base, blue on joint 1's axis) tell the joint
+fit nothing; only the report's baseline uses them. Outside full-frame searches they are looked
+for every this many frames and keep their last observation in between, as long as their colour
+still shows at their centres (a blank frame or the arm passing in front makes them looked for
+at once): that takes more than half the searched area out of most frames."""
 ROI_MARGIN_PX = 12.0
 """Margin around a predicted blob's circle, px: a frame's motion and the prediction's error."""
 
@@ -127,6 +139,8 @@ class Perception:
         self._spheres: dict[str, dict[str, SphereObservation]] = {}  # last frame's, per camera
         # each camera's coloured regions of the last frame: one that repeats keeps its blobs
         self._memories = {name: BlobMemory() for name in self.cameras}
+        self._static = self.joint_state.fixed_spheres & set(JOINT_SPHERES)
+        self._frame = 0  # frames since the last reset
         self._first_two = tuple(self.cameras)[:2]  # the views of the report's baseline
         # each camera's P (3 rows) and the depth row of [R | t], stacked: (4 × cameras, 4)
         self._rows = np.vstack(
@@ -146,6 +160,7 @@ class Perception:
         self._frames_since_full = {}
         self._spheres = {}
         self._memories = {name: BlobMemory() for name in self.cameras}
+        self._frame = 0
 
     def perceive(
         self,
@@ -173,13 +188,21 @@ class Perception:
         views: dict[str, TargetObservation] = {}
         hidden: list[tuple[str, str]] = []
         geometry = self._frame_geometry(t)
+        refresh = self._frame % STATIC_EVERY == 0  # look for the still spheres this frame
+        self._frame += 1
         for name, frame in geometry.items():
             expected = frame.sphere_expected
-            regions = self._regions(name, frame)
+            before = self._spheres.get(name)
+            kept: frozenset[str] = frozenset()
+            if not refresh and before is not None and self._still_there(images[name], before):
+                kept = self._static
+            regions = self._regions(name, frame, kept)
             memory = self._memories[name]
             blobs = find_blobs(images[name], regions=regions, memory=memory)
             # a sphere whose blob is the same as last frame's keeps its centre (no new fit)
-            spheres = observe_spheres(blobs, expected, self._spheres.get(name))
+            spheres = observe_spheres(blobs, expected, before)
+            if regions is not None and before is not None:
+                spheres.update({sphere: before[sphere] for sphere in kept})
             targets_seen = len(blobs.get("orange", []))
             if regions is not None and (
                 not all(o.visible for o in spheres.values()) or targets_seen < 2
@@ -233,6 +256,15 @@ class Perception:
         )
 
     # -- internals ------------------------------------------------------------------------
+
+    def _still_there(self, image: Image, before: Mapping[str, SphereObservation]) -> bool:
+        """Whether every still sphere seen last frame still shows its colour at its centre (a
+        blank or black frame, or the arm passing in front, would not)."""
+        for sphere in self._static:
+            centre = before[sphere].centroid
+            if centre is None or not shows_colour(image, centre, sphere):
+                return False
+        return True
 
     def _frame_geometry(self, t: float) -> dict[str, _FrameGeometry]:
         """What each camera should see at ``t``: the joint spheres at the last estimate, the
@@ -293,15 +325,24 @@ class Perception:
             )
         return geometry
 
-    def _regions(self, name: str, frame: _FrameGeometry) -> list[tuple[int, int, int, int]] | None:
-        """Rectangles around every predicted blob, or None for the whole frame.
+    def _regions(
+        self, name: str, frame: _FrameGeometry, skip: frozenset[str] = frozenset()
+    ) -> list[tuple[int, int, int, int]] | None:
+        """Rectangles around every predicted blob but the joint spheres in ``skip``, or None
+        for the whole frame.
 
         The whole frame is searched until both targets have a track (the first frames).
         """
         target_pixels = frame.target_pixels
         if name not in self._frames_since_full or len(target_pixels) < 2:
             return None
-        circles = list(zip(frame.sphere_pixels, frame.sphere_radii.values(), strict=True))
+        circles = [
+            (centre, radius)
+            for centre, (sphere, radius) in zip(
+                frame.sphere_pixels, frame.sphere_radii.items(), strict=True
+            )
+            if sphere not in skip
+        ]
         target_radii = frame.target_radii or {}
         circles += [(target_pixels[o], target_radii.get(o, 20.0)) for o in ("sphere", "box")]
         regions = []
