@@ -1,8 +1,9 @@
 """Speed of the vision pipeline: ``Perception.perceive`` on one frame pair, stage by stage.
 
 Run: ``python benchmarks/vision.py [--frames N] [--warmup N]`` with ``MUJOCO_GL=egl`` on a
-machine without a display. Renders the standard run's first frames (the original joint motion,
-both cameras at 30 Hz), then times ``perceive`` over the same frame pairs two ways in one run:
+machine without a display. Renders the standard run (the original joint motion, both cameras at
+30 Hz; by default all of its 30 s), then times ``perceive`` over the same frame pairs two ways
+in one run:
 
 * ``full frame`` (the baseline): every frame searched whole, no regions of interest;
 * ``regions`` (what the standard run does): regions of interest around the predicted blobs,
@@ -15,9 +16,11 @@ Both ways carry what ``Perception`` keeps from frame to frame: each camera's col
 of the last frame (a region that repeats keeps its blobs) and its joint spheres' centres (a
 blob that repeats keeps its centre). The stage medians need not add up to the total's (each is
 a median on its own), and the rest of ``perceive`` (predictions, regions, the report's
-baseline, the target filters) is not a stage of its own (about 0.15 ms).
-Goal: ≤ 3 ms per frame pair with regions. On a shared machine the figures move by a factor of
-two from run to run: compare runs made at the same time.
+baseline, the target filters) is not a stage of its own (about 0.15 ms). The total over the
+first 3 s alone is printed too: the arm starts upright and the targets start close in one view,
+which makes those frames the dearest (about 1.3 × the whole run's median).
+Goal: ≤ 3 ms per frame pair with regions, over the standard run. On a shared machine the
+figures move by a factor of two from run to run: compare runs made at the same time.
 """
 
 import argparse
@@ -46,6 +49,8 @@ STAGES = {
 }
 JOINT_FIT = "joint fit"
 TOTAL = "total (perceive)"
+FIRST = "total, first 3 s"
+FIRST_FRAMES = 90
 ORDER = ("blobs", "spheres", "targets", JOINT_FIT, "triangulation", TOTAL)
 
 Frames = list[tuple[float, dict[str, npt.NDArray[np.uint8]]]]
@@ -99,7 +104,7 @@ def _instrumented(vision: Perception, spent: dict[str, float]) -> Iterator[None]
         del vision.joint_state.update
 
 
-def run(frames: int = 90, warmup: int = 10) -> list[Timing]:
+def run(frames: int = 890, warmup: int = 10) -> list[Timing]:
     """Time ``perceive`` on the standard run's frames, full frame and with regions."""
     world, motion, pairs = render_frames(warmup + frames)
     timings = []
@@ -128,13 +133,14 @@ def run(frames: int = 90, warmup: int = 10) -> list[Timing]:
                 bare.append((time.perf_counter_ns() - start) / 1e6)
         samples[TOTAL] = bare
         timings += [Timing(method, stage, statistics.median(samples[stage])) for stage in ORDER]
+        timings.append(Timing(method, FIRST, statistics.median(bare[:FIRST_FRAMES])))
     return timings
 
 
 def report(timings: list[Timing]) -> str:
     """The timings as a table, with each one's ratio to the full-frame baseline."""
     baseline = {t.stage: t.median_ms for t in timings if t.method == "full frame"}
-    width = max(len(stage) for stage in ORDER)
+    width = max(len(stage) for stage in (*ORDER, FIRST))
     lines = [f"{'method':<10}  {'stage':<{width}}  {'median ms/pair':>14}  {'÷ full frame':>12}"]
     for t in timings:
         ratio = t.median_ms / baseline[t.stage] if baseline[t.stage] > 0 else float("nan")
@@ -147,7 +153,9 @@ def report(timings: list[Timing]) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--frames", type=int, default=90, help="timed frame pairs")
+    parser.add_argument(
+        "--frames", type=int, default=890, help="timed frame pairs (default: the rest of 30 s)"
+    )
     parser.add_argument("--warmup", type=int, default=10, help="frame pairs before the timing")
     args = parser.parse_args()
     print(report(run(args.frames, args.warmup)))

@@ -16,11 +16,15 @@ import pytest
 from ivr_pin.errors import InputError
 from ivr_pin.sim import JOINT_SPHERES, World
 from ivr_pin.vision.blobs import (
+    _COLOUR_CLASS,
+    _HUE_CLASS,
     _RECONSTRUCT,
     ARC_BINS,
     BLOB_COLOURS,
     FINAL_ROUNDS,
     MIN_ARC_POINTS,
+    MIN_SATURATION,
+    MIN_VALUE,
     TRIM_PX,
     Blob,
     BlobMemory,
@@ -648,6 +652,21 @@ def test_shows_colour_checks_the_pixels_around_a_point() -> None:
     assert shows_colour(image, np.array([15.0, 15.0]), "yellow")
     assert not shows_colour(image, np.array([15.0, 15.0]), "blue")
     assert shows_colour(image, np.array([30.2, 29.6]), "blue")
-    assert not shows_colour(image, np.array([19.6, 15.0]), "yellow")  # half on the edge
+    assert not shows_colour(image, np.array([19.6, 15.0]), "yellow")  # nearest pixel outside
+    # the verdict of OpenCV's HSV and the segmentation's thresholds, over random colours (a
+    # rounding apart at the edges of the classes)
+    colours = np.random.default_rng(0).integers(0, 256, size=(1, 4000, 3), dtype=np.uint8)
+    hsv = cv2.cvtColor(colours, cv2.COLOR_RGB2HSV)[0]
+    mismatches = 0
+    for rgb, (hue, saturation, value) in zip(colours[0], hsv, strict=True):
+        tile = np.ascontiguousarray(np.broadcast_to(rgb, (1, 1, 3)))
+        for colour in ("yellow", "blue", "green", "red"):
+            expected = bool(
+                _HUE_CLASS[hue] == _COLOUR_CLASS[colour]
+                and saturation >= MIN_SATURATION
+                and value >= MIN_VALUE
+            )
+            mismatches += expected != shows_colour(tile, np.array([0.0, 0.0]), colour)
+    assert mismatches <= 0.005 * 4 * len(hsv)
     assert not shows_colour(image, np.array([0.0, 15.0]), "yellow")  # off the image
     assert not shows_colour(np.zeros_like(image), np.array([15.0, 15.0]), "yellow")

@@ -38,6 +38,7 @@ Centres of spheres come from a circle fitted to the outline (:func:`sphere_centr
 better than the centroid even for a whole sphere and the only usable centre for a cut one.
 """
 
+import colorsys
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -113,19 +114,19 @@ _COLOUR_CLASS = {colour: index + 1 for index, colour in enumerate(BLOB_COLOURS)}
 
 
 def shows_colour(image: npt.NDArray[np.uint8], pixel: FloatArray, colour: str) -> bool:
-    """Whether the 3 × 3 pixels around ``pixel`` (u, v) of the RGB ``image`` are all of
-    ``colour`` (the segmentation's hue, saturation and value thresholds): a quick check that a
-    blob seen there before is still there. False off the image."""
+    """Whether the pixel nearest ``pixel`` (u, v) of the RGB ``image`` is of ``colour`` (the
+    segmentation's hue, saturation and value thresholds, as OpenCV's HSV computes them): a
+    quick check that a blob seen there before is still there. False off the image."""
     u, v = round(float(pixel[0])), round(float(pixel[1]))
     height, width = image.shape[:2]
-    if not (1 <= u < width - 1 and 1 <= v < height - 1):
+    if not (0 <= u < width and 0 <= v < height):
         return False
-    hsv = cv2.cvtColor(np.ascontiguousarray(image[v - 1 : v + 2, u - 1 : u + 2]), cv2.COLOR_RGB2HSV)
-    hue, saturation, value = hsv[..., 0], hsv[..., 1], hsv[..., 2]
+    red, green, blue = (int(x) for x in image[v, u])
+    hue, saturation, value = colorsys.rgb_to_hsv(red / 255, green / 255, blue / 255)
     return bool(
-        np.all(_HUE_CLASS[hue] == _COLOUR_CLASS[colour])
-        and np.all(saturation >= MIN_SATURATION)
-        and np.all(value >= MIN_VALUE)
+        _HUE_CLASS[min(round(hue * 180), 179)] == _COLOUR_CLASS[colour]
+        and round(saturation * 255) >= MIN_SATURATION
+        and round(value * 255) >= MIN_VALUE
     )
 
 

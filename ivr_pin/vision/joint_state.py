@@ -269,6 +269,7 @@ class _Fit:
     iterations: int
     converged: bool
     held: bool = False  # joint 1 was held at its prediction
+    sensitivities: FloatArray | None = None  # σᵢ at q (px/rad), when already worked out
 
     def reprojection_rms(self, observations: int) -> float:
         """RMS over the observations of the pixel distance to the spheres' images, px."""
@@ -395,6 +396,7 @@ class JointStateEstimator:
         self.joint_filter = joint_filter
         self._t: float | None = None
         self._prior_cache: tuple[FloatArray, FloatArray, FloatArray] | None = None
+        self._last_observed: tuple[object, _Observed] | None = None
         self.restart_rms_px = float(restart_rms_px)
         self._projections = {name: camera.P for name, camera in self.cameras.items()}
         self._lower = np.array(arm.lower, dtype=np.float64)
@@ -506,7 +508,9 @@ class JointStateEstimator:
                 else:
                     self.joint_filter = joints = kept
                     self._prior_cache = None
-        sensitivities = self._sensitivities(fit.jacobian[: 2 * count])
+        sensitivities = fit.sensitivities
+        if sensitivities is None:
+            sensitivities = self._sensitivities(fit.jacobian[: 2 * count])
         with np.errstate(divide="ignore"):
             variances = (self.pixel_noise_px / sensitivities) ** 2
         if fit.held:
@@ -552,12 +556,10 @@ class JointStateEstimator:
         free = np.ones(self.arm.nq, dtype=bool)
         fit = self._solve(start, observed, residual, jacobian, free)
         rows = 2 * len(observed.sphere)  # the pixels' rows, without the prior's
-        sensitivity = min(
-            float(self._sensitivities(jacobian[:rows])[0]),
-            float(self._sensitivities(fit.jacobian[:rows])[0]),
-        )
+        at_fit = self._sensitivities(fit.jacobian[:rows])
+        sensitivity = min(float(self._sensitivities(jacobian[:rows])[0]), float(at_fit[0]))
         if sensitivity >= self.joint1_min_sensitivity:
-            return fit
+            return dataclasses.replace(fit, sensitivities=at_fit)
         free[0] = False
         held = self._solve(start, observed, residual, jacobian, free)
         iterations = fit.iterations + held.iterations
@@ -656,7 +658,15 @@ class JointStateEstimator:
             stacked = np.empty(0)  # ragged or not numbers: say which below
         if stacked.shape != (len(pixels), 2) or not np.isfinite(stacked).all():
             self._explain_bad_pixel(observations)
-        return _Observed.stack(tuple(spheres), sphere_of, tuple(cameras), projections, stacked)
+        # the same cameras seeing the same spheres as last frame (the usual case) stack the
+        # same matrices: keep them, and take only the new pixels
+        pattern = (tuple(cameras), tuple(sphere_of), tuple(spheres))
+        last = self._last_observed
+        if last is not None and last[0] == pattern:
+            return dataclasses.replace(last[1], pixels=stacked)
+        observed = _Observed.stack(tuple(spheres), sphere_of, tuple(cameras), projections, stacked)
+        self._last_observed = (pattern, observed)
+        return observed
 
     @staticmethod
     def _explain_bad_pixel(observations: Mapping[str, Mapping[str, npt.ArrayLike | None]]) -> None:

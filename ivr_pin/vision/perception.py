@@ -13,7 +13,7 @@ convention. Nothing here reads ground truth or imports mujoco.
 """
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -63,31 +63,51 @@ ROI_MARGIN_PX = 12.0
 class Estimate:
     """What perception makes of one frame pair at time ``t`` (s).
 
+    The report's baseline (:attr:`q_baseline`, :attr:`sphere_baseline`) is worked out when it
+    is first read: a closed loop never needs it.
+
     Attributes:
         t: the frames' time, s.
         q: joint angles fitted with the robot model, rad.
-        q_baseline: the report's arctan2 joint angles from orthographic fusion (joint1 = 0),
-            NaN where a sphere needed for them was not seen.
-        joint1_observable: False while the arm stands so nearly vertical that joint 1 cannot be
-            seen; q[0] then holds its last value.
+        joint1_observable: False where the images hardly show joint 1 (the arm upright, links
+            2 and 3 in line, joint 2 near ±π/2): q[0] is then its filter's prediction.
         reprojection_rms_px: how well the fitted arm explains the sphere blobs, px.
         sphere: the orange sphere's filtered position and velocity.
         box: the orange box's filtered position and velocity.
-        sphere_baseline: the report's orthographic-fusion position of the sphere (NaN if unseen).
         hidden: (camera, object) pairs not seen in this frame pair.
         views: each camera's target observation (which blob is the sphere, which the box).
     """
 
     t: float
     q: FloatArray
-    q_baseline: FloatArray
     joint1_observable: bool
     reprojection_rms_px: float
     sphere: TrackedTarget
     box: TrackedTarget
-    sphere_baseline: FloatArray
     hidden: tuple[tuple[str, str], ...]
     views: Mapping[str, TargetObservation] = field(repr=False)
+    report: Callable[[], tuple[FloatArray, FloatArray]] = field(repr=False)
+    """Works out the report's baseline figures (what :attr:`q_baseline` and
+    :attr:`sphere_baseline` return)."""
+    _report: list[tuple[FloatArray, FloatArray]] = field(
+        repr=False, init=False, default_factory=list
+    )
+
+    @property
+    def q_baseline(self) -> FloatArray:
+        """The report's arctan2 joint angles from orthographic fusion (joint1 = 0), rad; NaN
+        where a sphere they need was not seen."""
+        return self._report_figures()[0]
+
+    @property
+    def sphere_baseline(self) -> FloatArray:
+        """The report's orthographic-fusion position of the sphere, m (NaN if unseen)."""
+        return self._report_figures()[1]
+
+    def _report_figures(self) -> tuple[FloatArray, FloatArray]:
+        if not self._report:
+            self._report.append(self.report())
+        return self._report[0]
 
 
 @dataclass(frozen=True, eq=False)
@@ -140,6 +160,9 @@ class Perception:
         # each camera's coloured regions of the last frame: one that repeats keeps its blobs
         self._memories = {name: BlobMemory() for name in self.cameras}
         self._static = self.joint_state.fixed_spheres & set(JOINT_SPHERES)
+        self._moving = tuple(s for s in SPHERE_RADII if s not in self._static)
+        self._moving_rows = [list(SPHERE_RADII).index(s) for s in self._moving]
+        self._still_silhouettes: dict[str, dict[str, SphereSilhouette | None]] = {}
         self._frame = 0  # frames since the last reset
         self._first_two = tuple(self.cameras)[:2]  # the views of the report's baseline
         # each camera's P (3 rows) and the depth row of [R | t], stacked: (4 × cameras, 4)
@@ -241,18 +264,16 @@ class Perception:
         self._q = fit.q
         sphere = self.sphere_track.update(t, self._triangulate(views, "sphere"))
         box = self.box_track.update(t, self._triangulate(views, "box"))
-        q_baseline, sphere_baseline = self._baselines(sphere_pixels, views)
         return Estimate(
             t=t,
             q=fit.q,
-            q_baseline=q_baseline,
             joint1_observable=fit.joint1_observable,
             reprojection_rms_px=fit.reprojection_rms_px,
             sphere=sphere,
             box=box,
-            sphere_baseline=sphere_baseline,
             hidden=tuple(hidden),
             views=views,
+            report=lambda: self._baselines(sphere_pixels, views),
         )
 
     # -- internals ------------------------------------------------------------------------
@@ -312,12 +333,30 @@ class Perception:
             zip(self.cameras, image_radii.T.tolist(), strict=True)
         ):
             seen = pixels[:, index]
-            silhouettes = sphere_silhouettes(self.cameras[name], xyz[:spheres], sphere_sizes)
+            still = self._still_silhouettes.get(name)
+            if still is None:  # the still spheres' silhouettes never change: made once
+                still = self._still_silhouettes[name] = dict(
+                    zip(
+                        SPHERE_RADII,
+                        sphere_silhouettes(self.cameras[name], xyz[:spheres], sphere_sizes),
+                        strict=True,
+                    )
+                )
+            silhouettes = dict(
+                zip(
+                    self._moving,
+                    sphere_silhouettes(
+                        self.cameras[name], xyz[self._moving_rows], sphere_sizes[self._moving_rows]
+                    ),
+                    strict=True,
+                )
+            )
             geometry[name] = _FrameGeometry(
                 sphere_radii=dict(zip(SPHERE_RADII, radii_seen[:spheres], strict=True)),
                 sphere_expected={
                     sphere: math.nan if silhouette is None else silhouette
-                    for sphere, silhouette in zip(SPHERE_RADII, silhouettes, strict=True)
+                    for sphere in SPHERE_RADII
+                    for silhouette in (silhouettes.get(sphere, still[sphere]),)
                 },
                 sphere_pixels=seen[:spheres],
                 target_radii=dict(zip(sized, radii_seen[spheres:targets], strict=True)) or None,
