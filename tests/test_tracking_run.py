@@ -6,6 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ivr_pin.cli import main
 from ivr_pin.tracking_run import TrackingLog, run_tracking, tracking_metrics, write_tracking_outputs
 
 
@@ -35,3 +36,24 @@ def test_the_metrics_and_files(log: TrackingLog, tmp_path: Path) -> None:
     # with a settling time longer than the run every frame counts
     longest = tracking_metrics(log, settle_s=10.0)["tracking_max_m"]
     assert isinstance(longest, float) and longest > 2.0
+
+
+def test_the_track_command_with_a_video(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["track", "--duration", "0.5", "--out", str(tmp_path), "--video"]) == 0
+    printed = capsys.readouterr().out
+    assert "tracking error RMS" in printed and "out of reach" in printed
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["frames"] == 15
+    videos = sorted(tmp_path.glob("video.*"))
+    assert len(videos) == 1 and videos[0].stat().st_size > 10_000
+    assert str(videos[0]) in printed
+
+
+def test_track_refuses_a_bad_scenario_and_unknown_gains(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    missing = tmp_path / "nowhere.toml"
+    assert main(["track", "--out", str(tmp_path), "--scenario", str(missing)]) == 2
+    assert "nowhere.toml" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["track", "--out", str(tmp_path), "--gains", "fast"])
