@@ -40,8 +40,9 @@ CAMERA_RATE = 30.0
 """Camera frames (and control steps) per second, Hz."""
 SETTLE_S = 5.0
 """Seconds at the start that the tracking metrics leave out (the approach from the start pose)."""
-LIMIT_TOLERANCE = 1e-4
-"""How far past a joint limit (rad) a true joint angle may be before it counts as a violation."""
+LIMIT_TOLERANCE = 1e-3
+"""How far past a joint limit (rad) a true joint angle may be before it counts as a violation:
+MuJoCo's limits are soft, and a joint driven into one fast sinks in by up to 2e-4 rad."""
 GAINS = {"default": PIDGains.default, "report": PIDGains.report}
 """The named gain presets."""
 
@@ -58,6 +59,10 @@ class TrackingLog:
         reach_gap: (N,) how far the true sphere is outside the arm's reach, m.
         step_us: (N,) the controller's step, µs.
         vision_ms: (N,) perception per frame pair, ms.
+        hidden: (N,) how many (camera, sphere or target) pairs perception did not see.
+        red_hidden: (N,) in how many views the red sphere (the end effector) was not seen:
+            tracking well puts it inside the orange sphere, which is larger.
+        reprojection_rms_px: (N,) how well the fitted arm explains the sphere blobs, px.
         refused: (N,) 1 where the controller refused a non-finite estimate.
         saturated: (N,) 1 where the joints could not deliver the task velocity.
         joint_limit_violations: frames where a true joint angle was outside its limits (by
@@ -76,6 +81,9 @@ class TrackingLog:
     reach_gap: FloatArray
     step_us: FloatArray
     vision_ms: FloatArray
+    hidden: FloatArray
+    red_hidden: FloatArray
+    reprojection_rms_px: FloatArray
     refused: FloatArray
     saturated: FloatArray
     joint_limit_violations: int
@@ -139,6 +147,9 @@ def run_tracking(
                     ("q_command", command.q),
                     ("step_us", step_us),
                     ("vision_ms", vision_ms),
+                    ("hidden", len(estimate.hidden)),
+                    ("red_hidden", sum(obj == "red" for _, obj in estimate.hidden)),
+                    ("reprojection_rms_px", estimate.reprojection_rms_px),
                     ("refused", command.refused),
                     ("saturated", command.saturated),
                 ):
@@ -158,7 +169,6 @@ def run_tracking(
                 writer.close()
         arrays = {name: np.array(values, dtype=float) for name, values in rows.items()}
         q_true = arrays["q_true"]
-        # MuJoCo's soft joint limits let a joint 2e-5 rad past its stop: not a violation
         lower, upper = world.arm.lower - LIMIT_TOLERANCE, world.arm.upper + LIMIT_TOLERANCE
         return TrackingLog(
             **arrays,
@@ -179,6 +189,9 @@ _ROW_FIELDS = (
     "q_command",
     "step_us",
     "vision_ms",
+    "hidden",
+    "red_hidden",
+    "reprojection_rms_px",
     "refused",
     "saturated",
 )
@@ -220,6 +233,7 @@ def tracking_metrics(log: TrackingLog, settle_s: float = SETTLE_S) -> dict[str, 
         "clipped_commands": log.clipped_commands,
         "velocity_limit_exceeded_steps": log.velocity_limit_exceeded_steps,
         "refused_steps": int(log.refused.sum()),
+        "red_hidden_frames": int(np.count_nonzero(log.red_hidden[settled] == 2)),
         "saturated_steps": int(log.saturated.sum()),
         "step_median_us": float(np.median(log.step_us)),
         "step_p99_us": float(np.percentile(log.step_us, 99)),
@@ -241,7 +255,16 @@ def write_tracking_outputs(log: TrackingLog, out: Path) -> dict[str, object]:
         )
     for name in ("q_true", "q_estimated", "q_command"):
         columns.update({f"{name}_{j + 1}": getattr(log, name)[:, j : j + 1] for j in range(4)})
-    for name in ("reach_gap", "step_us", "vision_ms", "refused", "saturated"):
+    for name in (
+        "reach_gap",
+        "step_us",
+        "vision_ms",
+        "hidden",
+        "red_hidden",
+        "reprojection_rms_px",
+        "refused",
+        "saturated",
+    ):
         columns[name] = getattr(log, name)[:, None]
     with (out / "log.csv").open("w", newline="") as file:
         writer = csv.writer(file)

@@ -418,12 +418,20 @@ def test_joint_limits_and_the_seam_of_joint1(
         fit = estimator.update(observe(arm, q, rng, 0.3))
         assert within_limits(arm, fit)
         assert fit.reprojection_rms_px < 1.0
-    # joint 1 has no end stop at ±π, only the seam: a fit across it wraps round
+    # joint 1 has end stops at ±π (one pose, but the joint cannot pass between them): a fit
+    # from just inside -π of a pose just inside +π stops at -π, as near as that side allows,
+    # the others making up the rest (within a pixel); it never wraps round
     q = np.array([math.pi - 0.05, 0.5, -0.4, 0.8])
     estimator.reset([-math.pi + 0.05, 0.5, -0.4, 0.8])
     fit = estimator.update(observe(arm, q))
-    assert within_limits(arm, fit) and fit.joint1_observable
-    assert np.max(np.abs(angle_error(fit.q, q))) <= PRIOR_BIAS
+    assert within_limits(arm, fit) and fit.q[0] == -math.pi
+    assert fit.reprojection_rms_px < estimator.restart_rms_px
+    # and tracking up to the stop stays on its side
+    estimator.reset([math.pi - 0.2, 0.5, -0.4, 0.8])
+    for k, q1 in enumerate(np.linspace(math.pi - 0.2, math.pi, 10)):
+        q = np.array([q1, 0.5, -0.4, 0.8])
+        fit = estimator.update(observe(arm, q), t=k / 30)
+        assert abs(fit.q[0] - q1) < 0.01 and within_limits(arm, fit)
 
 
 def test_the_mirror_twin_explains_the_same_pixels(

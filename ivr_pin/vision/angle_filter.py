@@ -76,18 +76,26 @@ class DampedRateFilter:
         self.rate_variance: FloatArray = np.zeros(0)
         self._wraps: npt.NDArray[np.bool_] = np.zeros(0, dtype=bool)
 
-    def reset(self, angles: FloatArray, wraps: npt.NDArray[np.bool_] | None = None) -> None:
+    def reset(
+        self,
+        angles: FloatArray,
+        wraps: npt.NDArray[np.bool_] | None = None,
+        angle_std: float | None = None,
+    ) -> None:
         """Start again at ``angles`` (n,) rad, at rest, with the initial uncertainties.
 
         Args:
             angles: where each angle starts, rad.
             wraps: (n,) which angles live on a circle (wrapped into [−π, π)); default none.
+            angle_std: the angles' standard deviation, rad, when not the initial one (a
+                guess that is hardly a belief).
         """
         size = len(angles)
         self._wraps = np.zeros(size, dtype=bool) if wraps is None else np.array(wraps, dtype=bool)
         self.angle = self._wrapped(np.array(angles, dtype=np.float64))
         self.rate = np.zeros(size)
-        self.angle_variance = np.full(size, self.initial_angle_std**2)
+        std = self.initial_angle_std if angle_std is None else angle_std
+        self.angle_variance = np.full(size, std**2)
         self.covariance_angle_rate = np.zeros(size)
         self.rate_variance = np.full(size, self.initial_rate_std**2)
 

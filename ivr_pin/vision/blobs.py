@@ -77,6 +77,9 @@ MIN_ARC_POINTS = 8
 """Fewest edge points a circle is fitted to."""
 MIN_ARC = 0.25
 """Least share of its circle a sphere's outline must cover for :func:`sphere_centre` to use it."""
+SILHOUETTE_REACH = 0.5
+"""Farthest a blob's centroid may be from its predicted silhouette's centre, in radii, for the
+silhouette's shape to be used (:func:`sphere_centre`)."""
 MIN_QUALITY = 0.15
 """A joint sphere counts as visible when at least this share of its expected area shows."""
 
@@ -961,8 +964,14 @@ def sphere_centre(
             :func:`fit_sphere_circle`).
     """
     if isinstance(expected_radius, SphereSilhouette):
-        centre = sphere_image_centre(blob_edges(blob), expected_radius, _sound_arc_centre)
-        return blob.centroid if centre is None else centre
+        silhouette = expected_radius
+        expected_radius = silhouette.tangential_semi_axis
+        # its shape holds only where it was predicted: a blob far from there (a cold start,
+        # a lost track) gets the plain circle fit
+        offset = math.dist(blob.centroid.tolist(), silhouette.centre.tolist())
+        if offset <= SILHOUETTE_REACH * expected_radius:
+            centre = sphere_image_centre(blob_edges(blob), silhouette, _sound_arc_centre)
+            return blob.centroid if centre is None else centre
     circle = fit_sphere_circle(blob, expected_radius)
     if circle is None or circle.arc < MIN_ARC:
         return blob.centroid

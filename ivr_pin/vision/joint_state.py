@@ -23,8 +23,10 @@ Two properties of the arm's geometry shape the fit (positions in the base frame,
   :math:`(q_1 \pm \pi, -q_2, -q_3, -q_4)` puts every sphere exactly where :math:`q` does. Every
   pose has this twin inside the joint limits (q₁ spans a whole turn, the others are symmetric),
   and no image of the spheres can tell them apart: the fit stays on the warm start's branch.
-  Joint 1 spans exactly one turn, so a step past ±π wraps round to the same pose instead of
-  sticking at the limit.
+  Joint 1 spans exactly one turn, [−π, π], with end stops: q₁ = π and −π are one pose, which
+  the images cannot tell apart, but the joint cannot pass from one to the other, so the fit
+  keeps to the limits like every joint (the track tells the sides apart; wrapping the estimate
+  round would send a controller the long way round).
 * **Joint 1 weak or unobservable.** Green's direction has two degrees of freedom and joints
   1–3 three: a roll about the blue→green link moves green nowhere, and shows only through red,
   by :math:`3 \sin q_4` m. So whenever links 2 and 3 line up (q₄ ≈ 0; the upright arm
@@ -62,11 +64,15 @@ from ivr_pin.vision.triangulation import triangulate_dlt
 JOINT_SPHERES: tuple[str, ...] = ("yellow", "blue", "green", "red")
 """The arm's joint spheres, base to tip (the frames of the same names in the robot model)."""
 
+COLD_START_RMS_PX = 0.2
+"""After a reset without a pose, a first fit that leaves more than this RMS (px) is tried again
+from starts across the range, and the best kept."""
+COLD_ANGLE_STD = 10.0
+"""The prior's standard deviation (rad) on a cold fit's starts: guesses, not beliefs, so they
+hardly pull (0.03 px/rad at σ_px = 0.3 px)."""
 FRAME_INTERVAL = 1 / 30
 """Seconds between frames that :meth:`JointStateEstimator.update` assumes when given no time
 (the World's camera rate)."""
-
-_REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned")
 
 
 # -- the report's baseline -----------------------------------------------------------------------
@@ -167,17 +173,12 @@ def _pose_from_links(v: FloatArray, w: FloatArray, q1_hint: float) -> FloatArray
     if float(np.linalg.norm(normal)) > 1e-6:
         q1 = math.atan2(-normal[0], normal[1])
         twin = q1 - math.copysign(math.pi, q1)
-        if abs(_wrap(twin - q1_hint)) < abs(_wrap(q1 - q1_hint)):
+        if abs(twin - q1_hint) < abs(q1 - q1_hint):  # not round the seam: joint 1 stops there
             q1 = twin
     c1, s1 = math.cos(q1), math.sin(q1)
     undo = np.array([[c1, s1, 0.0], [-s1, c1, 0.0], [0.0, 0.0, 1.0]])  # R_z(−q1)
     q2, q3, q4 = _link_angles(undo @ v, undo @ w, exact=True)
     return np.array([q1, q2, q3, q4])
-
-
-def _wrap(angle: float) -> float:
-    """``angle`` wrapped into [−π, π)."""
-    return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
 def _centre(spheres: Mapping[str, npt.ArrayLike], name: str) -> FloatArray:
@@ -283,7 +284,7 @@ class JointStateEstimator:
     Each :meth:`update` starts from the predicted pose (the warm start) and runs
     Levenberg–Marquardt (Nielsen's damping schedule) on the stacked reprojection residuals; a
     step that would leave the joint limits is projected back (joints at a limit whose step
-    points outwards are held for that step; joint 1, spanning a whole turn, wraps round).
+    points outwards are held for that step).
     Observations of spheres the joints cannot move (yellow, and blue on the base axis) add
     constant residuals: they count in the RMS but cannot change q.
 
@@ -396,17 +397,19 @@ class JointStateEstimator:
         self.joint_filter = joint_filter
         self._t: float | None = None
         self._prior_cache: tuple[FloatArray, FloatArray, FloatArray] | None = None
+        self._cold = initial is None  # no idea of the pose: the first fit looks around
+        # starts across the range for a cold fit: joint 1 every quarter turn, the elbow both ways
+        self._cold_starts = [
+            np.array([q1, 0.4, 0.4, q4], dtype=np.float64)[: arm.nq]
+            for q1 in (-2.4, -0.8, 0.8, 2.4)
+            for q4 in (-0.9, 0.9)
+        ]
         self._last_observed: tuple[object, _Observed] | None = None
         self.restart_rms_px = float(restart_rms_px)
         self._projections = {name: camera.P for name, camera in self.cameras.items()}
         self._lower = np.array(arm.lower, dtype=np.float64)
         self._upper = np.array(arm.upper, dtype=np.float64)
-        # a revolute joint whose range is a whole turn has no end stops, only a seam at ±π
         types = [arm.model.joints[i].shortname() for i in range(1, arm.model.njoints)]
-        span = self._upper - self._lower
-        self._wraps = np.array([kind in _REVOLUTE for kind in types], dtype=bool) & np.isclose(
-            span, 2 * math.pi, rtol=0, atol=1e-9
-        )
         # the closed-form restart knows only this chain: base z, then x, y, x
         self._closed_form_ok = types == [
             "JointModelRZ",
@@ -424,7 +427,7 @@ class JointStateEstimator:
         self._eye = np.eye(arm.nq)
         self._initial = self._checked_q(np.zeros(arm.nq) if initial is None else initial, "initial")
         self._q = self._initial.copy()
-        self.joint_filter.reset(self._q, self._wraps)
+        self.joint_filter.reset(self._q, angle_std=COLD_ANGLE_STD if self._cold else None)
 
     @property
     def q(self) -> FloatArray:
@@ -438,8 +441,9 @@ class JointStateEstimator:
             InputError: ``q`` of the wrong shape, not finite, or outside the joint limits.
         """
         self._q = self._initial.copy() if q is None else self._checked_q(q, "q")
+        self._cold = q is None
         self._t = None
-        self.joint_filter.reset(self._q, self._wraps)
+        self.joint_filter.reset(self._q, angle_std=COLD_ANGLE_STD if self._cold else None)
 
     def update(
         self,
@@ -492,22 +496,30 @@ class JointStateEstimator:
         fit = self._fit(start, observed)
         iterations = fit.iterations
         rms = fit.reprojection_rms(count)
+        guesses: list[FloatArray] = []
         if rms > self.restart_rms_px:
-            # lost (a cold start far off, or a jump): try again from the closed-form pose, with
-            # the filters started afresh there
+            # lost (a cold start far off, or a jump): try again from the closed-form pose
             guess = self._closed_form(observed, start)
-            if guess is not None:
-                kept = copy.copy(joints)
-                joints.reset(guess, self._wraps)
+            guesses += [] if guess is None else [guess]
+        cold = self._cold
+        if cold and rms > COLD_START_RMS_PX:
+            # no idea of the pose yet and the pixels not explained to the noise: a hidden view
+            # can leave two exact poses, so look from several starts across the range
+            guesses += [self._project(q) for q in self._cold_starts]
+        for guess in guesses:
+            # each from afresh: the filters started at the guess
+            kept = copy.copy(joints)
+            joints.reset(guess, angle_std=COLD_ANGLE_STD if cold else None)
+            self._prior_cache = None
+            retry = self._fit(guess, observed)
+            iterations += retry.iterations
+            retry_rms = retry.reprojection_rms(count)
+            if retry_rms < rms:
+                fit, rms = retry, retry_rms
+            else:
+                self.joint_filter = joints = kept
                 self._prior_cache = None
-                retry = self._fit(guess, observed)
-                iterations += retry.iterations
-                retry_rms = retry.reprojection_rms(count)
-                if retry_rms < rms:
-                    fit, rms = retry, retry_rms
-                else:
-                    self.joint_filter = joints = kept
-                    self._prior_cache = None
+        self._cold = False
         sensitivities = fit.sensitivities
         if sensitivities is None:
             sensitivities = self._sensitivities(fit.jacobian[: 2 * count])
@@ -708,9 +720,7 @@ class JointStateEstimator:
         residual: FloatArray = (image - observed.pixels).ravel()
         if with_prior:
             weights, centre, prior_rows = self._prior()
-            offset = q - centre
-            offset = np.where(self._wraps, (offset + np.pi) % (2 * np.pi) - np.pi, offset)
-            residual = np.concatenate([residual, weights * offset])
+            residual = np.concatenate([residual, weights * (q - centre)])
             jacobian = np.vstack([jacobian, prior_rows])
         return residual, jacobian
 
@@ -725,12 +735,8 @@ class JointStateEstimator:
         return self._prior_cache
 
     def _project(self, q: FloatArray) -> FloatArray:
-        """``q`` inside the limits: joints with a seam wrap round, the others are clipped."""
-        lower, upper = self._lower, self._upper
-        inside = np.minimum(np.maximum(q, lower), upper)
-        seam = self._wraps & (inside != q)
-        if seam.any():
-            inside = np.where(seam, lower + np.mod(q - lower, upper - lower), inside)
+        """``q`` clipped into the limits."""
+        inside: FloatArray = np.minimum(np.maximum(q, self._lower), self._upper)
         return inside
 
     def _solve(
@@ -748,7 +754,7 @@ class JointStateEstimator:
         doubled, then quadrupled, ... after a failure). It starts tiny, since a warm start is
         normally within the Gauss–Newton basin.
         """
-        lower, upper, wraps = self._lower, self._upper, self._wraps
+        lower, upper = self._lower, self._upper
         q = start.copy()
         cost = float(residual @ residual)
         normal = jacobian.T @ jacobian
@@ -763,8 +769,7 @@ class JointStateEstimator:
             # clipping at a limit shortens the step: predict the gain of the step actually taken
             moved = q + step
             clipped = np.minimum(np.maximum(moved, lower), upper)
-            unwrapped = np.where(wraps, moved, clipped)
-            taken = unwrapped - q
+            taken = clipped - q
             linear = residual + jacobian @ taken
             predicted = cost - float(linear @ linear)
             # done when the step is negligible in q, or (a free, undamped step) in what it could
@@ -773,11 +778,11 @@ class JointStateEstimator:
             if float(np.abs(taken).max()) <= self.step_tolerance or (
                 predicted <= 1e-10 * cost
                 and damping <= 1e-3 * scale
-                and bool(np.all(wraps | (clipped == moved)))
+                and bool(np.all(clipped == moved))
             ):
                 converged = True
                 break
-            trial = self._project(unwrapped)
+            trial = clipped
             trial_residual, trial_jacobian = self._evaluate(trial, observed)
             trial_cost = float(trial_residual @ trial_residual)
             if trial_cost <= cost and predicted > 0:
@@ -804,7 +809,7 @@ class JointStateEstimator:
         free: npt.NDArray[np.bool_],
     ) -> FloatArray:
         """The damped step over the free joints; joints pushing past a limit are held too."""
-        at_limit = ~self._wraps & ((q <= self._lower) | (q >= self._upper))
+        at_limit = (q <= self._lower) | (q >= self._upper)
         if free.all():
             step = np.asarray(np.linalg.solve(normal + damping * self._eye, -gradient), np.float64)
             if not at_limit.any():  # the usual case: one solve

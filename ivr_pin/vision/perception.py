@@ -57,6 +57,9 @@ still shows at their centres (a blank frame or the arm passing in front makes th
 at once): that takes more than half the searched area out of most frames."""
 ROI_MARGIN_PX = 12.0
 """Margin around a predicted blob's circle, px: a frame's motion and the prediction's error."""
+OVERLAP_MARGIN_PX = 1.0
+"""How close (px, beyond touching) a joint sphere's image may come to a target's and still be
+used in the joint fit."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -177,7 +180,7 @@ class Perception:
     def reset(self, q: npt.ArrayLike | None = None) -> None:
         """Forget everything: the next frame starts from ``q`` (default: the stretched pose)."""
         self._q = np.zeros(self.arm.nq) if q is None else np.array(q, dtype=np.float64)
-        self.joint_state.reset(self._q)
+        self.joint_state.reset(None if q is None else self._q)  # None: no idea of the pose
         self.sphere_track.reset()
         self.box_track.reset()
         self._frames_since_full = {}
@@ -240,13 +243,18 @@ class Perception:
             elif regions is None:
                 self._frames_since_full[name] = 0
             self._spheres[name] = spheres
-            sphere_pixels[name] = {
-                sphere: (obs.centroid if obs.visible else None) for sphere, obs in spheres.items()
-            }
-            views[name] = classify_targets(
+            view = views[name] = classify_targets(
                 blobs.get("orange", []), frame.target_pixels, frame.target_radii
             )
-            hidden += [(name, s) for s, obs in spheres.items() if not obs.visible]
+            sphere_pixels[name] = {
+                sphere: (
+                    obs.centroid
+                    if obs.visible and not _overlaps_a_target(obs, frame, view)
+                    else None
+                )
+                for sphere, obs in spheres.items()
+            }
+            hidden += [(name, s) for s, pixel in sphere_pixels[name].items() if pixel is None]
             hidden += [
                 (name, obj) for obj in ("sphere", "box") if _centre(views[name], obj) is None
             ]
@@ -445,6 +453,35 @@ class Perception:
         if len(fused) == len(JOINT_SPHERES):
             q = joint_angles_arctan2(fused)
         return q, sphere
+
+
+def _overlaps_a_target(
+    sphere: SphereObservation, frame: _FrameGeometry, view: TargetObservation
+) -> bool:
+    """Whether a joint sphere's image overlaps either target's in this view.
+
+    An orange target in front of a joint sphere cuts its outline with its own, and one that
+    swallows it whole (the end effector tracking the sphere sits inside it: 0.3 m in 0.4 m) can
+    leave a sliver whose centre is off by pixels; behind it, the sphere is whole but the two
+    cannot be told apart here. Either way the pixel is left out of the joint fit, which has the
+    other views and the prediction.
+    """
+    if sphere.centroid is None:
+        return False
+    radius = frame.sphere_radii.get(sphere.name, math.nan)
+    if not math.isfinite(radius):
+        return False
+    u, v = sphere.centroid.tolist()
+    targets = frame.target_radii or {}
+    for centre, target_radius in (
+        (view.sphere_centre, view.sphere_radius),
+        (view.box_centre, targets.get("box", math.nan)),
+    ):
+        if centre is None or not math.isfinite(target_radius):
+            continue
+        if math.dist((u, v), centre.tolist()) < radius + target_radius + OVERLAP_MARGIN_PX:
+            return True
+    return False
 
 
 def _centre(view: TargetObservation, obj: str) -> FloatArray | None:
