@@ -33,7 +33,7 @@ from ivr_pin.plots import plot_series_against_truth
 from ivr_pin.sim import World
 from ivr_pin.trajectories import Scenario
 from ivr_pin.video import VideoWriter, label, side_by_side
-from ivr_pin.vision.perception import Perception
+from ivr_pin.vision.perception import Image, Perception
 from ivr_pin.workspace import reach_gap
 
 CAMERA_RATE = 30.0
@@ -63,6 +63,7 @@ class TrackingLog:
         red_hidden: (N,) in how many views the red sphere (the end effector) was not seen:
             tracking well puts it inside the orange sphere, which is larger.
         reprojection_rms_px: (N,) how well the fitted arm explains the sphere blobs, px.
+        sphere_coasting: (N,) 1 where no camera pair saw the sphere and its filter predicted it.
         refused: (N,) 1 where the controller refused a non-finite estimate.
         saturated: (N,) 1 where the joints could not deliver the task velocity.
         joint_limit_violations: frames where a true joint angle was outside its limits (by
@@ -84,6 +85,7 @@ class TrackingLog:
     hidden: FloatArray
     red_hidden: FloatArray
     reprojection_rms_px: FloatArray
+    sphere_coasting: FloatArray
     refused: FloatArray
     saturated: FloatArray
     joint_limit_violations: int
@@ -99,6 +101,7 @@ def run_tracking(
     q0: FloatArray | None = None,
     video: Path | None = None,
     progress: Callable[[int, int], None] | None = None,
+    fault: Callable[[float, dict[str, Image]], dict[str, Image]] | None = None,
 ) -> TrackingLog:
     """Run the closed loop for ``duration`` seconds and log it.
 
@@ -110,6 +113,8 @@ def run_tracking(
         q0: the starting pose, rad (default q = 0, the arm upright: a singular pose).
         video: write both camera views with the detections drawn to ``<video>.mp4`` (or .gif).
         progress: called with (frames done, frames in all) after every frame.
+        fault: applied to each frame pair (time s, images by camera) before perception sees
+            it, to inject a fault: a dropped or darkened view, a target painted out, ...
     """
     frames = max(1, round(duration * CAMERA_RATE))
     dt = 1.0 / CAMERA_RATE
@@ -127,6 +132,8 @@ def run_tracking(
         try:
             for frame in range(frames):
                 images = world.render()
+                if fault is not None:
+                    images = fault(world.t, images)
                 began = time.perf_counter()
                 estimate = perception.perceive(images, world.t, q_command)
                 vision_ms = (time.perf_counter() - began) * 1e3
@@ -150,6 +157,7 @@ def run_tracking(
                     ("hidden", len(estimate.hidden)),
                     ("red_hidden", sum(obj == "red" for _, obj in estimate.hidden)),
                     ("reprojection_rms_px", estimate.reprojection_rms_px),
+                    ("sphere_coasting", estimate.sphere.coasting),
                     ("refused", command.refused),
                     ("saturated", command.saturated),
                 ):
@@ -192,6 +200,7 @@ _ROW_FIELDS = (
     "hidden",
     "red_hidden",
     "reprojection_rms_px",
+    "sphere_coasting",
     "refused",
     "saturated",
 )
@@ -262,6 +271,7 @@ def write_tracking_outputs(log: TrackingLog, out: Path) -> dict[str, object]:
         "hidden",
         "red_hidden",
         "reprojection_rms_px",
+        "sphere_coasting",
         "refused",
         "saturated",
     ):

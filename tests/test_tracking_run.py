@@ -57,3 +57,40 @@ def test_track_refuses_a_bad_scenario_and_unknown_gains(
     assert "nowhere.toml" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["track", "--out", str(tmp_path), "--gains", "fast"])
+
+
+def test_the_sphere_hidden_for_a_second_is_coasted_through() -> None:
+    # a grey disc painted over the orange sphere in both views from t = 3 to 4 s: perception
+    # coasts on its filter and says so, the arm keeps following the prediction, and tracking
+    # is back within a second of the sphere reappearing
+    import cv2
+
+    from ivr_pin.sim import World
+    from ivr_pin.trajectories import original_sphere
+
+    with World() as world:
+        cameras = world.camera_models()
+    orbit = original_sphere()
+
+    def paint_out(t: float, images: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        if not 3.0 <= t < 4.0:
+            return images
+        painted = {}
+        for name, image in images.items():
+            camera = cameras[name]
+            centre = orbit(t)
+            u, v = camera.project(centre)
+            depth = float((camera.R @ centre + camera.t)[2])
+            radius = round(1.5 * camera.K[1, 1] * 0.4 / depth)
+            painted[name] = cv2.circle(image.copy(), (round(u), round(v)), radius, (90, 90, 90), -1)
+        return painted
+
+    log = run_tracking(6.0, fault=paint_out)
+    error = np.linalg.norm(log.end_effector - log.sphere_true, axis=1)
+    hidden = (log.t >= 3.0) & (log.t < 4.0)
+    assert log.sphere_coasting[hidden].mean() > 0.9 and not log.sphere_coasting[log.t < 3.0].any()
+    # the orbit moves about 0.5 m in that second and curves away from the filter's straight
+    # line: measured 0.09 m at worst (0.01 m before and after)
+    assert error[hidden].max() < 0.15
+    assert np.all(error[log.t > 5.0] < 0.05)
+    assert log.refused.sum() == 0
