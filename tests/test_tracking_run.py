@@ -94,3 +94,39 @@ def test_the_sphere_hidden_for_a_second_is_coasted_through() -> None:
     assert error[hidden].max() < 0.15
     assert np.all(error[log.t > 5.0] < 0.05)
     assert log.refused.sum() == 0
+
+
+def test_a_users_scenario_and_the_state_feedback_comparison(tmp_path: Path) -> None:
+    # a still sphere within reach (and the box out of the way): the arm settles on it whether
+    # the joints come from the cameras or, for comparison, from the simulator
+    scenario = tmp_path / "still.toml"
+    scenario.write_text(
+        "[sphere.x]\noffset = 3.0\n[sphere.y]\noffset = 2.0\n[sphere.z]\noffset = 6.5\n"
+        "[box.x]\noffset = -3.0\n[box.y]\noffset = -3.0\n[box.z]\noffset = 7.0\n"
+    )
+    out = tmp_path / "run"
+    assert main(["track", "--duration", "2.5", "--out", str(out), "--scenario", str(scenario)]) == 0
+    from_cameras = json.loads((out / "metrics.json").read_text())
+    assert (
+        main(
+            [
+                "track",
+                "--duration",
+                "2.5",
+                "--out",
+                str(out),
+                "--scenario",
+                str(scenario),
+                "--state-feedback",
+            ]
+        )
+        == 0
+    )
+    from_truth = json.loads((out / "metrics.json").read_text())
+    for metrics in (from_cameras, from_truth):
+        assert metrics["reachable_fraction"] == 1.0
+    rows = (out / "log.csv").read_text().splitlines()
+    header = rows[0].split(",")
+    last = dict(zip(header, map(float, rows[-1].split(",")), strict=True))
+    reached = np.array([last[f"end_effector_{a}"] for a in "xyz"])
+    np.testing.assert_allclose(reached, [3.0, 2.0, 6.5], atol=0.02)
