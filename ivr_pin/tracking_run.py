@@ -11,6 +11,11 @@ instead of 0.006 m over the first 12 s of the standard run). The controller neve
 ground truth; ``state_feedback=True`` swaps in the true joint angles (the targets still come
 from the cameras), only to compare. Ground truth is read for scoring.
 
+Timing. ``step_median_us`` is the controller's step as the loop runs it: once every 33 ms,
+after rendering and vision have taken the caches, it measures 80–120 µs here, where the same
+step in a tight loop (``benchmarks/control.py``) takes 13–16 µs. Setting OpenCV's, OpenMP's or
+llvmpipe's threads to one changes that little (measured): it is the cold start of every step.
+
 Scoring. The tracking error is the distance from the true end effector to the true sphere. Part
 of it no controller can remove: the original sphere leaves the arm's reach for about 45 % of its
 orbit (:mod:`ivr_pin.workspace`), so every run also reports that floor and the error above it.
