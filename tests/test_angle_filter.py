@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from ivr_pin.errors import InputError
-from ivr_pin.vision.angle_filter import DampedRateFilter, wrap_angles
+from ivr_pin.vision.angle_filter import DampedRateFilter
 
 
 def expm(matrix: np.ndarray) -> np.ndarray:
@@ -92,20 +92,6 @@ def test_correct_to_a_fused_estimate_is_the_same_update(rng: np.random.Generator
         b.correct_to(posterior, r)
         for name in ("angle", "rate", "angle_variance", "covariance_angle_rate", "rate_variance"):
             np.testing.assert_allclose(getattr(b, name), getattr(a, name), rtol=1e-9, atol=1e-12)
-
-
-def test_wrapping_angles_take_the_short_way_round() -> None:
-    f = DampedRateFilter(0.3, 2.0, 0.1, 0.1)
-    start = math.pi - 0.05
-    f.reset(np.array([start, start]), wraps=np.array([True, False]))
-    f.predict(0.1)  # correlates angle and rate, so the rate learns from the innovation
-    f.correct(np.array([-math.pi + 0.05, math.pi + 0.05]), np.array([1e-2, 1e-2]))
-    # both moved forwards by the same share of +0.1 rad: the wrapping one across the seam
-    moved = wrap_angles(f.angle - start)
-    assert 0.01 < moved[0] < 0.1 and moved[0] == pytest.approx(moved[1], abs=1e-12)
-    assert f.rate[0] > 0 and f.rate[0] == pytest.approx(f.rate[1], abs=1e-12)
-    assert -math.pi <= f.angle[0] < math.pi
-    assert f.angle[1] > start  # not wrapped
 
 
 def test_a_repeated_frame_changes_nothing() -> None:

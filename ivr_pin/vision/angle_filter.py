@@ -18,22 +18,15 @@ so over a frame interval Δt, with :math:`a = e^{-\Delta t/\tau}`,
 Where an angle is seen, its filter follows the measurements; where it is not (an infinite
 measurement variance), it coasts on its decaying rate: it travels at most :math:`\omega\,\tau`
 further, instead of running on forever as a constant-velocity model would, or stopping dead as
-holding the last value would. Angles marked as wrapping live in [−π, π).
+holding the last value would. (Angles are plain numbers: a joint with end stops never wraps.)
 """
 
 import math
 
 import numpy as np
-import numpy.typing as npt
 
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
-
-
-def wrap_angles(angles: FloatArray) -> FloatArray:
-    """``angles`` wrapped into [−π, π), rad."""
-    wrapped: FloatArray = (angles + np.pi) % (2 * np.pi) - np.pi
-    return wrapped
 
 
 class DampedRateFilter:
@@ -74,25 +67,21 @@ class DampedRateFilter:
         self.angle_variance: FloatArray = np.zeros(0)
         self.covariance_angle_rate: FloatArray = np.zeros(0)
         self.rate_variance: FloatArray = np.zeros(0)
-        self._wraps: npt.NDArray[np.bool_] = np.zeros(0, dtype=bool)
 
     def reset(
         self,
         angles: FloatArray,
-        wraps: npt.NDArray[np.bool_] | None = None,
         angle_std: float | None = None,
     ) -> None:
         """Start again at ``angles`` (n,) rad, at rest, with the initial uncertainties.
 
         Args:
             angles: where each angle starts, rad.
-            wraps: (n,) which angles live on a circle (wrapped into [−π, π)); default none.
             angle_std: the angles' standard deviation, rad, when not the initial one (a
                 guess that is hardly a belief).
         """
         size = len(angles)
-        self._wraps = np.zeros(size, dtype=bool) if wraps is None else np.array(wraps, dtype=bool)
-        self.angle = self._wrapped(np.array(angles, dtype=np.float64))
+        self.angle = np.array(angles, dtype=np.float64)
         self.rate = np.zeros(size)
         std = self.initial_angle_std if angle_std is None else angle_std
         self.angle_variance = np.full(size, std**2)
@@ -113,7 +102,7 @@ class DampedRateFilter:
         if not dt > 0:
             return self.angle.copy()
         if towards is not None:
-            self.rate = self._wrapped_difference(np.asarray(towards, dtype=np.float64)) / dt
+            self.rate = (np.asarray(towards, dtype=np.float64) - self.angle) / dt
         tau = self.rate_time_constant
         decay = math.exp(-dt / tau)
         reach = tau * (1.0 - decay)  # the angle's change per unit of rate over dt
@@ -124,19 +113,18 @@ class DampedRateFilter:
         self.covariance_angle_rate = decay * (pqv + reach * pvv) + density * dt**2 / 2
         self.rate_variance = decay**2 * pvv + density * dt
         if towards is None:
-            self.angle = self._wrapped(self.angle + reach * self.rate)
+            self.angle = self.angle + reach * self.rate
             self.rate = self.rate * decay
         else:
-            self.angle = self._wrapped(np.array(towards, dtype=np.float64))
+            self.angle = np.array(towards, dtype=np.float64)
         return self.angle.copy()
 
     def correct(self, measured: FloatArray, variance: FloatArray) -> None:
         """Fold in one measurement of each angle (n,) rad with variances (n,) rad².
 
-        An infinite variance leaves that filter alone. Wrapping angles take the innovation the
-        short way round.
+        An infinite variance leaves that filter alone.
         """
-        self._apply(self._wrapped_difference(np.asarray(measured, dtype=np.float64)), variance)
+        self._apply(np.asarray(measured, dtype=np.float64) - self.angle, variance)
 
     def correct_to(self, posterior: FloatArray, variance: FloatArray) -> None:
         r"""Take on ``posterior`` (n,) rad: estimates that already combined the predictions with
@@ -149,12 +137,12 @@ class DampedRateFilter:
         ``posterior`` (also where the variance is infinite).
         """
         posterior = np.asarray(posterior, dtype=np.float64)
-        change = self._wrapped_difference(posterior)
+        change = posterior - self.angle
         prior = self.angle_variance
         with np.errstate(invalid="ignore"):  # inf/inf where nothing was seen: not applied
             innovation = change * (prior + variance) / prior
         self._apply(innovation, variance)
-        self.angle = self._wrapped(posterior.copy())
+        self.angle = posterior.copy()
 
     def _apply(self, innovation: FloatArray, variance: FloatArray) -> None:
         seen = np.isfinite(variance)
@@ -165,18 +153,9 @@ class DampedRateFilter:
         gain_angle = np.where(seen, pqq / total, 0.0)
         gain_rate = np.where(seen, pqv / total, 0.0)
         innovation = np.where(seen, innovation, 0.0)
-        self.angle = self._wrapped(self.angle + gain_angle * innovation)
+        self.angle = self.angle + gain_angle * innovation
         self.rate = self.rate + gain_rate * innovation
         # P − K H P with H = [1, 0]
         self.angle_variance = pqq - gain_angle * pqq
         self.covariance_angle_rate = pqv - gain_angle * pqv
         self.rate_variance = pvv - gain_rate * pqv
-
-    def _wrapped(self, angles: FloatArray) -> FloatArray:
-        if self._wraps.any():
-            angles[self._wraps] = wrap_angles(angles[self._wraps])
-        return angles
-
-    def _wrapped_difference(self, angles: FloatArray) -> FloatArray:
-        difference = angles - self.angle
-        return np.where(self._wraps, wrap_angles(difference), difference)
