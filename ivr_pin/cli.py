@@ -279,6 +279,16 @@ def _estimation_summary(metrics: dict[str, object]) -> str:
     return "\n".join(lines)
 
 
+def _add_run_options(command: argparse.ArgumentParser) -> None:
+    """The options every scored run takes: where its files go and how long it runs."""
+    command.add_argument(
+        "--out", required=True, metavar="DIR", help="output directory (created if need be)"
+    )
+    command.add_argument(
+        "--duration", type=_positive_float, metavar="S", default=30.0, help="seconds (default 30)"
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``ivr-pin`` and its subcommands."""
     parser = argparse.ArgumentParser(
@@ -414,12 +424,7 @@ def build_parser() -> argparse.ArgumentParser:
             "(orthographic fusion, arctan2 joint angles) runs beside it as the baseline."
         ),
     )
-    estimate.add_argument(
-        "--out", required=True, metavar="DIR", help="output directory (created if need be)"
-    )
-    estimate.add_argument(
-        "--duration", type=_positive_float, metavar="S", default=30.0, help="seconds (default 30)"
-    )
+    _add_run_options(estimate)
     estimate.add_argument(
         "--fps", type=_positive_float, metavar="N", default=30.0, help="camera rate (default 30)"
     )
@@ -439,12 +444,7 @@ def build_parser() -> argparse.ArgumentParser:
             "of its orbit; the metrics give that floor beside the error."
         ),
     )
-    track.add_argument(
-        "--out", required=True, metavar="DIR", help="output directory (created if need be)"
-    )
-    track.add_argument(
-        "--duration", type=_positive_float, metavar="S", default=30.0, help="seconds (default 30)"
-    )
+    _add_run_options(track)
     track.add_argument(
         "--gains",
         choices=("default", "report"),

@@ -26,7 +26,7 @@ import json
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -123,7 +123,7 @@ def run_tracking(
     """
     frames = max(1, round(duration * CAMERA_RATE))
     dt = 1.0 / CAMERA_RATE
-    rows: dict[str, list[object]] = {name: [] for name in _ROW_FIELDS}
+    rows: list[dict[str, object]] = []
     with World(scenario=scenario) as world:
         start = np.zeros(world.arm.nq) if q0 is None else np.asarray(q0, dtype=np.float64)
         world.reset(start)
@@ -149,24 +149,25 @@ def run_tracking(
                     q_control, estimate.sphere.position, estimate.sphere.velocity, dt
                 )
                 step_us = (time.perf_counter_ns() - began) / 1e3
-                for name, value in (
-                    ("t", truth.t),
-                    ("end_effector", truth.joint_spheres["red"]),
-                    ("sphere_true", truth.sphere),
-                    ("sphere_estimated", estimate.sphere.position),
-                    ("q_true", truth.q),
-                    ("q_estimated", estimate.q),
-                    ("q_command", command.q),
-                    ("step_us", step_us),
-                    ("vision_ms", vision_ms),
-                    ("hidden", len(estimate.hidden)),
-                    ("red_hidden", sum(obj == "red" for _, obj in estimate.hidden)),
-                    ("reprojection_rms_px", estimate.reprojection_rms_px),
-                    ("sphere_coasting", estimate.sphere.coasting),
-                    ("refused", command.refused),
-                    ("saturated", command.saturated),
-                ):
-                    rows[name].append(value)
+                rows.append(
+                    {
+                        "t": truth.t,
+                        "end_effector": truth.joint_spheres["red"],
+                        "sphere_true": truth.sphere,
+                        "sphere_estimated": estimate.sphere.position,
+                        "q_true": truth.q,
+                        "q_estimated": estimate.q,
+                        "q_command": command.q,
+                        "step_us": step_us,
+                        "vision_ms": vision_ms,
+                        "hidden": len(estimate.hidden),
+                        "red_hidden": sum(obj == "red" for _, obj in estimate.hidden),
+                        "reprojection_rms_px": estimate.reprojection_rms_px,
+                        "sphere_coasting": estimate.sphere.coasting,
+                        "refused": command.refused,
+                        "saturated": command.saturated,
+                    }
+                )
                 if writer is not None:
                     views = [
                         label(draw_detections(images[n], estimate, cameras[n], world.arm), n)
@@ -180,7 +181,7 @@ def run_tracking(
         finally:
             if writer is not None:
                 writer.close()
-        arrays = {name: np.array(values, dtype=float) for name, values in rows.items()}
+        arrays = {name: np.array([row[name] for row in rows], dtype=float) for name in rows[0]}
         q_true = arrays["q_true"]
         lower, upper = world.arm.lower - LIMIT_TOLERANCE, world.arm.upper + LIMIT_TOLERANCE
         return TrackingLog(
@@ -190,25 +191,6 @@ def run_tracking(
             clipped_commands=world.clipped_commands,
             velocity_limit_exceeded_steps=world.velocity_limit_exceeded_steps,
         )
-
-
-_ROW_FIELDS = (
-    "t",
-    "end_effector",
-    "sphere_true",
-    "sphere_estimated",
-    "q_true",
-    "q_estimated",
-    "q_command",
-    "step_us",
-    "vision_ms",
-    "hidden",
-    "red_hidden",
-    "reprojection_rms_px",
-    "sphere_coasting",
-    "refused",
-    "saturated",
-)
 
 
 def _video(stem: Path | None, world: World) -> VideoWriter | None:
@@ -262,25 +244,18 @@ def write_tracking_outputs(log: TrackingLog, out: Path) -> dict[str, object]:
     out.mkdir(parents=True, exist_ok=True)
     metrics = tracking_metrics(log)
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2, allow_nan=True) + "\n")
-    columns: dict[str, FloatArray] = {"t": log.t[:, None]}
-    for name in ("end_effector", "sphere_true", "sphere_estimated"):
-        columns.update(
-            {f"{name}_{axis}": getattr(log, name)[:, i : i + 1] for i, axis in enumerate("xyz")}
-        )
-    for name in ("q_true", "q_estimated", "q_command"):
-        columns.update({f"{name}_{j + 1}": getattr(log, name)[:, j : j + 1] for j in range(4)})
-    for name in (
-        "reach_gap",
-        "step_us",
-        "vision_ms",
-        "hidden",
-        "red_hidden",
-        "reprojection_rms_px",
-        "sphere_coasting",
-        "refused",
-        "saturated",
-    ):
-        columns[name] = getattr(log, name)[:, None]
+    # every per-frame array of the log, in its order: positions as _x, _y, _z, joints _1.._4
+    columns: dict[str, FloatArray] = {}
+    for field in fields(log):
+        values = getattr(log, field.name)
+        if not isinstance(values, np.ndarray):
+            continue  # a count over the run
+        if values.ndim == 1:
+            columns[field.name] = values[:, None]
+            continue
+        suffixes = "xyz" if values.shape[1] == 3 else [str(j + 1) for j in range(values.shape[1])]
+        for i, suffix in enumerate(suffixes):
+            columns[f"{field.name}_{suffix}"] = values[:, i : i + 1]
     with (out / "log.csv").open("w", newline="") as file:
         writer = csv.writer(file)
         writer.writerow(list(columns))
