@@ -48,7 +48,7 @@ $(STAMP): requirements.lock pyproject.toml | $(BIN)/python
 
 lock: | $(BIN)/python
 	$(BIN)/python -m pip install --quiet uv
-	$(BIN)/uv pip compile pyproject.toml --extra test --output-file requirements.lock \
+	$(BIN)/uv pip compile pyproject.toml --extra test --extra bench --output-file requirements.lock \
 		--python-version 3.11 --python-platform x86_64-unknown-linux-gnu
 
 clean:
