@@ -158,9 +158,13 @@ def _call_kinematics(source: EndEffectorKinematics, state: State) -> None:
 def _call_core(source: EndEffectorKinematics, rate: ResolvedRate, state: State) -> None:
     """The Jacobian and the damped least squares within the limits, for v = ṗ* + Kp (p* − p)."""
     q, target, velocity = state
-    position, columns = source(q)
-    v = [velocity[i] + KP * (target[i] - position[i]) for i in range(3)]
-    rate.solve(columns, v, q.tolist(), DT)
+    position, jacobian = source(q)
+    v = (
+        velocity[0] + KP * (target[0] - position[0]),
+        velocity[1] + KP * (target[1] - position[1]),
+        velocity[2] + KP * (target[2] - position[2]),
+    )
+    rate.solve(jacobian, v, q, DT, np.empty(2 * q.shape[0]))
 
 
 def report(timings: list[Timing]) -> str:

@@ -236,10 +236,30 @@ def test_pinocchio_and_the_hand_written_kinematics_agree(
 ) -> None:
     pinocchio, hand = PinocchioEndEffector(arm), AnalyticEndEffector()
     for q in random_configurations(arm, rng, 200):
-        position, columns = pinocchio(q)
+        position, jacobian = pinocchio(q)
         np.testing.assert_allclose(position, analytic.fk(q), atol=1e-12)
-        np.testing.assert_allclose(np.array(columns).T, analytic.jacobian(q), atol=1e-12)
-        hand_position, hand_columns = hand(q)
+        np.testing.assert_allclose(jacobian, analytic.jacobian(q), atol=1e-12)
+        hand_position, hand_jacobian = hand(q)
         np.testing.assert_allclose(position, hand_position, atol=1e-12)
-        np.testing.assert_allclose(columns, hand_columns, atol=1e-12)
-        np.testing.assert_allclose(np.array(columns).T, arm.frame_jacobian(q, "red"), atol=1e-12)
+        np.testing.assert_allclose(jacobian, hand_jacobian, atol=1e-12)
+        np.testing.assert_allclose(jacobian, arm.frame_jacobian(q, "red"), atol=1e-12)
+
+
+@pytest.mark.parametrize("nq", [1, 2, 3, 7])
+def test_the_compiled_step_equals_the_svd_form_for_any_number_of_joints(
+    nq: int, rng: np.random.Generator
+) -> None:
+    """One or two columns take the k × k normal equations, three or more the 3 × 3 adjugate:
+    both are the SVD's numbers, damped or not, down to rank-deficient and zero columns."""
+    damped = 0
+    for trial in range(300):
+        jacobian = rng.normal(size=(3, nq)) * rng.uniform(0.01, 5.0)
+        if trial % 3 == 0:  # a rank-deficient Jacobian: one column a multiple of another
+            jacobian[:, -1] = jacobian[:, 0] * rng.uniform(-2, 2) if nq > 1 else 0.0
+        v = rng.normal(size=3)
+        step = unlimited(nq).step(jacobian, v, np.zeros(nq), DT)
+        np.testing.assert_allclose(
+            step.dq, damped_least_squares(jacobian, v), rtol=1e-8, atol=1e-10
+        )
+        damped += step.damping > 0
+    assert damped > 20  # both branches, damped and not, for every size

@@ -1,8 +1,8 @@
-r"""The end effector's position and Jacobian, as the controller reads them: in Python floats.
+r"""The end effector's position and Jacobian, as the controller reads them.
 
-The controller needs :math:`p(q)` (m, base frame) and the columns of :math:`J(q) = \partial p /
-\partial q` (m/rad) once a step, and then works in floats (a 3 × 3 solve in numpy costs more than
-the whole step). Two sources give the same numbers: :class:`PinocchioEndEffector`, the URDF
+The controller needs :math:`p(q)` (m, base frame), as floats for its PID, and
+:math:`J(q) = \partial p / \partial q` (m/rad), as an array for its compiled resolved-rate
+kernel, once a step. Two sources give the same numbers: :class:`PinocchioEndEffector`, the URDF
 through Pinocchio (the controller's default), and :class:`AnalyticEndEffector`, the report's
 hand-written :math:`K(q)` and :math:`J(q)` in numpy, for comparison.
 """
@@ -19,12 +19,12 @@ _LOCAL_WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 class EndEffectorKinematics(Protocol):
-    """Anything that gives the end effector's position and Jacobian columns at ``q``."""
+    """Anything that gives the end effector's position and Jacobian at ``q``."""
 
-    def __call__(self, q: FloatArray) -> tuple[list[float], list[list[float]]]:
-        """``(p, columns)`` at ``q`` (a finite float64 array ``(nq,)``, rad, not checked again):
-        ``p`` 3 floats (m, base frame) and ``columns[j]`` = :math:`\\partial p/\\partial q_j`
-        as ``[x, y, z]`` (m/rad)."""
+    def __call__(self, q: FloatArray) -> tuple[list[float], FloatArray]:
+        """``(p, J)`` at ``q`` (a finite float64 array ``(nq,)``, rad, not checked again): ``p``
+        3 floats (m, base frame) and ``J`` the ``(3, nq)`` float64 position Jacobian (m/rad),
+        which may be a view into a workspace, valid until the next call."""
         ...
 
 
@@ -49,21 +49,19 @@ class PinocchioEndEffector:
         self._data = arm.data
         self._translation = arm.data.oMf[self.frame_id].translation
 
-    def __call__(self, q: FloatArray) -> tuple[list[float], list[list[float]]]:
-        """Position and Jacobian columns of the frame at ``q``."""
-        jacobian = pin.computeFrameJacobian(
+    def __call__(self, q: FloatArray) -> tuple[list[float], FloatArray]:
+        """Position and position Jacobian of the frame at ``q``."""
+        jacobian: FloatArray = pin.computeFrameJacobian(
             self._model, self._data, q, self.frame_id, _LOCAL_WORLD_ALIGNED
         )
-        columns: list[list[float]] = jacobian[:3].T.tolist()
         position: list[float] = self._translation.tolist()
-        return position, columns
+        return position, jacobian[:3]
 
 
 class AnalyticEndEffector:
     """The report's :math:`K(q)` and :math:`J(q)` (:mod:`ivr_pin.analytic`): the red sphere."""
 
-    def __call__(self, q: FloatArray) -> tuple[list[float], list[list[float]]]:
-        """Position and Jacobian columns of the end effector at ``q`` (4 joints)."""
+    def __call__(self, q: FloatArray) -> tuple[list[float], FloatArray]:
+        """Position and Jacobian of the end effector at ``q`` (4 joints)."""
         position: list[float] = analytic.fk(q).tolist()
-        columns: list[list[float]] = analytic.jacobian(q).T.tolist()
-        return position, columns
+        return position, analytic.jacobian(q)

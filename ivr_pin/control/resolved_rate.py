@@ -46,15 +46,12 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from ivr_pin.control.rate_kernels import resolved_rate
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.model import ArmModel
 
 _TAU = 2.0 * math.pi
-# A step counts as saturated (for the PID's anti-windup) when it misses the task velocity by
-# more than this fraction of it: a few per cent of damping is normal near a singularity.
-_SHORTFALL = 0.05
-_SHORTFALL_FLOOR = 1e-6  # m/s: below this a task velocity is as good as met
 
 
 @dataclass(frozen=True)
@@ -96,7 +93,7 @@ def damped_least_squares(
     r""":math:`\dot q = \sum_i \sigma_i/(\sigma_i^2 + \lambda^2)\,(u_i^\top v)\,v_i`, by SVD.
 
     The reference form, for any ``(m, n)`` Jacobian; :class:`ResolvedRate` computes the same
-    numbers in closed form for the ``(3, n ≥ 3)`` case.
+    numbers in compiled closed forms (:mod:`ivr_pin.control.rate_kernels`).
 
     Args:
         jacobian: ``(m, n)``, m/rad.
@@ -218,12 +215,13 @@ class ResolvedRate:
         self.nq = len(limits.lower)
         self._bounded = tuple(j for j in range(self.nq) if not limits.continuous[j])
         self._wrapped = tuple(j for j in range(self.nq) if limits.continuous[j])
-        self._lowest_speed = min(limits.velocity)
-        self._uniform_speed = max(limits.velocity) == self._lowest_speed
-        self._inverse_speed = tuple(1.0 / speed for speed in limits.velocity)
-        self._position_bounds = tuple((j, limits.lower[j], limits.upper[j]) for j in self._bounded)
-        self._wrap_ranges = tuple((j, limits.lower[j], limits.upper[j]) for j in self._wrapped)
-        self._none_fixed = (False,) * self.nq
+        self._limits = np.array(
+            [limits.lower, limits.upper, limits.velocity, [float(c) for c in limits.continuous]]
+        )
+        self._threshold = self.damping.threshold
+        self._max_damping = self.damping.max_damping
+        self.fixed = np.zeros(self.nq, dtype=bool)
+        """Which joints the last step stopped at a position limit (a workspace of :meth:`solve`)."""
 
     def step(
         self, jacobian: npt.ArrayLike, task_velocity: npt.ArrayLike, q: npt.ArrayLike, dt: float
@@ -243,13 +241,14 @@ class ResolvedRate:
             isinstance(dt, int | float) and math.isfinite(dt) and dt > 0
         ):
             raise InputError(f"dt must be a finite time step > 0 s; got {dt!r}")
-        columns = j.T.tolist()
-        dq, q_cmd, scale, fixed, lam, saturated = self.solve(columns, v.tolist(), qs.tolist(), dt)
-        free = [column for column, held in zip(columns, fixed, strict=True) if not held]
-        sigma = float(np.linalg.svd(np.array(free).T, compute_uv=False)[-1]) if free else 0.0
+        out = np.empty(2 * self.nq)
+        scale, lam, saturated = self.solve(j, (float(v[0]), float(v[1]), float(v[2])), qs, dt, out)
+        fixed = tuple(bool(x) for x in self.fixed)
+        free = j[:, ~self.fixed]
+        sigma = float(np.linalg.svd(free, compute_uv=False)[-1]) if free.size else 0.0
         return RateStep(
-            dq=np.array(dq),
-            q=np.array(q_cmd),
+            dq=out[self.nq :],
+            q=out[: self.nq],
             scale=scale,
             fixed=fixed,
             damping=lam,
@@ -270,198 +269,30 @@ class ResolvedRate:
 
     def solve(
         self,
-        columns: list[list[float]],
-        v: Sequence[float],
-        q: Sequence[float],
+        jacobian: FloatArray,
+        v: tuple[float, float, float],
+        q: FloatArray,
         dt: float,
-    ) -> tuple[list[float], list[float], float, tuple[bool, ...], float, bool]:
-        """:meth:`step` in Python floats, unchecked: the controller's hot path.
+        out: FloatArray,
+    ) -> tuple[float, float, bool]:
+        """:meth:`step` unchecked, in compiled code (:mod:`ivr_pin.control.rate_kernels`): the
+        controller's hot path, about a microsecond.
 
         Args:
-            columns: the Jacobian's ``n`` columns, each ``[x, y, z]`` (``J.T.tolist()``).
-            v: the task velocity (3 floats), m/s.
-            q: the joints now (n floats), rad.
-            dt: the step, s.
+            jacobian: ``(3, n)`` float64 position Jacobian, m/rad (any strides).
+            v: the task velocity, a tuple of 3 floats, m/s.
+            q: ``(n,)`` float64, the joints now, rad.
+            dt: the step, s (> 0).
+            out: at least ``2n`` float64: receives the command in ``out[:n]`` (rad) and the joint
+                velocities in ``out[n:2n]`` (rad/s).
 
         Returns:
-            ``(dq, q_command, scale, fixed, damping, saturated)`` as in
-            :class:`RateStep`, in lists and floats.
+            ``(scale, damping, saturated)`` as in :class:`RateStep`; which joints were stopped at
+            a limit is left in :attr:`fixed` until the next step.
         """
-        dq, lam2 = _dls(columns, v, self.damping)
-        q_cmd = [a + rate * dt for a, rate in zip(q, dq, strict=True)]
-
-        # 1. position limits; most steps stay well inside them and skip the re-solves
-        fixed = self._none_fixed
-        clip = False
-        for j, lo, hi in self._position_bounds:
-            if not lo <= q_cmd[j] <= hi:
-                dq, lam2, fixed = self._fix_at_limits(columns, v, q, dt, dq, lam2)
-                clip = True
-                break
-
-        # 2. velocity limits: one factor for every joint keeps the direction
-        scale = 1.0
-        # below the lowest limit no joint is too fast: two C calls instead of a loop
-        fastest = max(max(dq), -min(dq))
-        if fastest > self._lowest_speed:
-            if self._uniform_speed:
-                peak = fastest / self._lowest_speed
-            else:
-                peak = max([abs(r) * w for r, w in zip(dq, self._inverse_speed, strict=True)])
-            if peak > 1.0:
-                scale = 1.0 / peak
-                # the clamp only removes the rounding of the fastest joint's scaled speed
-                dq = [
-                    min(speed, max(-speed, rate * scale))
-                    for rate, speed in zip(dq, self.limits.velocity, strict=True)
-                ]
-                clip = True
-
-        if clip:
-            q_cmd = [a + rate * dt for a, rate in zip(q, dq, strict=True)]
-            for j, lo, hi in self._position_bounds:
-                # rounding at a limit, or an estimate beyond its limit brought back onto it
-                # (the position bound wins over the velocity bound)
-                if q_cmd[j] > hi:
-                    q_cmd[j] = hi
-                    dq[j] = (hi - q[j]) / dt
-                elif q_cmd[j] < lo:
-                    q_cmd[j] = lo
-                    dq[j] = (lo - q[j]) / dt
-        for j, lo, hi in self._wrap_ranges:
-            if not lo <= q_cmd[j] < hi:
-                centre = 0.5 * (lo + hi)
-                q_cmd[j] = centre + math.remainder(q_cmd[j] - centre, _TAU)
-
-        saturated = False
-        if lam2 > 0.0 or scale < 1.0 or fixed is not self._none_fixed:
-            # only a damped, scaled or limited step can miss the task velocity
-            mx, my, mz = -v[0], -v[1], -v[2]
-            for (x, y, z), rate in zip(columns, dq, strict=True):
-                mx += x * rate
-                my += y * rate
-                mz += z * rate
-            miss = math.sqrt(mx * mx + my * my + mz * mz)
-            wanted = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-            saturated = miss > _SHORTFALL * wanted + _SHORTFALL_FLOOR
-        return dq, q_cmd, scale, fixed, math.sqrt(lam2), saturated
-
-    def _fix_at_limits(
-        self,
-        columns: list[list[float]],
-        v: Sequence[float],
-        q: Sequence[float],
-        dt: float,
-        dq: list[float],
-        lam2: float,
-    ) -> tuple[list[float], float, tuple[bool, ...]]:
-        """Fix the joint that overshoots its step interval most on its limit, re-solve the rest;
-        until none overshoots (at most once per joint)."""
-        dq = list(dq)
-        fixed = [False] * self.nq
-        free = list(range(self.nq))
-        rest_x, rest_y, rest_z = v[0], v[1], v[2]
-        while free:
-            # the overshoot in radians orders the joints as in rad/s (times dt), without a division
-            worst, overshoot, limit = -1, 0.0, 0.0
-            for j, lo, hi in self._position_bounds:
-                if not fixed[j]:
-                    reached = q[j] + dq[j] * dt
-                    if reached - hi > overshoot:
-                        worst, overshoot, limit = j, reached - hi, hi
-                    elif lo - reached > overshoot:
-                        worst, overshoot, limit = j, lo - reached, lo
-            if worst < 0:
-                break
-            fixed[worst] = True
-            free.remove(worst)
-            rate = dq[worst] = (limit - q[worst]) / dt
-            x, y, z = columns[worst]
-            rest_x -= x * rate
-            rest_y -= y * rate
-            rest_z -= z * rate
-            if free:
-                solved, lam2 = _dls(
-                    [columns[j] for j in free], (rest_x, rest_y, rest_z), self.damping
-                )
-                for j, value in zip(free, solved, strict=True):
-                    dq[j] = value
-        return dq, lam2, tuple(fixed)
-
-
-def _dls(
-    columns: list[list[float]], v: Sequence[float], damping: Damping
-) -> tuple[list[float], float]:
-    """DLS for the columns given: ``(dq, λ²)``; closed form for 3 or more columns."""
-    if len(columns) < 3:
-        # J Jᵀ is singular here whatever the pose; the SVD form is exact for any shape.
-        j = np.array(columns, dtype=np.float64).T
-        smallest = float(np.linalg.svd(j, compute_uv=False)[-1])
-        dq = damped_least_squares(j, np.array(v, dtype=np.float64), damping)
-        return dq.tolist(), damping.squared(smallest)
-
-    a00 = a01 = a02 = a11 = a12 = a22 = 0.0
-    for x, y, z in columns:
-        a00 += x * x
-        a01 += x * y
-        a02 += x * z
-        a11 += y * y
-        a12 += y * z
-        a22 += z * z
-    # (J Jᵀ + λ²I)⁻¹ v by the adjugate (symmetric, as the matrix is), first undamped
-    c00 = a11 * a22 - a12 * a12
-    c01 = a02 * a12 - a01 * a22
-    c02 = a01 * a12 - a02 * a11
-    det = a00 * c00 + a01 * c01 + a02 * c02
-    trace = a00 + a11 + a22
-    threshold = damping.threshold
-    # σ_min² = det / (σ_1² σ_2²) ≥ 4 det / trace²: when that bound clears ε², the step is
-    # undamped and the eigenvalue is not needed (most steps away from singularities)
-    if 4.0 * det > threshold * threshold * trace * trace:
-        lam2 = 0.0
-        c11 = a00 * a22 - a02 * a02
-        c12 = a01 * a02 - a00 * a12
-        c22 = a00 * a11 - a01 * a01
-    else:
-        lam2 = damping.squared(math.sqrt(_smallest_eigenvalue(a00, a01, a02, a11, a12, a22)))
-        m00, m11, m22 = a00 + lam2, a11 + lam2, a22 + lam2
-        c00 = m11 * m22 - a12 * a12
-        c01 = a02 * a12 - a01 * m22
-        c02 = a01 * a12 - a02 * m11
-        c11 = m00 * m22 - a02 * a02
-        c12 = a01 * a02 - m00 * a12
-        c22 = m00 * m11 - a01 * a01
-        det = m00 * c00 + a01 * c01 + a02 * c02
-    inv_det = 1.0 / det
-    v0, v1, v2 = v[0], v[1], v[2]
-    x0 = (c00 * v0 + c01 * v1 + c02 * v2) * inv_det
-    x1 = (c01 * v0 + c11 * v1 + c12 * v2) * inv_det
-    x2 = (c02 * v0 + c12 * v1 + c22 * v2) * inv_det
-    return [x * x0 + y * x1 + z * x2 for x, y, z in columns], lam2
-
-
-def _smallest_eigenvalue(
-    a00: float, a01: float, a02: float, a11: float, a12: float, a22: float
-) -> float:
-    """Smallest eigenvalue (≥ 0) of a symmetric positive semi-definite 3 × 3 matrix.
-
-    The trigonometric solution of the characteristic cubic (Smith 1961): accurate to about
-    1e-16 of the largest eigenvalue, which is all the damping law needs.
-    """
-    off = a01 * a01 + a02 * a02 + a12 * a12
-    mean = (a00 + a11 + a22) / 3.0
-    d0, d1, d2 = a00 - mean, a11 - mean, a22 - mean
-    p2 = (d0 * d0 + d1 * d1 + d2 * d2 + 2.0 * off) / 6.0
-    if p2 <= 0.0:
-        return max(mean, 0.0)
-    p = math.sqrt(p2)
-    # det((A - mean I) / p) / 2, clamped into acos's domain against rounding
-    half_det = (
-        d0 * (d1 * d2 - a12 * a12) - a01 * (a01 * d2 - a12 * a02) + a02 * (a01 * a12 - d1 * a02)
-    ) / (2.0 * p2 * p)
-    half_det = min(1.0, max(-1.0, half_det))
-    smallest = mean + 2.0 * p * math.cos(math.acos(half_det) / 3.0 + _TAU / 3.0)
-    return max(smallest, 0.0)
+        return resolved_rate(
+            jacobian, v, q, dt, self._limits, self._threshold, self._max_damping, out, self.fixed
+        )
 
 
 def _checked_array(value: npt.ArrayLike, shape: tuple[int, ...], name: str) -> FloatArray:

@@ -97,6 +97,9 @@ class TargetTracker:
         self.arm = ArmModel() if arm is None else arm
         self.nq = self.arm.nq
         self._q_shape = (self.nq,)
+        # a command's four arrays share one buffer: q, dq, then error and task velocity
+        self._error_at = 2 * self.nq
+        self._command_size = 2 * self.nq + 6
         self.kinematics = (
             PinocchioEndEffector(self.arm, frame) if kinematics is None else kinematics
         )
@@ -170,7 +173,7 @@ class TargetTracker:
             and q_estimate.shape == self._q_shape
         ):
             q_array = q_estimate
-            q = q_estimate.tolist()
+            q: list[float] = q_estimate.tolist()
         else:
             q = _floats(q_estimate, self.nq, "q_estimate")
             q_array = np.array(q)
@@ -182,14 +185,16 @@ class TargetTracker:
         if total - total != 0.0 and not all(map(math.isfinite, (*q, *target, *target_speed))):
             return self._refuse(q, dt)
 
-        position, columns = self.kinematics(q_array)
+        position, jacobian = self.kinematics(q_array)
         error = (target[0] - position[0], target[1] - position[1], target[2] - position[2])
         pid = self.pid
         v = pid.velocity(error, position, target_speed, dt + self._unmeasured_time)
         self._unmeasured_time = 0.0
-        dq, q_cmd, _, _, lam, saturated = self.rate.solve(columns, v, q, dt)
+        values = np.empty(self._command_size)
+        _, lam, saturated = self.rate.solve(jacobian, v, q_array, dt, values)
+        values[self._error_at :] = (*error, *v)
         pid.integrate(error, dt, saturated)
-        command = _command(q_cmd, dq, error, v, saturated, lam)
+        command = _command(values, self.nq, saturated, lam)
         self.last_command = command
         return command
 
@@ -245,22 +250,14 @@ def _floats(value: npt.ArrayLike, n: int, name: str) -> list[float]:
     return floats
 
 
-def _command(
-    q: list[float],
-    dq: list[float],
-    error: tuple[float, float, float],
-    task_velocity: tuple[float, float, float],
-    saturated: bool,
-    damping: float,
-) -> JointCommand:
-    """A JointCommand of four arrays that share one buffer, built without ``__init__``.
+def _command(values: FloatArray, n: int, saturated: bool, damping: float) -> JointCommand:
+    """A JointCommand whose four arrays are views of ``values`` (``q``, ``dq``, the error and the
+    task velocity, end to end), built without ``__init__``.
 
     The frozen dataclass's ``__init__`` sets each field through ``object.__setattr__`` (1.4 µs,
     a seventh of the step's budget) and four arrays cost four allocations; filling the instance's
     dictionary with views of one array gives the same object in half the time.
     """
-    n = len(q)
-    values = np.array([*q, *dq, *error, *task_velocity])
     command = object.__new__(JointCommand)
     command.__dict__.update(
         q=values[:n],

@@ -1,0 +1,308 @@
+r"""Compiled kernels of the resolved-rate step (:mod:`ivr_pin.control.resolved_rate`).
+
+The maths, and the order in which the limits apply, are in that module's docstring; this one
+only computes them, in machine code through numba (compiled once, cached on disk beside the
+module). A step is about a hundred floating-point operations on a ``(3, n)`` Jacobian: in numpy
+each would be a call of a microsecond, in Python floats the step took 9–25 µs; compiled it takes
+a fraction of one, and the call costs less than a microsecond.
+
+Layouts: ``limits`` is a ``(4, n)`` array whose rows are the lower and upper position limits
+(rad), the velocity limits (rad/s) and 1.0 for a continuous joint (0.0 for one with end stops).
+"""
+
+import math
+from collections.abc import Callable
+from typing import Any, TypeVar, cast
+
+import numba
+import numpy as np
+
+from ivr_pin.joint_vectors import FloatArray
+
+_TAU = 2.0 * math.pi
+# A step counts as saturated (for the PID's anti-windup) when it misses the task velocity by
+# more than this fraction of it: a few per cent of damping is normal near a singularity.
+SHORTFALL = 0.05
+SHORTFALL_FLOOR = 1e-6  # m/s: below this a task velocity is as good as met
+
+# Explicit signatures compile at import (from the on-disk cache after the first time), so no
+# step of a run pays for a compilation; 'A'-layout arrays accept any strides (a row slice of
+# Pinocchio's 6 × n Jacobian, a C-ordered array).
+# Inputs are typed read-only, which writable arrays convert to (the command a controller holds is
+# read-only, and it is the next step's q).
+_F8_2D_IN = numba.types.Array(numba.float64, 2, "A", readonly=True)
+_F8_1D_IN = numba.types.Array(numba.float64, 1, "A", readonly=True)
+_F8_1D = numba.float64[:]
+_B1_1D = numba.boolean[:]
+_V3 = numba.types.UniTuple(numba.float64, 3)  # type: ignore[no-untyped-call]
+
+_Function = TypeVar("_Function", bound=Callable[..., Any])
+
+
+def _compiled(signature: Any, function: _Function) -> _Function:
+    """``function`` compiled for ``signature``, typed as the Python function it computes."""
+    return cast(
+        _Function, numba.njit(signature, cache=True, nogil=True, error_model="numpy")(function)
+    )
+
+
+def _damping_squared_py(sigma_min: float, threshold: float, max_damping: float) -> float:
+    if sigma_min >= threshold:
+        return 0.0
+    ratio = sigma_min / threshold
+    return max_damping * max_damping * (1.0 - ratio * ratio)
+
+
+_damping_squared = _compiled(
+    numba.float64(numba.float64, numba.float64, numba.float64), _damping_squared_py
+)
+
+
+def _smallest_eigenvalue_py(
+    a00: float, a01: float, a02: float, a11: float, a12: float, a22: float
+) -> float:
+    """Smallest eigenvalue (≥ 0) of a symmetric positive semi-definite 3 × 3 matrix: the
+    trigonometric solution of the characteristic cubic (Smith 1961), accurate to about 1e-16 of
+    the largest eigenvalue, which is all the damping law needs."""
+    off = a01 * a01 + a02 * a02 + a12 * a12
+    mean = (a00 + a11 + a22) / 3.0
+    d0, d1, d2 = a00 - mean, a11 - mean, a22 - mean
+    p2 = (d0 * d0 + d1 * d1 + d2 * d2 + 2.0 * off) / 6.0
+    if p2 <= 0.0:
+        return max(mean, 0.0)
+    p = math.sqrt(p2)
+    # det((A - mean I) / p) / 2, clamped into acos's domain against rounding
+    half_det = (
+        d0 * (d1 * d2 - a12 * a12) - a01 * (a01 * d2 - a12 * a02) + a02 * (a01 * a12 - d1 * a02)
+    ) / (2.0 * p2 * p)
+    half_det = min(1.0, max(-1.0, half_det))
+    smallest = mean + 2.0 * p * math.cos(math.acos(half_det) / 3.0 + _TAU / 3.0)
+    return max(smallest, 0.0)
+
+
+smallest_eigenvalue = _compiled(numba.float64(*(numba.float64,) * 6), _smallest_eigenvalue_py)
+
+
+def _dls_free_py(
+    jacobian: FloatArray,
+    fixed: np.ndarray,
+    vx: float,
+    vy: float,
+    vz: float,
+    threshold: float,
+    max_damping: float,
+    dq: FloatArray,
+) -> float:
+    r"""DLS of ``v`` on the columns of the joints not ``fixed``: writes their ``dq``, returns
+    :math:`\lambda^2`. Three or more columns: :math:`J^\top(JJ^\top + \lambda^2 I)^{-1}v` by the
+    adjugate of the 3 × 3; one or two: :math:`(J^\top J + \lambda^2 I)^{-1}J^\top v`, the same
+    numbers (:math:`JJ^\top` is singular there whatever the pose)."""
+    n = jacobian.shape[1]
+    free = 0
+    for j in range(n):
+        if not fixed[j]:
+            free += 1
+    if free == 0:
+        return 0.0
+    if free >= 3:
+        a00 = a01 = a02 = a11 = a12 = a22 = 0.0
+        for j in range(n):
+            if not fixed[j]:
+                x, y, z = jacobian[0, j], jacobian[1, j], jacobian[2, j]
+                a00 += x * x
+                a01 += x * y
+                a02 += x * z
+                a11 += y * y
+                a12 += y * z
+                a22 += z * z
+        # (J Jᵀ + λ²I)⁻¹ v by the adjugate (symmetric, as the matrix is), first undamped
+        c00 = a11 * a22 - a12 * a12
+        c01 = a02 * a12 - a01 * a22
+        c02 = a01 * a12 - a02 * a11
+        det = a00 * c00 + a01 * c01 + a02 * c02
+        trace = a00 + a11 + a22
+        # σ_min² = det / (σ_1² σ_2²) ≥ 4 det / trace²: when that bound clears ε², the step is
+        # undamped and the eigenvalue is not needed (most steps away from singularities)
+        if 4.0 * det > threshold * threshold * trace * trace:
+            lam2 = 0.0
+            c11 = a00 * a22 - a02 * a02
+            c12 = a01 * a02 - a00 * a12
+            c22 = a00 * a11 - a01 * a01
+        else:
+            sigma = math.sqrt(smallest_eigenvalue(a00, a01, a02, a11, a12, a22))
+            lam2 = _damping_squared(sigma, threshold, max_damping)
+            m00, m11, m22 = a00 + lam2, a11 + lam2, a22 + lam2
+            c00 = m11 * m22 - a12 * a12
+            c01 = a02 * a12 - a01 * m22
+            c02 = a01 * a12 - a02 * m11
+            c11 = m00 * m22 - a02 * a02
+            c12 = a01 * a02 - m00 * a12
+            c22 = m00 * m11 - a01 * a01
+            det = m00 * c00 + a01 * c01 + a02 * c02
+        inv_det = 1.0 / det
+        x0 = (c00 * vx + c01 * vy + c02 * vz) * inv_det
+        x1 = (c01 * vx + c11 * vy + c12 * vz) * inv_det
+        x2 = (c02 * vx + c12 * vy + c22 * vz) * inv_det
+        for j in range(n):
+            if not fixed[j]:
+                dq[j] = jacobian[0, j] * x0 + jacobian[1, j] * x1 + jacobian[2, j] * x2
+        return lam2
+    # one or two free columns a, b: the k × k normal equations
+    a = -1
+    b = -1
+    for j in range(n):
+        if not fixed[j]:
+            if a < 0:
+                a = j
+            else:
+                b = j
+    ax, ay, az = jacobian[0, a], jacobian[1, a], jacobian[2, a]
+    gaa = ax * ax + ay * ay + az * az
+    ra = ax * vx + ay * vy + az * vz
+    if b < 0:
+        lam2 = _damping_squared(math.sqrt(gaa), threshold, max_damping)
+        dq[a] = ra / (gaa + lam2)  # gaa + λ² > 0: a zero column is damped by λ_max
+        return lam2
+    bx, by, bz = jacobian[0, b], jacobian[1, b], jacobian[2, b]
+    gbb = bx * bx + by * by + bz * bz
+    gab = ax * bx + ay * by + az * bz
+    rb = bx * vx + by * vy + bz * vz
+    half_trace = 0.5 * (gaa + gbb)
+    gap = 0.5 * (gaa - gbb)
+    smallest = max(half_trace - math.sqrt(gap * gap + gab * gab), 0.0)
+    lam2 = _damping_squared(math.sqrt(smallest), threshold, max_damping)
+    maa, mbb = gaa + lam2, gbb + lam2
+    inv_det = 1.0 / (maa * mbb - gab * gab)
+    dq[a] = (mbb * ra - gab * rb) * inv_det
+    dq[b] = (maa * rb - gab * ra) * inv_det
+    return lam2
+
+
+_dls_free = _compiled(
+    numba.float64(
+        _F8_2D_IN, _B1_1D, numba.float64, numba.float64, numba.float64, numba.float64,
+        numba.float64, _F8_1D,
+    ),
+    _dls_free_py,
+)  # fmt: skip
+
+
+def _resolved_rate_py(
+    jacobian: FloatArray,
+    v: tuple[float, float, float],
+    q: FloatArray,
+    dt: float,
+    limits: FloatArray,
+    threshold: float,
+    max_damping: float,
+    out: FloatArray,
+    fixed: np.ndarray,
+) -> tuple[float, float, bool]:
+    """The whole step; see :func:`resolved_rate`."""
+    n = q.shape[0]
+    vx, vy, vz = v
+    dq = out[n : 2 * n]
+    for j in range(n):
+        fixed[j] = False
+    lam2 = _dls_free(jacobian, fixed, vx, vy, vz, threshold, max_damping, dq)
+
+    # 1. position limits: fix the worst overshoot on its limit, re-solve the rest, repeat
+    clip = False
+    any_fixed = False
+    rest_x, rest_y, rest_z = vx, vy, vz
+    for _ in range(n):
+        worst = -1
+        overshoot = 0.0
+        limit = 0.0
+        for j in range(n):
+            if fixed[j] or limits[3, j] != 0.0:
+                continue
+            reached = q[j] + dq[j] * dt
+            if reached - limits[1, j] > overshoot:
+                worst, overshoot, limit = j, reached - limits[1, j], limits[1, j]
+            elif limits[0, j] - reached > overshoot:
+                worst, overshoot, limit = j, limits[0, j] - reached, limits[0, j]
+        if worst < 0:
+            break
+        clip = True
+        any_fixed = True
+        fixed[worst] = True
+        rate = (limit - q[worst]) / dt
+        dq[worst] = rate
+        rest_x -= jacobian[0, worst] * rate
+        rest_y -= jacobian[1, worst] * rate
+        rest_z -= jacobian[2, worst] * rate
+        if not fixed.all():
+            lam2 = _dls_free(jacobian, fixed, rest_x, rest_y, rest_z, threshold, max_damping, dq)
+
+    # 2. velocity limits: one factor for every joint keeps the direction
+    peak = 0.0
+    for j in range(n):
+        peak = max(peak, abs(dq[j]) / limits[2, j])
+    scale = 1.0
+    if peak > 1.0:
+        scale = 1.0 / peak
+        for j in range(n):
+            # the clamp only removes the rounding of the fastest joint's scaled speed
+            speed = limits[2, j]
+            dq[j] = min(speed, max(-speed, dq[j] * scale))
+        clip = True
+
+    for j in range(n):
+        lo, hi = limits[0, j], limits[1, j]
+        command = q[j] + dq[j] * dt
+        if limits[3, j] != 0.0:
+            if not lo <= command < hi:
+                # math.remainder (which numba lacks): the nearest turn, ties to even
+                offset = command - 0.5 * (lo + hi)
+                command += -_TAU * np.rint(offset / _TAU)
+        elif clip:
+            # rounding at a limit, or an estimate beyond its limit brought back onto it
+            # (the position bound wins over the velocity bound)
+            if command > hi:
+                command = hi
+                dq[j] = (hi - q[j]) / dt
+            elif command < lo:
+                command = lo
+                dq[j] = (lo - q[j]) / dt
+        out[j] = command
+
+    saturated = False
+    if lam2 > 0.0 or scale < 1.0 or any_fixed:
+        # only a damped, scaled or limited step can miss the task velocity
+        mx, my, mz = -vx, -vy, -vz
+        for j in range(n):
+            mx += jacobian[0, j] * dq[j]
+            my += jacobian[1, j] * dq[j]
+            mz += jacobian[2, j] * dq[j]
+        miss = math.sqrt(mx * mx + my * my + mz * mz)
+        wanted = math.sqrt(vx * vx + vy * vy + vz * vz)
+        saturated = miss > SHORTFALL * wanted + SHORTFALL_FLOOR
+    return scale, math.sqrt(lam2), saturated
+
+
+_RESULT = numba.types.Tuple((numba.float64, numba.float64, numba.boolean))  # type: ignore[no-untyped-call]
+resolved_rate = _compiled(
+    _RESULT(
+        _F8_2D_IN, _V3, _F8_1D_IN, numba.float64, _F8_2D_IN, numba.float64, numba.float64,
+        _F8_1D, _B1_1D,
+    ),
+    _resolved_rate_py,
+)  # fmt: skip
+"""``resolved_rate(jacobian, v, q, dt, limits, threshold, max_damping, out, fixed)``:
+one resolved-rate step, unchecked (the inputs must be finite, of the shapes below).
+
+Args:
+    jacobian: ``(3, n)`` position Jacobian at ``q``, m/rad (any strides).
+    v: the task velocity, 3 floats, m/s.
+    q: ``(n,)`` joints now, rad.
+    dt: the step, s (> 0).
+    limits: ``(4, n)``, as in this module's docstring.
+    threshold, max_damping: the damping law's ε and λ_max, m/rad.
+    out: at least ``2n`` floats; receives the command ``q + q̇ Δt`` in ``out[:n]`` (rad) and
+        ``q̇`` in ``out[n:2n]`` (rad/s).
+    fixed: ``(n,)`` booleans; receives which joints were stopped at a position limit.
+
+Returns:
+    ``(scale, damping λ, saturated)`` as in :class:`~ivr_pin.control.resolved_rate.RateStep`.
+"""
