@@ -54,3 +54,73 @@ def plot_series_against_truth(
     path.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(path, dpi=100)
     return path
+
+
+def plot_tracking(
+    path: Path,
+    times: npt.ArrayLike,
+    target: npt.ArrayLike,
+    end_effector: npt.ArrayLike,
+    reach_gap: npt.ArrayLike,
+    settle_s: float,
+    title: str,
+) -> Path:
+    """The end effector's x, y and z against the target's over time, and the distance between
+    them against the part of it that no controller could remove.
+
+    The time where the target is out of the arm's reach is shaded in every panel; the first
+    ``settle_s`` seconds, which the metrics leave out, are hatched.
+
+    Args:
+        path: the PNG to write.
+        times: (N,) s.
+        target: (N, 3) the target's true position, m.
+        end_effector: (N, 3) the end effector's true position, m.
+        reach_gap: (N,) the target's distance from the arm's reachable workspace, m (0 within).
+        settle_s: the settling time the metrics leave out, s.
+        title: the figure's title.
+    """
+    t = np.asarray(times, dtype=np.float64)
+    goal = np.asarray(target, dtype=np.float64)
+    hand = np.asarray(end_effector, dtype=np.float64)
+    gap = np.asarray(reach_gap, dtype=np.float64)
+    error = np.linalg.norm(hand - goal, axis=1)
+    out_of_reach = gap > 1e-3
+    figure = Figure(figsize=(10, 9))
+    axes = figure.subplots(4, 1, sharex=True, height_ratios=(1, 1, 1, 1.2))
+    for column, axis in enumerate(axes[:3]):
+        axis.plot(t, goal[:, column], color="black", linewidth=2.0, label="sphere")
+        axis.plot(t, hand[:, column], linewidth=1.2, label="end effector")
+        axis.set_ylabel(f"{'xyz'[column]} (m)")
+    errors = axes[3]
+    errors.fill_between(t, 0.0, gap, color="0.8", label="out of reach: no controller can do better")
+    errors.plot(t, error, color="C3", linewidth=1.2, label="|sphere − end effector|")
+    errors.set_ylabel("error (m)")
+    errors.set_ylim(bottom=0.0)
+    errors.set_xlabel("t (s)")
+    for axis in axes:
+        axis.grid(alpha=0.3)
+        axis.axvspan(
+            t[0],
+            t[0] + settle_s,
+            facecolor="none",
+            edgecolor="0.7",
+            hatch="//",
+            lw=0,
+            label="settling: not scored" if axis is errors else None,
+        )
+        for start, stop in _intervals(t, out_of_reach):
+            axis.axvspan(start, stop, color="0.5", alpha=0.12, lw=0)
+    axes[0].legend(loc="upper right", ncols=2)
+    errors.legend(loc="upper right")
+    figure.suptitle(title)
+    figure.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=100)
+    return path
+
+
+def _intervals(t: FloatArray, flags: npt.NDArray[np.bool_]) -> list[tuple[float, float]]:
+    """The (start, stop) times of each run of True in ``flags``."""
+    edges = np.flatnonzero(np.diff(np.concatenate(([False], flags, [False])).astype(np.int8)))
+    return [(float(t[a]), float(t[b - 1])) for a, b in zip(edges[::2], edges[1::2], strict=True)]

@@ -34,7 +34,7 @@ import numpy as np
 from ivr_pin.control import PIDGains, TargetTracker
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.overlay import draw_detections
-from ivr_pin.plots import plot_series_against_truth
+from ivr_pin.plots import plot_tracking
 from ivr_pin.sim import World
 from ivr_pin.trajectories import Scenario
 from ivr_pin.video import VideoWriter, label, side_by_side
@@ -260,15 +260,16 @@ def write_tracking_outputs(log: TrackingLog, out: Path) -> dict[str, object]:
         writer = csv.writer(file)
         writer.writerow(list(columns))
         writer.writerows(np.hstack(list(columns.values())).tolist())
-    plot_series_against_truth(
+    plot_tracking(
         out / "tracking.png",
         log.t,
         log.sphere_true,
-        {"end effector": log.end_effector},
-        ("x", "y", "z"),
-        "m",
-        "The end effector (true) against the orange sphere (true), base frame",
-        truth_label="sphere",
+        log.end_effector,
+        log.reach_gap,
+        SETTLE_S,
+        "The end effector against the orange sphere (both true, base frame): "
+        f"RMS {metrics['tracking_rms_m']:.3f} m after {SETTLE_S:g} s, "
+        f"out of reach alone {metrics['reach_floor_rms_m']:.3f} m",
     )
     return metrics
 
