@@ -8,7 +8,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from ivr_pin.errors import UnknownFrameError
+from ivr_pin.errors import InputError, UnknownFrameError, UrdfError
 from ivr_pin.joint_vectors import FloatArray, as_joint_vector
 from ivr_pin.resources import arm_urdf_path
 from ivr_pin.urdf import load_pinocchio_model
@@ -31,6 +31,8 @@ class ArmModel:
     non-finite entry raises :class:`~ivr_pin.errors.InputError` (a ``ValueError``); an unknown
     frame raises :class:`~ivr_pin.errors.UnknownFrameError` listing the valid names.
 
+    :meth:`from_pinocchio` wraps a Pinocchio model built elsewhere (any fixed-base robot).
+
     One ``ArmModel`` owns one ``pinocchio.Data`` workspace: it is cheap to create one per thread,
     and not safe to share one between threads.
 
@@ -45,8 +47,57 @@ class ArmModel:
         urdf: str | os.PathLike[str] | None = None,
         marker_frames: Sequence[str] | None = None,
     ) -> None:
-        self.urdf_path: Path = arm_urdf_path() if urdf is None else Path(urdf)
-        self.model: pin.Model = load_pinocchio_model(self.urdf_path)
+        path = arm_urdf_path() if urdf is None else Path(urdf)
+        self._setup(load_pinocchio_model(path), marker_frames, path, path.name)
+
+    @classmethod
+    def from_pinocchio(
+        cls, model: pin.Model, marker_frames: Sequence[str] | None = None
+    ) -> "ArmModel":
+        """Wrap a Pinocchio model built elsewhere (a reduced model, example-robot-data's Panda).
+
+        The model is used as given (not copied); the wrapper makes its own ``Data``. Every
+        method works as for a URDF's model, with positions in the model's root frame. Such an
+        arm has no URDF file: :attr:`urdf_path` raises :class:`~ivr_pin.errors.UrdfError`
+        (the simulated world is built from a file).
+
+        Args:
+            model: a fixed-base ``pinocchio.Model`` whose joints have one degree of freedom
+                each (``nq == nv`` joint by joint), e.g. after
+                ``pinocchio.buildReducedModel`` has locked a gripper's fingers.
+            marker_frames: as for the constructor.
+
+        Raises:
+            InputError: ``model`` is not a ``pinocchio.Model``, has no joints, or has a joint
+                with more or fewer than one degree of freedom.
+        """
+        if not isinstance(model, pin.Model):
+            raise InputError(f"model must be a pinocchio.Model; got {type(model).__name__}")
+        if model.nq == 0:
+            raise InputError(f"model {model.name!r} has no movable joints")
+        multi = [
+            f"{name} (nq={joint.nq}, nv={joint.nv})"
+            for name, joint in zip(model.names[1:], model.joints[1:], strict=True)
+            if joint.nq != 1 or joint.nv != 1
+        ]
+        if multi:
+            raise InputError(
+                f"model {model.name!r}: every joint must have one degree of freedom; got {multi}"
+            )
+        arm = cls.__new__(cls)
+        arm._setup(model, marker_frames, None, f"pinocchio model {model.name!r}")
+        return arm
+
+    def _setup(
+        self,
+        model: pin.Model,
+        marker_frames: Sequence[str] | None,
+        urdf_path: Path | None,
+        source: str,
+    ) -> None:
+        self._urdf_path = urdf_path
+        self._source = source
+        self.model: pin.Model = model
         self.data: pin.Data = self.model.createData()
         self.nq: int = int(self.model.nq)
         self.joint_names: tuple[str, ...] = tuple(self.model.names[1:])
@@ -68,11 +119,25 @@ class ArmModel:
         self.marker_frames: tuple[str, ...] = tuple(marker_frames)
         self._marker_ids = tuple(self.frame_id(name) for name in self.marker_frames)
 
+    @property
+    def urdf_path(self) -> Path:
+        """The URDF file the model was read from.
+
+        Raises:
+            UrdfError: the model was wrapped by :meth:`from_pinocchio` and has no file.
+        """
+        if self._urdf_path is None:
+            raise UrdfError(f"{self._source} was not read from a URDF file")
+        return self._urdf_path
+
     def __repr__(self) -> str:
         return (
-            f"ArmModel({str(self.urdf_path)!r}: {self.nq} joints {list(self.joint_names)}, "
+            f"ArmModel({self._describe()}: {self.nq} joints {list(self.joint_names)}, "
             f"markers {list(self.marker_frames)})"
         )
+
+    def _describe(self) -> str:
+        return self._source if self._urdf_path is None else repr(str(self._urdf_path))
 
     def frame_id(self, frame: str) -> int:
         """Pinocchio's index of the frame named ``frame``.
@@ -86,7 +151,7 @@ class ArmModel:
         except (KeyError, TypeError):
             raise UnknownFrameError(
                 f"unknown frame {frame!r}; the markers are {list(self.marker_frames)} and "
-                f"every frame of {self.urdf_path.name} is one of {list(self.frame_names)}"
+                f"every frame of {self._source} is one of {list(self.frame_names)}"
             ) from None
 
     def frame_position(self, q: npt.ArrayLike, frame: str) -> FloatArray:

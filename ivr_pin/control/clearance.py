@@ -1,0 +1,177 @@
+r"""Clearance from an obstacle point: the secondary task of null-space control.
+
+The arm has one joint more than tracking a point needs; the spare motion keeps a frame (the green
+joint sphere, joint 4, by default) away from an obstacle point :math:`p_o` (the box's centre),
+both in the base frame (m). With :math:`p(q)` the frame's position and
+:math:`J(q) = \partial p/\partial q` its ``(3, n)`` linear Jacobian (m/rad, Pinocchio's
+``LOCAL_WORLD_ALIGNED``):
+
+.. math::  d(q) = \lVert p(q) - p_o\rVert \quad (\mathrm m), \qquad
+           \nabla d(q) = J(q)^\top \frac{p(q) - p_o}{d(q)} \quad (\mathrm{m/rad}),
+
+analytic (no finite differences): :math:`\partial d/\partial q_j` is the component along the unit
+vector from the obstacle of how fast joint *j* moves the frame.
+
+The secondary joint velocity climbs that gradient while the frame is closer than the activation
+distance :math:`d_a`:
+
+.. math::  \dot q_0 = k\,w(d/d_a)\,\nabla d, \qquad
+           w(s) = \begin{cases} 1 - 3s^2 + 2s^3 & 0 \le s < 1 \\ 0 & s \ge 1 \end{cases}
+
+with gain :math:`k` (rad²/(m·s): 1/s for a gradient in m/rad, so that :math:`\dot q_0` is in
+rad/s). The activation :math:`w` is the complement of the cubic smoothstep: 1 at the obstacle,
+falling monotonically to 0 at :math:`d_a`, with :math:`w(1) = w'(1) = 0`. So :math:`\dot q_0`
+*and its derivative* are continuous where the task switches on: the command does not chatter
+as the frame crosses :math:`d_a` (a hard switch, or a :math:`1 - s` ramp, would jump in value
+or in slope there), and beyond :math:`d_a` the secondary is exactly zero. Near the obstacle
+:math:`\dot q_0 \to k\,\nabla d` (the flat start, :math:`w'(0) = 0`, keeps the push bounded).
+
+**At d = 0** (the frame at the obstacle point, to within 1e-12 m) the direction away is
+undefined. The gradient is then taken as zero, which is a subgradient of the distance (a norm)
+at its kink, so :math:`\dot q_0 = 0`: the secondary waits for the primary or the next step to
+move the frame off the point rather than pick an arbitrary direction.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from ivr_pin.control.inputs import finite_array
+from ivr_pin.errors import InputError
+from ivr_pin.joint_vectors import FloatArray, as_joint_vector
+from ivr_pin.model import ArmModel
+
+_LOCAL_WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+AT_OBSTACLE = 1e-12
+"""m: closer than this to the obstacle point, the gradient is taken as zero."""
+
+
+@dataclass(frozen=True)
+class ClearanceParameters:
+    """The secondary task's gain and reach.
+
+    Attributes:
+        gain: :math:`k`, rad²/(m·s) (1/s per m/rad of gradient), > 0: the joint velocity per
+            unit of gradient next to the obstacle.
+        activation_distance: :math:`d_a`, m, > 0: beyond this the secondary velocity is zero.
+    """
+
+    gain: float = 1.0
+    activation_distance: float = 2.0
+
+    def __post_init__(self) -> None:
+        for name, unit in (("gain", "rad²/(m·s)"), ("activation_distance", "m")):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not (
+                isinstance(value, int | float) and math.isfinite(value) and value > 0
+            ):
+                raise InputError(
+                    f"ClearanceParameters.{name} must be a finite number > 0 ({unit}); "
+                    f"got {value!r}"
+                )
+
+
+def activation(distance: float, activation_distance: float) -> float:
+    r""":math:`w(d/d_a)`: 1 at the obstacle, 0 from :math:`d_a` on, :math:`C^1` everywhere."""
+    s = distance / activation_distance
+    if s >= 1.0:
+        return 0.0
+    s = max(s, 0.0)
+    return 1.0 - s * s * (3.0 - 2.0 * s)
+
+
+@dataclass(frozen=True, eq=False)
+class ClearanceTerm:
+    r"""The clearance task at one configuration.
+
+    Attributes:
+        distance: :math:`d`, m.
+        gradient: :math:`\nabla d`, ``(n,)`` m/rad (zero at :math:`d = 0`).
+        activation: :math:`w(d/d_a) \in [0, 1]`.
+        velocity: :math:`\dot q_0 = k\,w\,\nabla d`, ``(n,)`` rad/s.
+        position: the frame's position :math:`p(q)`, ``(3,)`` m, base frame.
+    """
+
+    distance: float
+    gradient: FloatArray
+    activation: float
+    velocity: FloatArray
+    position: FloatArray
+
+
+class Clearance:
+    """Distance of a frame from an obstacle point, its gradient and the secondary velocity.
+
+    The maths are in this module's docstring.
+
+    Args:
+        arm: the robot model (any :class:`ArmModel`, e.g. one from
+            :meth:`ArmModel.from_pinocchio`); its ``Data`` workspace is used.
+        parameters: gain and activation distance; ``None`` takes the defaults.
+        frame: the frame kept clear of the obstacle.
+
+    Raises:
+        UnknownFrameError: ``arm`` has no frame ``frame``.
+    """
+
+    def __init__(
+        self,
+        arm: ArmModel,
+        parameters: ClearanceParameters | None = None,
+        *,
+        frame: str = "green",
+    ) -> None:
+        self.arm = arm
+        self.parameters = ClearanceParameters() if parameters is None else parameters
+        self.frame = frame
+        self.frame_id = arm.frame_id(frame)  # raises UnknownFrameError for a wrong name
+        self.nq = arm.nq
+
+    def evaluate(self, q: npt.ArrayLike, obstacle: npt.ArrayLike) -> ClearanceTerm:
+        """The task at ``q`` (``(n,)`` rad) for the ``obstacle`` point (``(3,)`` m, base frame).
+
+        Raises:
+            InputError: a wrong shape, a NaN or an infinity.
+        """
+        qs = as_joint_vector(q, self.nq)
+        jacobian = pin.computeFrameJacobian(
+            self.arm.model, self.arm.data, qs, self.frame_id, _LOCAL_WORLD_ALIGNED
+        )[:3]
+        # computeFrameJacobian has placed the frame: its translation is p(q)
+        position = self.arm.data.oMf[self.frame_id].translation.copy()
+        return self.from_kinematics(position, jacobian, obstacle)
+
+    def from_kinematics(
+        self, position: npt.ArrayLike, jacobian: npt.ArrayLike, obstacle: npt.ArrayLike
+    ) -> ClearanceTerm:
+        """The task from the frame's ``position`` (``(3,)`` m) and ``jacobian`` (``(3, n)``
+        m/rad), for a controller that has already run the kinematics.
+
+        Raises:
+            InputError: a wrong shape, a NaN or an infinity.
+        """
+        p = finite_array(position, (3,), "position")
+        j = finite_array(jacobian, (3, self.nq), "jacobian")
+        p_o = finite_array(obstacle, (3,), "obstacle")
+        offset = p - p_o
+        distance = math.sqrt(float(offset @ offset))
+        parameters = self.parameters
+        # at the obstacle point, zero is a subgradient of the distance (see the module docstring)
+        gradient = np.zeros(self.nq) if distance < AT_OBSTACLE else j.T @ (offset / distance)
+        weight = activation(distance, parameters.activation_distance)
+        return ClearanceTerm(
+            distance=distance,
+            gradient=gradient,
+            activation=weight,
+            velocity=(parameters.gain * weight) * gradient,
+            position=p,
+        )
+
+    def distance(self, q: npt.ArrayLike, obstacle: npt.ArrayLike) -> float:
+        """:math:`d(q)`, m: the frame's distance from the ``obstacle`` point."""
+        position = self.arm.frame_position(q, self.frame)
+        p_o = finite_array(obstacle, (3,), "obstacle")
+        return float(np.linalg.norm(position - p_o))
