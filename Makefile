@@ -8,7 +8,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: demo test lint typecheck unit bench install system lock clean
+.PHONY: demo test lint typecheck unit bench pictures install system lock clean
 
 demo: install
 	$(BIN)/ivr-pin fk-table
@@ -30,6 +30,14 @@ bench: install
 	$(BIN)/python benchmarks/control.py
 	$(BIN)/python benchmarks/world.py
 	$(BIN)/python benchmarks/vision.py
+
+# The README's pictures, from the command line's own runs (about 3 minutes).
+pictures: install
+	$(BIN)/ivr-pin track --duration 30 --out out/pictures/track-default
+	$(BIN)/ivr-pin track --duration 30 --gains report --out out/pictures/track-report
+	mkdir -p docs
+	cp out/pictures/track-default/tracking.png docs/tracking-default.png
+	cp out/pictures/track-report/tracking.png docs/tracking-report.png
 
 install: $(STAMP)
 

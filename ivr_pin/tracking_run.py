@@ -267,9 +267,9 @@ def write_tracking_outputs(log: TrackingLog, out: Path) -> dict[str, object]:
         log.end_effector,
         log.reach_gap,
         SETTLE_S,
-        "The end effector against the orange sphere (both true, base frame): "
-        f"RMS {metrics['tracking_rms_m']:.3f} m after {SETTLE_S:g} s, "
-        f"out of reach alone {metrics['reach_floor_rms_m']:.3f} m",
+        "The end effector against the orange sphere (both true, base frame)\n"
+        f"RMS error after {SETTLE_S:g} s: {metrics['tracking_rms_m']:.3f} m; "
+        f"out of reach alone: {metrics['reach_floor_rms_m']:.3f} m",
     )
     return metrics
 
