@@ -44,6 +44,19 @@ problem per stage, set up once with its sparsity pattern fixed and updated in pl
 tick, for comparison (tolerances tightened where the solver has them; ``solver_options`` adds or
 overrides settings).
 
+**Polishing.** OSQP's tolerances bound the residuals, not the error of the solution: where the
+cost is ill-conditioned (the tiny :math:`\rho` in the null space of :math:`J`, or
+:math:`w_2/w_1 = 10^{-6}`) the answer can be off by :math:`10^{-4}` with every residual below
+1e-10, and a cold start far from the last tick may not converge at all. So each persistent
+stage's answer is *polished*: from it (stage 2: from :math:`\dot q_1^*`, which is feasible) a
+primal active-set method (:func:`~ivr_pin.control.nullspace_kernels.polish`) solves the QP
+exactly, the free joints in closed form from an SVD, and stops when the KKT conditions hold.
+The polished point is then the optimum itself, and is used even if OSQP had not converged
+(status ``"..., polished"``). When the check fails (a degenerate stage 2, with fewer free joints
+than task rows, whose multipliers are not unique; or too many rounds), OSQP's own answer is used
+if it is ``solved``. ``polish_solution=False`` turns this off. Keep :math:`\rho \ll w_2`: the
+weighted QP's secondary target is :math:`w_2/(w_2 + \rho)\,\dot q_0`.
+
 **Failures.** A solve that does not report success (OSQP's ``solved``; ``qpsolvers`` returning no
 solution or raising), or whose output is not finite, never raises: the step returns the *safe
 command*, :meth:`ResolvedRate.step <ivr_pin.control.resolved_rate.ResolvedRate.step>`'s damped
@@ -66,8 +79,9 @@ import qpsolvers
 import scipy.sparse as sp  # type: ignore[import-untyped]
 
 from ivr_pin.control.inputs import float_array, require_finite, time_step
-from ivr_pin.control.nullspace_kernels import finish, hierarchy_qp, primary_qp
-from ivr_pin.control.osqp_problem import OSQPSettings, PersistentOSQP, dense_csc
+from ivr_pin.control.nullspace import DEFAULT_RANK_TOLERANCE
+from ivr_pin.control.nullspace_kernels import finish, hierarchy_qp, polish, primary_qp
+from ivr_pin.control.osqp_problem import OSQPResult, OSQPSettings, PersistentOSQP, dense_csc
 from ivr_pin.control.resolved_rate import Damping, JointLimits, ResolvedRate
 from ivr_pin.control.step_bounds import limits_array
 from ivr_pin.errors import InputError
@@ -161,6 +175,7 @@ class _BoundedQP:
         osqp_settings: OSQPSettings | None,
         solver_options: Mapping[str, Any] | None,
         bound_tolerance: float,
+        polish_solution: bool,
     ) -> None:
         names = available_solvers()
         if solver not in names:
@@ -195,6 +210,27 @@ class _BoundedQP:
         order = np.lexsort((rows, cols))
         self._upper_rows, self._upper_cols = rows[order], cols[order]
         self._persistent = solver == PERSISTENT_OSQP
+        self.polish = bool(polish_solution)
+        self._zeros = np.zeros(n)
+
+    def _polished(
+        self,
+        result: OSQPResult,
+        j: FloatArray,
+        v: FloatArray,
+        mu: float,
+        c: FloatArray,
+        lower: FloatArray,
+        upper: FloatArray,
+        start: FloatArray,
+    ) -> tuple[FloatArray | None, str]:
+        """OSQP's answer, polished to the exact optimum by the active-set method from ``start``
+        (see the module docstring)."""
+        if self.polish:
+            exact = np.empty(self.nq)
+            if polish(j, v, mu, c, lower, upper, start, DEFAULT_RANK_TOLERANCE, exact):
+                return exact, result.status if result.solved else f"{result.status}, polished"
+        return (result.x if result.solved else None), result.status
 
     def _inputs(
         self,
@@ -259,12 +295,11 @@ class _BoundedQP:
         try:
             with warnings.catch_warnings():
                 # qpsolvers' OSQP backend calls OSQP.solve() without raise_error, which osqp 1.1
-                # answers with a PendingDeprecationWarning on every solve
-                warnings.filterwarnings(
-                    "ignore",
-                    message="The default value of raise_error",
-                    category=PendingDeprecationWarning,
-                )
+                # answers with a PendingDeprecationWarning every time; and a solver that fails
+                # warns as well as returning no solution: the failure is counted and reported in
+                # the step's status instead
+                warnings.simplefilter("ignore", PendingDeprecationWarning)
+                warnings.simplefilter("ignore", UserWarning)
                 x = qpsolvers.solve_qp(
                     p_in, q, None, None, a_in, b, lower, upper, solver=self.solver,
                     **self.solver_options,
@@ -349,6 +384,7 @@ class WeightedQP(_BoundedQP):
         osqp_settings: the persistent OSQP problem's settings.
         solver_options: extra keyword arguments for ``qpsolvers.solve_qp``.
         bound_tolerance: rad/s, see the module docstring.
+        polish_solution: polish the persistent OSQP problems' answers (module docstring).
 
     Raises:
         InputError: an unknown solver name (the message lists the available ones).
@@ -364,9 +400,17 @@ class WeightedQP(_BoundedQP):
         osqp_settings: OSQPSettings | None = None,
         solver_options: Mapping[str, Any] | None = None,
         bound_tolerance: float = BOUND_TOLERANCE,
+        polish_solution: bool = True,
     ) -> None:
         super().__init__(
-            limits, damping, weights, solver, osqp_settings, solver_options, bound_tolerance
+            limits,
+            damping,
+            weights,
+            solver,
+            osqp_settings,
+            solver_options,
+            bound_tolerance,
+            polish_solution,
         )
         n = self.nq
         self._problem: PersistentOSQP | None = None
@@ -410,10 +454,11 @@ class WeightedQP(_BoundedQP):
         scalars = (float(data[-2]), float(data[-1]))
         if self._problem is not None:
             result = self._problem.solve(qv, lower, upper, Px=px)
-            x = result.x if result.solved else None
-            return self._result(
-                x, result.status, lower, upper, j, v, qs, dt, scalars, result.iterations
-            )
+            # the cost divided by w₁ is ‖Jq̇ − v‖² + μ‖q̇ − c‖² (see the module docstring)
+            mu = scalars[1] + (weights.secondary + weights.regularisation) / weights.primary
+            c = (weights.secondary / weights.primary / mu) * dq0
+            x, status = self._polished(result, j, v, mu, c, lower, upper, result.x)
+            return self._result(x, status, lower, upper, j, v, qs, dt, scalars, result.iterations)
         x, status = self._solve_by_name(self._dense_p(px), qv, lower, upper)
         return self._result(x, status, lower, upper, j, v, qs, dt, scalars, 0)
 
@@ -435,9 +480,17 @@ class StrictQP(_BoundedQP):
         osqp_settings: OSQPSettings | None = None,
         solver_options: Mapping[str, Any] | None = None,
         bound_tolerance: float = BOUND_TOLERANCE,
+        polish_solution: bool = True,
     ) -> None:
         super().__init__(
-            limits, damping, weights, solver, osqp_settings, solver_options, bound_tolerance
+            limits,
+            damping,
+            weights,
+            solver,
+            osqp_settings,
+            solver_options,
+            bound_tolerance,
+            polish_solution,
         )
         n = self.nq
         self._stage2_size = n * 4 + 2 * (n + 3) + n
@@ -483,9 +536,11 @@ class StrictQP(_BoundedQP):
         if stage1 is not None and stage2 is not None:
             first = stage1.solve(qv, lower, upper, Px=px)
             iterations = first.iterations
-            if not first.solved:
-                return self._safe(j, v, qs, dt, f"stage 1: {first.status}", scalars, iterations)
-            x1 = first.x
+            mu = scalars[1] + self.weights.regularisation
+            polished, status = self._polished(first, j, v, mu, self._zeros, lower, upper, first.x)
+            if polished is None:
+                return self._safe(j, v, qs, dt, f"stage 1: {status}", scalars, iterations)
+            x1 = polished
         else:
             p = self._dense_p(px)
             found, status = self._solve_by_name(p, qv, lower, upper)
@@ -505,7 +560,7 @@ class StrictQP(_BoundedQP):
         if stage2 is not None:
             second = stage2.solve(q2, l2, u2, Ax=ax)
             iterations += second.iterations
-            x = second.x if second.solved else None
+            x, status = self._polished(second, j, l2[n:], 0.0, dq0, lower, upper, x1)
             return self._result(x, second.status, lower, upper, j, v, qs, dt, scalars, iterations)
         b = l2[n:]
         found, status = self._solve_by_name(np.eye(n), q2, lower, upper, a=j, b=b)

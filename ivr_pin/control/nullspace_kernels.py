@@ -29,6 +29,7 @@ import math
 
 import numba
 import numpy as np
+import numpy.typing as npt
 
 from ivr_pin.joint_vectors import FloatArray
 
@@ -533,3 +534,217 @@ finish = numba.njit(
     nogil=True,
     error_model="numpy",
 )(_finish_py)
+
+
+def _free_optimum(
+    jacobian: FloatArray,
+    v: FloatArray,
+    mu: float,
+    c: FloatArray,
+    state: npt.NDArray[np.int64],
+    x: FloatArray,
+    rank_tolerance: float,
+    out: FloatArray,
+    nu: FloatArray,
+) -> None:
+    """``out`` ← ``x`` with the free joints (``state == 0``) at the subproblem's optimum, the
+    held ones as in ``x``; ``nu`` ← the equality's multipliers (used when ``mu == 0``)."""
+    m, n = jacobian.shape
+    nf = 0
+    for j in range(n):
+        if state[j] == 0:
+            nf += 1
+    r = np.empty(m)
+    for k in range(m):
+        r[k] = v[k]
+        nu[k] = 0.0
+    columns = np.empty((m, max(nf, 1)))
+    index = 0
+    for j in range(n):
+        if state[j] == 0:
+            out[j] = c[j]
+            for k in range(m):
+                columns[k, index] = jacobian[k, j]
+                r[k] -= jacobian[k, j] * c[j]
+            index += 1
+        else:
+            out[j] = x[j]
+            for k in range(m):
+                r[k] -= jacobian[k, j] * x[j]
+    if nf == 0:
+        return
+    b = np.empty((nf, m))
+    w = np.empty((m, m))
+    sigma = np.empty(m)
+    jacobi_svd(columns[:, :nf], b, w, sigma)
+    floor = _rank_floor_jit(sigma, rank_tolerance)
+    for i in range(m):
+        s2 = sigma[i] * sigma[i]
+        if mu > 0.0:
+            denominator = s2 + mu
+        elif sigma[i] > floor:
+            denominator = s2
+        else:
+            continue
+        wr = 0.0
+        for k in range(m):
+            wr += w[k, i] * r[k]
+        gain = wr / denominator
+        index = 0
+        for j in range(n):
+            if state[j] == 0:
+                out[j] += gain * b[index, i]
+                index += 1
+        if mu == 0.0:
+            # free joints: (x_F - c_F) + J_Fᵀν = 0, so ν = -(J_Fᵀ)⁺(x_F - c_F) = -Σ w_i gain
+            for k in range(m):
+                nu[k] -= w[k, i] * gain
+
+
+_free_optimum_jit = numba.njit(
+    numba.void(
+        _F8_2D_IN,
+        _F8_1D_IN,
+        numba.float64,
+        _F8_1D_IN,
+        numba.int64[:],
+        _F8_1D_IN,
+        numba.float64,
+        _F8_1D,
+        _F8_1D,
+    ),
+    cache=True,
+    nogil=True,
+    error_model="numpy",
+)(_free_optimum)
+
+
+def _polish_py(
+    jacobian: FloatArray,
+    v: FloatArray,
+    mu: float,
+    c: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+    start: FloatArray,
+    rank_tolerance: float,
+    out: FloatArray,
+) -> bool:
+    r"""The exact solution of a box-constrained least-squares QP by a primal active-set method.
+
+        With :math:`\mu > 0`: :math:`\min \lVert Jx - v
+    Vert^2 + \mu\lVert x - c
+    Vert^2` within
+        ``[lower, upper]``. With :math:`\mu = 0`: :math:`\min \lVert x - c
+    Vert^2` within the bounds
+        subject to :math:`Jx = Jx_s`, ``v`` being :math:`J x_s` for the feasible ``start``
+        :math:`x_s`. For a set of joints held at their bounds the free ones are in closed form from
+        the SVD of their columns :math:`J_F` (``r`` what the held ones leave of ``v``):
+        :math:`x_F = c_F + J_F^	op(J_F J_F^	op + \mu I)^{-1}(r - J_F c_F)`, the pseudo-inverse for
+        :math:`\mu = 0`. From ``start`` clipped into the bounds (its joints at a bound held), each
+        round moves towards that optimum as far as the bounds allow (Nocedal and Wright, 16.3): a
+        joint that blocks the move is held; at the optimum, a held joint whose multiplier has the
+        wrong sign is freed; until the KKT conditions hold (``out`` ← the solution, True) or 8n
+        rounds have passed (False).
+    """
+    m, n = jacobian.shape
+    state = np.zeros(n, dtype=np.int64)  # -1 held at the lower bound, +1 at the upper, 0 free
+    x = np.empty(n)
+    for j in range(n):
+        value = start[j] if math.isfinite(start[j]) else 0.0
+        # a solver's start near a bound is taken as on it; an exactly feasible one as it is
+        near = 1e-7 * (1.0 + abs(value)) if mu > 0.0 else 0.0
+        if value <= lower[j] + near:
+            state[j] = -1
+            x[j] = lower[j]
+        elif value >= upper[j] - near:
+            state[j] = 1
+            x[j] = upper[j]
+        else:
+            x[j] = value
+    if mu == 0.0:
+        # the start must meet the equality: it is the start's own image
+        for k in range(m):
+            total = 0.0
+            for j in range(n):
+                total += jacobian[k, j] * x[j]
+            if abs(total - v[k]) > 1e-12 * (1.0 + abs(v[k])):
+                return False
+    target = np.empty(n)
+    nu = np.empty(m)
+    g = np.empty(n)
+    residual = np.empty(m)
+    for _ in range(8 * n + 1):
+        _free_optimum_jit(jacobian, v, mu, c, state, x, rank_tolerance, target, nu)
+        # the longest step towards the target within the bounds
+        alpha, blocking = 1.0, -1
+        for j in range(n):
+            if state[j] == 0:
+                step = target[j] - x[j]
+                if step > 0.0 and x[j] + step > upper[j]:
+                    reach = (upper[j] - x[j]) / step
+                    if reach < alpha:
+                        alpha, blocking = reach, j
+                elif step < 0.0 and x[j] + step < lower[j]:
+                    reach = (lower[j] - x[j]) / step
+                    if reach < alpha:
+                        alpha, blocking = reach, j
+        if blocking >= 0:
+            for j in range(n):
+                if state[j] == 0:
+                    x[j] += alpha * (target[j] - x[j])
+            x[blocking] = upper[blocking] if target[blocking] > x[blocking] else lower[blocking]
+            if target[blocking] > upper[blocking]:
+                x[blocking], state[blocking] = upper[blocking], 1
+            else:
+                x[blocking], state[blocking] = lower[blocking], -1
+            continue
+        for j in range(n):
+            x[j] = target[j]
+        # multipliers of the held joints: g = ∂cost/∂x/2, ≥ 0 at a lower bound, ≤ 0 at an upper
+        if mu == 0.0:
+            for j in range(n):
+                total = x[j] - c[j]
+                for k in range(m):
+                    total += jacobian[k, j] * nu[k]
+                g[j] = total
+        else:
+            for k in range(m):
+                total = -v[k]
+                for j in range(n):
+                    total += jacobian[k, j] * x[j]
+                residual[k] = total
+            for j in range(n):
+                total = mu * (x[j] - c[j])
+                for k in range(m):
+                    total += jacobian[k, j] * residual[k]
+                g[j] = total
+        worst, which = 1e-12, -1
+        for j in range(n):
+            wrong = -g[j] if state[j] < 0 else (g[j] if state[j] > 0 else 0.0)
+            if wrong > worst:
+                worst, which = wrong, j
+        if which < 0:
+            for j in range(n):
+                out[j] = min(upper[j], max(lower[j], x[j]))
+            return True
+        state[which] = 0
+    return False
+
+
+polish = numba.njit(
+    numba.boolean(
+        _F8_2D_IN,
+        _F8_1D_IN,
+        numba.float64,
+        _F8_1D_IN,
+        _F8_1D_IN,
+        _F8_1D_IN,
+        _F8_1D_IN,
+        numba.float64,
+        _F8_1D,
+    ),
+    cache=True,
+    nogil=True,
+    error_model="numpy",
+)(_polish_py)

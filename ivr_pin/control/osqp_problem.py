@@ -9,9 +9,9 @@ tick replaces only the numbers: ``P``'s and ``A``'s nonzeros (which refactors th
 **Accuracy.** OSQP's defaults (``eps_abs = eps_rel = 1e-3``) let a bound be exceeded by about
 1e-4. Here the tolerances are 1e-10 and termination is checked in the unscaled problem, so on
 ``solved`` every constraint holds to about 1e-10 (:math:`\lVert Ax - z\rVert_\infty` with
-:math:`z \in [l, u]`). Solution polishing is left off: OSQP 1.1 prints a line on stdout each
-time there is nothing to polish, from C, whatever ``verbose`` says, and the tight tolerances
-make it unnecessary.
+:math:`z \in [l, u]`). OSQP's own solution polishing is left off: OSQP 1.1 prints a
+line on stdout each time there is nothing to polish, from C, whatever ``verbose`` says; the
+controllers polish silently themselves (:mod:`ivr_pin.control.hierarchical_qp`).
 
 **Status.** Only ``solved`` counts as a solution: ``solved inaccurate``, ``maximum iterations
 reached``, the infeasibility certificates and the rest are reported as failures, for the
