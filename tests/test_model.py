@@ -270,3 +270,22 @@ def test_frame_kinematics_is_frame_position_and_jacobian_in_one_pass(
             np.testing.assert_allclose(jacobians[index], arm.frame_jacobian(q, frame), atol=1e-12)
     with pytest.raises(UnknownFrameError):
         arm.frame_kinematics(np.zeros(arm.nq), ("red", "purple"))
+
+
+def test_from_pinocchio_wraps_a_model_built_elsewhere(arm: ArmModel) -> None:
+    import pinocchio as pin
+
+    wrapped = ArmModel.from_pinocchio(pin.buildModelFromUrdf(str(arm_urdf_path())))
+    q = np.array([0.3, -0.4, 0.5, 0.2])
+    assert wrapped.nq == arm.nq and wrapped.marker_frames == arm.marker_frames
+    np.testing.assert_array_equal(wrapped.frame_position(q, "red"), arm.frame_position(q, "red"))
+    np.testing.assert_array_equal(
+        wrapped.frame_jacobian(q, "green"), arm.frame_jacobian(q, "green")
+    )
+    with pytest.raises(UrdfError, match="not read from a URDF"):
+        _ = wrapped.urdf_path
+    with pytest.raises(UnknownFrameError, match="pinocchio model"):
+        wrapped.frame_id("nowhere")
+    with pytest.raises(InputError, match=r"pinocchio\.Model"):
+        ArmModel.from_pinocchio("ivr_arm.urdf")
+    assert arm.urdf_path == arm_urdf_path()
