@@ -59,8 +59,10 @@ class ClearanceParameters:
         activation_distance: :math:`d_a`, m, > 0: beyond this the secondary velocity is zero.
     """
 
-    gain: float = 1.0
-    activation_distance: float = 2.0
+    # On the original orbits the green joint stays 4.3-5.8 m from the box: these defaults keep
+    # the task on there (it raises the closest approach from 4.27 to 4.68 m in a kinematic run).
+    gain: float = 3.0
+    activation_distance: float = 6.0
 
     def __post_init__(self) -> None:
         for name, unit in (("gain", "rad²/(m·s)"), ("activation_distance", "m")):

@@ -53,9 +53,11 @@ def _damping_squared_py(sigma_min: float, threshold: float, max_damping: float) 
     return max_damping * max_damping * (1.0 - ratio * ratio)
 
 
-_damping_squared = _compiled(
+damping_squared = _compiled(
     numba.float64(numba.float64, numba.float64, numba.float64), _damping_squared_py
 )
+"""``damping_squared(sigma_min, threshold, max_damping)``: :meth:`Damping.squared
+<ivr_pin.control.resolved_rate.Damping.squared>`'s law, compiled, for other kernels to call."""
 
 
 def _smallest_eigenvalue_py(
@@ -130,7 +132,7 @@ def _dls_free_py(
             c22 = a00 * a11 - a01 * a01
         else:
             sigma = math.sqrt(smallest_eigenvalue(a00, a01, a02, a11, a12, a22))
-            lam2 = _damping_squared(sigma, threshold, max_damping)
+            lam2 = damping_squared(sigma, threshold, max_damping)
             m00, m11, m22 = a00 + lam2, a11 + lam2, a22 + lam2
             c00 = m11 * m22 - a12 * a12
             c01 = a02 * a12 - a01 * m22
@@ -160,7 +162,7 @@ def _dls_free_py(
     gaa = ax * ax + ay * ay + az * az
     ra = ax * vx + ay * vy + az * vz
     if b < 0:
-        lam2 = _damping_squared(math.sqrt(gaa), threshold, max_damping)
+        lam2 = damping_squared(math.sqrt(gaa), threshold, max_damping)
         dq[a] = ra / (gaa + lam2)  # gaa + λ² > 0: a zero column is damped by λ_max
         return lam2
     bx, by, bz = jacobian[0, b], jacobian[1, b], jacobian[2, b]
@@ -170,7 +172,7 @@ def _dls_free_py(
     half_trace = 0.5 * (gaa + gbb)
     gap = 0.5 * (gaa - gbb)
     smallest = max(half_trace - math.sqrt(gap * gap + gab * gab), 0.0)
-    lam2 = _damping_squared(math.sqrt(smallest), threshold, max_damping)
+    lam2 = damping_squared(math.sqrt(smallest), threshold, max_damping)
     maa, mbb = gaa + lam2, gbb + lam2
     inv_det = 1.0 / (maa * mbb - gab * gab)
     dq[a] = (mbb * ra - gab * rb) * inv_det

@@ -7,7 +7,9 @@ Each step, at the estimated joints :math:`\hat q` (rad) and for the target :math
 2. the task-space PID with feed-forward gives the task velocity :math:`v`
    (:mod:`ivr_pin.control.pid`);
 3. damped least squares within the joint limits gives :math:`\dot q`
-   (:mod:`ivr_pin.control.resolved_rate`);
+   (:mod:`ivr_pin.control.resolved_rate`); or, with a null-space controller and an obstacle, the
+   controller gives it for :math:`v` and the clearance task's secondary velocity
+   :math:`\dot q_0` (:mod:`ivr_pin.control.clearance`, :mod:`ivr_pin.control.variants`);
 4. the command is :math:`q_{cmd} = \hat q + \dot q\,\Delta t`, within the joint limits;
 5. the PID's integrator advances, unless the step was saturated and that would wind it up.
 
@@ -29,9 +31,12 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from ivr_pin.control.clearance import Clearance
 from ivr_pin.control.kinematics import EndEffectorKinematics, PinocchioEndEffector
 from ivr_pin.control.pid import PIDGains, TaskSpacePID
+from ivr_pin.control.rate_kernels import SHORTFALL, SHORTFALL_FLOOR
 from ivr_pin.control.resolved_rate import Damping, JointLimits, ResolvedRate
+from ivr_pin.control.variants import NullSpaceController
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.model import ArmModel
@@ -80,6 +85,12 @@ class TargetTracker:
         derivative_time_constant: the PID's velocity filter, s.
         integral_limit: the largest integral contribution per axis, m/s.
         integral_band: the integral grows only while the error is at most this, m.
+        null_space: spends the spare degrees of freedom on a secondary task (a
+            :class:`~ivr_pin.control.nullspace.NullSpaceProjector`, a
+            :class:`~ivr_pin.control.hierarchical_qp.WeightedQP` or ``StrictQP``); ``None``
+            tracks by damped least squares alone.
+        clearance: the secondary task: keep a frame away from the obstacle point given to
+            :meth:`step`; ``None`` takes :class:`Clearance`'s defaults (the green joint).
     """
 
     def __init__(
@@ -93,6 +104,8 @@ class TargetTracker:
         derivative_time_constant: float = 0.1,
         integral_limit: float = 0.5,
         integral_band: float = 0.1,
+        null_space: NullSpaceController | None = None,
+        clearance: Clearance | None = None,
     ) -> None:
         self.arm = ArmModel() if arm is None else arm
         self.nq = self.arm.nq
@@ -110,6 +123,10 @@ class TargetTracker:
             integral_band=integral_band,
         )
         self.rate = ResolvedRate(JointLimits.from_arm(self.arm), damping)
+        self.null_space = null_space
+        self.clearance = (
+            Clearance(self.arm) if clearance is None and null_space is not None else clearance
+        )
         self.refusals = 0
         """How many steps were refused for a non-finite estimate since the last reset."""
         self.last_command: JointCommand | None = None
@@ -144,6 +161,7 @@ class TargetTracker:
         target_position: npt.ArrayLike,
         target_velocity: npt.ArrayLike,
         dt: float,
+        obstacle: npt.ArrayLike | None = None,
     ) -> JointCommand:
         """One control step.
 
@@ -152,6 +170,10 @@ class TargetTracker:
             target_position: :math:`p^*`, ``(3,)`` m, base frame.
             target_velocity: :math:`\\dot p^*`, ``(3,)`` m/s, base frame (the vision filter's).
             dt: time since the previous step, s (> 0): the command is for ``dt`` from now.
+            obstacle: the point the clearance task keeps its frame from, ``(3,)`` m, base frame
+                (the box's estimate); used only with a null-space controller. ``None`` or a
+                non-finite point: no secondary motion this step (the null-space controller
+                still runs, with a zero secondary velocity).
 
         Returns:
             The command; ``refused`` when an input was not finite (see the module docstring).
@@ -191,12 +213,47 @@ class TargetTracker:
         v = pid.velocity(error, position, target_speed, dt + self._unmeasured_time)
         self._unmeasured_time = 0.0
         values = np.empty(self._command_size)
-        _, lam, saturated = self.rate.solve(jacobian, v, q_array, dt, values)
+        if self.null_space is None:
+            _, lam, saturated = self.rate.solve(jacobian, v, q_array, dt, values)
+        else:
+            lam, saturated = self._null_space_step(jacobian, v, q_array, dt, obstacle, values)
         values[self._error_at :] = (*error, *v)
         pid.integrate(error, dt, saturated)
         command = _command(values, self.nq, saturated, lam)
         self.last_command = command
         return command
+
+    def _null_space_step(
+        self,
+        jacobian: FloatArray,
+        v: tuple[float, float, float],
+        q: FloatArray,
+        dt: float,
+        obstacle: npt.ArrayLike | None,
+        values: FloatArray,
+    ) -> tuple[float, bool]:
+        """The null-space controller's step into ``values`` (command, then velocities):
+        ``(damping, saturated)``."""
+        assert self.null_space is not None and self.clearance is not None
+        n = self.nq
+        point = None if obstacle is None else _floats(obstacle, 3, "obstacle")
+        if point is not None and all(map(math.isfinite, point)):
+            secondary = self.clearance.evaluate(q, point).velocity
+        else:
+            secondary = np.zeros(n)
+        result = self.null_space.step(jacobian, v, secondary, q, dt)
+        values[:n] = result.q
+        values[n : 2 * n] = result.dq
+        miss = jacobian @ result.dq - v
+        wanted = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+        saturated = float(np.sqrt(miss @ miss)) > SHORTFALL * wanted + SHORTFALL_FLOOR
+        return result.damping, saturated
+
+    @property
+    def solver_failures(self) -> int:
+        """Steps whose QP solve failed and fell back to the safe command (0 without a QP)."""
+        failures: int = getattr(self.null_space, "solver_failures", 0)
+        return failures
 
     def _refuse(self, q: list[float], dt: float) -> JointCommand:
         self.refusals += 1
