@@ -10,8 +10,9 @@ export MUJOCO_GL ?= egl
 
 .PHONY: demo test lint typecheck unit bench pictures install system lock clean
 
+# The main job: the closed loop once per null-space variant, compared (about 3 minutes).
 demo: install
-	$(BIN)/ivr-pin fk-table
+	$(BIN)/ivr-pin compare --duration 30 --out out/demo
 
 test: install lint typecheck unit
 

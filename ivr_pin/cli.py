@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ivr_pin import __version__
+from ivr_pin.control.variants import VARIANTS
 from ivr_pin.errors import InputError, IvrPinError
 
 if TYPE_CHECKING:
@@ -221,6 +222,7 @@ def _track(args: argparse.Namespace) -> int:
             state_feedback=args.state_feedback,
             video=out / "video" if args.video else None,
             progress=lambda done, total: bar.update(done - bar.n),
+            variant=args.variant,
         )
     metrics = write_tracking_outputs(log, out)
     print(_tracking_summary(metrics, args.gains, args.state_feedback))
@@ -248,8 +250,49 @@ def _tracking_summary(metrics: dict[str, object], gains: str, state_feedback: bo
             f"  joint limit violations {metrics['joint_limit_violations']}, refused estimates "
             f"{metrics['refused_steps']}; controller step median {metrics['step_median_us']:.1f} "
             f"µs, p99 {metrics['step_p99_us']:.1f} µs; vision {metrics['vision_ms_median']:.2f} ms",
+            f"  null space: {metrics['variant']}; green joint to box min "
+            f"{metrics['green_box_min_m']:.3f} m, mean {metrics['green_box_mean_m']:.3f} m; "
+            f"solver failures {metrics['solver_failures']}",
         ]
     )
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from ivr_pin.compare_run import comparison_table, run_comparison, write_comparison_outputs
+    from ivr_pin.tracking_run import CAMERA_RATE, GAINS
+    from ivr_pin.trajectories import load_scenario
+
+    scenario = None if args.scenario is None else load_scenario(args.scenario)
+    out = _output_dir(args.out)
+    frames = max(1, round(args.duration * CAMERA_RATE))
+    variants = args.variants
+    with tqdm(total=frames * len(variants), desc="compare", unit="frame", file=sys.stderr) as bar:
+        done_before = {name: index * frames for index, name in enumerate(variants)}
+
+        def progress(name: str, done: int, total: int) -> None:
+            bar.set_postfix_str(name, refresh=False)
+            bar.update(done_before[name] + done - bar.n)
+
+        logs = run_comparison(
+            args.duration,
+            variants,
+            GAINS[args.gains](),
+            scenario=scenario,
+            video_dir=out if args.video else None,
+            progress=progress,
+        )
+    metrics = write_comparison_outputs(logs, out)
+    print(comparison_table(metrics))
+    print(out / "metrics.json")
+    print(out / "green_box.png")
+    for name in variants:
+        print(out / name, "(metrics.json, log.csv, tracking.png)")
+    if args.video:
+        for path in sorted(out.glob("*.mp4")) + sorted(out.glob("*.gif")):
+            print(path)
+    return 0
 
 
 def _estimation_summary(metrics: dict[str, object]) -> str:
@@ -463,7 +506,44 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="control on the true joint angles instead of the estimated ones (comparison only)",
     )
+    track.add_argument(
+        "--variant",
+        choices=VARIANTS,
+        default="none",
+        help="spend the spare degree of freedom keeping the green joint from the box: by the "
+        "null-space projector, a weighted or a strict QP (OSQP); none (default) does not",
+    )
     track.set_defaults(run=_track)
+
+    compare = commands.add_parser(
+        "compare",
+        help="run the loop once per null-space variant and compare them, scored",
+        description=(
+            "The closed loop of `ivr-pin track`, once per variant of null-space control (none, "
+            "projector, qp-weighted, qp-strict) on the same scenario: a table of each one's "
+            "tracking error, green-joint-to-box distance, joint-limit violations, step time and "
+            "solver failures, and the goals met or missed; DIR/metrics.json, DIR/green_box.png "
+            "(the green joint's distance from the box over time, every variant) and each run's "
+            "own files in DIR/<variant>/; with --video DIR/<variant>.mp4."
+        ),
+    )
+    _add_run_options(compare)
+    compare.add_argument(
+        "--variants",
+        nargs="+",
+        choices=VARIANTS,
+        default=list(VARIANTS),
+        metavar="VARIANT",
+        help=f"which to run (default all: {' '.join(VARIANTS)})",
+    )
+    compare.add_argument(
+        "--gains", choices=("default", "report"), default="default", help="the PID preset"
+    )
+    compare.add_argument(
+        "--scenario", metavar="FILE", default=None, help="TOML file of the targets' trajectories"
+    )
+    compare.add_argument("--video", action="store_true", help="also write each run's two views")
+    compare.set_defaults(run=_compare)
     return parser
 
 

@@ -1,5 +1,6 @@
 """Plots of runs against ground truth, written as PNG files (matplotlib, no display needed)."""
 
+import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -124,3 +125,49 @@ def _intervals(t: FloatArray, flags: npt.NDArray[np.bool_]) -> list[tuple[float,
     """The (start, stop) times of each run of True in ``flags``."""
     edges = np.flatnonzero(np.diff(np.concatenate(([False], flags, [False])).astype(np.int8)))
     return [(float(t[a]), float(t[b - 1])) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+
+
+def plot_distances(
+    path: Path,
+    times: npt.ArrayLike,
+    distances: Mapping[str, npt.ArrayLike],
+    settle_s: float,
+    title: str,
+    ylabel: str,
+) -> Path:
+    """Several runs' distance over time on one axis, the first ``settle_s`` seconds hatched.
+
+    Args:
+        path: the PNG to write.
+        times: (N,) s, shared by every run.
+        distances: run name → (N,) distance, m.
+        settle_s: the settling time the metrics leave out, s.
+        title: the figure's title.
+        ylabel: the y axis's label, with its unit.
+    """
+    t = np.asarray(times, dtype=np.float64)
+    figure = Figure(figsize=(10, 4.5))
+    axis = figure.subplots()
+    for index, (name, values) in enumerate(distances.items()):
+        series = np.asarray(values, dtype=np.float64)
+        closest = float(series[t >= t[0] + settle_s].min()) if t[-1] >= settle_s else math.nan
+        axis.plot(
+            t,
+            series,
+            _STYLES[index % len(_STYLES)],
+            linewidth=1.4,
+            label=f"{name} (closest {closest:.3f} m)",
+        )
+    axis.axvspan(
+        t[0], t[0] + settle_s, facecolor="none", edgecolor="0.7", hatch="//", lw=0,
+        label="settling: not scored",
+    )  # fmt: skip
+    axis.set_xlabel("t (s)")
+    axis.set_ylabel(ylabel)
+    axis.grid(alpha=0.3)
+    axis.legend(loc="best")
+    figure.suptitle(title)
+    figure.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=100)
+    return path

@@ -13,8 +13,13 @@ from the cameras), only to compare. Ground truth is read for scoring.
 
 Timing. ``step_median_us`` is the controller's step as the loop runs it: once every 33 ms,
 after rendering and vision have taken the caches, it measures 80–120 µs here, where the same
-step in a tight loop (``benchmarks/control.py``) takes 13–16 µs. Setting OpenCV's, OpenMP's or
-llvmpipe's threads to one changes that little (measured): it is the cold start of every step.
+step in a tight loop (``benchmarks/control.py``) takes 6 µs. Setting OpenCV's, OpenMP's or
+llvmpipe's threads to one changes that little (measured): it is the cold start of every step
+(called again at once, the same step takes 25 µs; on a copy of the tracker, cold, 100 µs).
+
+Null space. With ``variant`` one of :data:`~ivr_pin.control.variants.VARIANTS` other than
+``none``, the controller also keeps the green joint away from the box's estimate in the spare
+degree of freedom; the log then also scores the true green-to-box distance.
 
 Scoring. The tracking error is the distance from the true end effector to the true sphere. Part
 of it no controller can remove: the original sphere leaves the arm's reach for about 45 % of its
@@ -31,7 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ivr_pin.control import PIDGains, TargetTracker
+from ivr_pin.control import JointLimits, PIDGains, TargetTracker
+from ivr_pin.control.variants import null_space_controller
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.overlay import draw_detections
 from ivr_pin.plots import plot_tracking
@@ -60,6 +66,8 @@ class TrackingLog:
         t: (N,) s, when the frame was taken.
         end_effector: (N, 3) the true end effector, m.
         sphere_true, sphere_estimated: (N, 3) m.
+        green: (N, 3) the true green joint (joint 4), m.
+        box_true: (N, 3) the true box centre, m.
         q_true, q_estimated, q_command: (N, 4) rad.
         reach_gap: (N,) how far the true sphere is outside the arm's reach, m.
         step_us: (N,) the controller's step, µs.
@@ -75,12 +83,16 @@ class TrackingLog:
             more than :data:`LIMIT_TOLERANCE`).
         clipped_commands: commands the World clipped to the joint limits, over the run.
         velocity_limit_exceeded_steps: physics steps with a joint over its velocity limit.
+        solver_failures: steps whose QP failed and sent the safe command (0 without a QP).
+        variant: how the spare degree of freedom was spent (``none``: it was not).
     """
 
     t: FloatArray
     end_effector: FloatArray
     sphere_true: FloatArray
     sphere_estimated: FloatArray
+    green: FloatArray
+    box_true: FloatArray
     q_true: FloatArray
     q_estimated: FloatArray
     q_command: FloatArray
@@ -96,6 +108,8 @@ class TrackingLog:
     joint_limit_violations: int
     clipped_commands: int
     velocity_limit_exceeded_steps: int
+    solver_failures: int = 0
+    variant: str = "none"
 
 
 def run_tracking(
@@ -107,6 +121,7 @@ def run_tracking(
     video: Path | None = None,
     progress: Callable[[int, int], None] | None = None,
     fault: Callable[[float, dict[str, Image]], dict[str, Image]] | None = None,
+    variant: str = "none",
 ) -> TrackingLog:
     """Run the closed loop for ``duration`` seconds and log it.
 
@@ -120,17 +135,23 @@ def run_tracking(
         progress: called with (frames done, frames in all) after every frame.
         fault: applied to each frame pair (time s, images by camera) before perception sees
             it, to inject a fault: a dropped or darkened view, a target painted out, ...
+        variant: the null-space controller, by name (:func:`null_space_controller`): ``none``,
+            ``projector``, ``qp-weighted`` or ``qp-strict``.
+
+    Raises:
+        InputError: an unknown ``variant``.
     """
     frames = max(1, round(duration * CAMERA_RATE))
     dt = 1.0 / CAMERA_RATE
     rows: list[dict[str, object]] = []
     with World(scenario=scenario) as world:
+        null_space = null_space_controller(variant, JointLimits.from_arm(world.arm))
         start = np.zeros(world.arm.nq) if q0 is None else np.asarray(q0, dtype=np.float64)
         world.reset(start)
         cameras = world.camera_models()
         perception = Perception(cameras, world.arm)
         perception.reset(start)
-        tracker = TargetTracker(world.arm, gains)
+        tracker = TargetTracker(world.arm, gains, null_space=null_space)
         tracker.reset(start)
         writer = _video(video, world)
         q_command: FloatArray | None = None  # none before the first step
@@ -146,7 +167,11 @@ def run_tracking(
                 q_control = truth.q if state_feedback else estimate.q
                 began = time.perf_counter_ns()
                 command = tracker.step(
-                    q_control, estimate.sphere.position, estimate.sphere.velocity, dt
+                    q_control,
+                    estimate.sphere.position,
+                    estimate.sphere.velocity,
+                    dt,
+                    obstacle=estimate.box.position,
                 )
                 step_us = (time.perf_counter_ns() - began) / 1e3
                 rows.append(
@@ -155,6 +180,8 @@ def run_tracking(
                         "end_effector": truth.joint_spheres["red"],
                         "sphere_true": truth.sphere,
                         "sphere_estimated": estimate.sphere.position,
+                        "green": truth.joint_spheres["green"],
+                        "box_true": truth.box,
                         "q_true": truth.q,
                         "q_estimated": estimate.q,
                         "q_command": command.q,
@@ -190,6 +217,8 @@ def run_tracking(
             joint_limit_violations=int(((q_true < lower) | (q_true > upper)).any(axis=1).sum()),
             clipped_commands=world.clipped_commands,
             velocity_limit_exceeded_steps=world.velocity_limit_exceeded_steps,
+            solver_failures=tracker.solver_failures,
+            variant=variant,
         )
 
 
@@ -210,6 +239,8 @@ def tracking_metrics(log: TrackingLog, settle_s: float = SETTLE_S) -> dict[str, 
     sphere; ``reach_floor_rms_m`` is what no controller can do better than (the sphere's
     distance from the reachable workspace), ``tracking_excess_rms_m`` the error above it, and
     ``tracking_reachable_rms_m`` the error over the frames where the sphere is within reach.
+    ``green_box_min_m`` and ``green_box_mean_m`` are the true green joint's distance from the
+    true box centre.
     """
     error = np.linalg.norm(log.end_effector - log.sphere_true, axis=1)
     settled = log.t >= log.t[0] + settle_s
@@ -217,7 +248,9 @@ def tracking_metrics(log: TrackingLog, settle_s: float = SETTLE_S) -> dict[str, 
         settled = np.ones_like(settled)
     reachable = settled & (log.reach_gap < 1e-3)
     excess = np.maximum(error - log.reach_gap, 0.0)
+    green_box = np.linalg.norm(log.green - log.box_true, axis=1)[settled]
     return {
+        "variant": log.variant,
         "tracking_rms_m": _rms(error[settled]),
         "tracking_max_m": float(error[settled].max()),
         "reach_floor_rms_m": _rms(log.reach_gap[settled]),
@@ -225,7 +258,10 @@ def tracking_metrics(log: TrackingLog, settle_s: float = SETTLE_S) -> dict[str, 
         "tracking_excess_max_m": float(excess[settled].max()),
         "tracking_reachable_rms_m": _rms(error[reachable]) if reachable.any() else math.nan,
         "reachable_fraction": float(reachable.sum() / settled.sum()),
+        "green_box_min_m": float(green_box.min()),
+        "green_box_mean_m": float(green_box.mean()),
         "joint_limit_violations": log.joint_limit_violations,
+        "solver_failures": log.solver_failures,
         "clipped_commands": log.clipped_commands,
         "velocity_limit_exceeded_steps": log.velocity_limit_exceeded_steps,
         "refused_steps": int(log.refused.sum()),
