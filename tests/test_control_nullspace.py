@@ -14,7 +14,7 @@ from ivr_pin.control import (
     nullspace_projector,
     step_bounds,
 )
-from ivr_pin.control.nullspace_kernels import damping_squared
+from ivr_pin.control.rate_kernels import damping_squared
 from ivr_pin.joint_vectors import FloatArray
 
 DT = 1.0 / 30.0

@@ -39,7 +39,13 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from ivr_pin.control.inputs import finite_array
+from ivr_pin.control.inputs import finite_array, float_array, require_finite
+from ivr_pin.control.nullspace_kernels import (
+    CLEARANCE_ACTIVATION,
+    CLEARANCE_DISTANCE,
+    clearance_kernel,
+)
+from ivr_pin.control.nullspace_kernels import activation as _activation
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray, as_joint_vector
 from ivr_pin.model import ArmModel
@@ -77,12 +83,9 @@ class ClearanceParameters:
 
 
 def activation(distance: float, activation_distance: float) -> float:
-    r""":math:`w(d/d_a)`: 1 at the obstacle, 0 from :math:`d_a` on, :math:`C^1` everywhere."""
-    s = distance / activation_distance
-    if s >= 1.0:
-        return 0.0
-    s = max(s, 0.0)
-    return 1.0 - s * s * (3.0 - 2.0 * s)
+    r""":math:`w(d/d_a)`: 1 at the obstacle, 0 from :math:`d_a` on, :math:`C^1` everywhere
+    (compiled: :func:`ivr_pin.control.nullspace_kernels.activation`, which the step uses)."""
+    return float(_activation(float(distance), float(activation_distance)))
 
 
 @dataclass(frozen=True, eq=False)
@@ -131,20 +134,38 @@ class Clearance:
         self.frame = frame
         self.frame_id = arm.frame_id(frame)  # raises UnknownFrameError for a wrong name
         self.nq = arm.nq
+        self._model = arm.model
+        self._data = arm.data
+        # the Data owns the frame's placement and never reallocates it: read through a view
+        self._translation = arm.data.oMf[self.frame_id].translation
+        self._gain = float(self.parameters.gain)
+        self._reach = float(self.parameters.activation_distance)
+        self._q_shape = (arm.nq,)
+        self._out_size = 2 * arm.nq + 5
 
     def evaluate(self, q: npt.ArrayLike, obstacle: npt.ArrayLike) -> ClearanceTerm:
         """The task at ``q`` (``(n,)`` rad) for the ``obstacle`` point (``(3,)`` m, base frame).
 
+        The controllers' hot path: one Pinocchio call and one compiled kernel, about 3 µs (the
+        checks are the kernel's; a bad input is then named by the slow path).
+
         Raises:
             InputError: a wrong shape, a NaN or an infinity.
         """
-        qs = as_joint_vector(q, self.nq)
+        qs = float_array(q, self._q_shape, "q")
+        p_o = float_array(obstacle, (3,), "obstacle")
+        # a non-finite q only gives a non-finite Jacobian, refused below with q's name
         jacobian = pin.computeFrameJacobian(
-            self.arm.model, self.arm.data, qs, self.frame_id, _LOCAL_WORLD_ALIGNED
-        )[:3]
-        # computeFrameJacobian has placed the frame: its translation is p(q)
-        position = self.arm.data.oMf[self.frame_id].translation.copy()
-        return self.from_kinematics(position, jacobian, obstacle)
+            self._model, self._data, qs, self.frame_id, _LOCAL_WORLD_ALIGNED
+        )
+        # computeFrameJacobian has placed the frame: its translation (a view kept) is p(q)
+        out = np.empty(self._out_size)
+        if not clearance_kernel(
+            self._translation, jacobian, p_o, self._gain, self._reach, AT_OBSTACLE, out
+        ):
+            as_joint_vector(qs, self.nq)
+            finite_array(p_o, (3,), "obstacle")
+        return self._term(out)
 
     def from_kinematics(
         self, position: npt.ArrayLike, jacobian: npt.ArrayLike, obstacle: npt.ArrayLike
@@ -155,22 +176,30 @@ class Clearance:
         Raises:
             InputError: a wrong shape, a NaN or an infinity.
         """
-        p = finite_array(position, (3,), "position")
-        j = finite_array(jacobian, (3, self.nq), "jacobian")
-        p_o = finite_array(obstacle, (3,), "obstacle")
-        offset = p - p_o
-        distance = math.sqrt(float(offset @ offset))
-        parameters = self.parameters
-        # at the obstacle point, zero is a subgradient of the distance (see the module docstring)
-        gradient = np.zeros(self.nq) if distance < AT_OBSTACLE else j.T @ (offset / distance)
-        weight = activation(distance, parameters.activation_distance)
-        return ClearanceTerm(
-            distance=distance,
-            gradient=gradient,
-            activation=weight,
-            velocity=(parameters.gain * weight) * gradient,
-            position=p,
+        p = float_array(position, (3,), "position")
+        j = float_array(jacobian, (3, self.nq), "jacobian")
+        p_o = float_array(obstacle, (3,), "obstacle")
+        out = np.empty(self._out_size)
+        if not clearance_kernel(p, j, p_o, self._gain, self._reach, AT_OBSTACLE, out):
+            for value, name in ((p, "position"), (j, "jacobian"), (p_o, "obstacle")):
+                require_finite(value, name)
+        return self._term(out)
+
+    def _term(self, out: FloatArray) -> ClearanceTerm:
+        """A ClearanceTerm whose arrays are views of the kernel's ``out``, built without
+        ``__init__``: the frozen dataclass's sets each field through ``object.__setattr__``,
+        a microsecond of a step's few."""
+        n = self.nq
+        term = object.__new__(ClearanceTerm)
+        scalars = out[2 * n + 3 :].tolist()
+        term.__dict__.update(
+            distance=scalars[CLEARANCE_DISTANCE],
+            gradient=out[:n],
+            activation=scalars[CLEARANCE_ACTIVATION],
+            velocity=out[n : 2 * n],
+            position=out[2 * n : 2 * n + 3],
         )
+        return term
 
     def distance(self, q: npt.ArrayLike, obstacle: npt.ArrayLike) -> float:
         """:math:`d(q)`, m: the frame's distance from the ``obstacle`` point."""

@@ -34,8 +34,9 @@ The image :math:`J\dot q_1^*` of stage 1's optimum is unique (the cost is strict
 only the freedom left: the null space of :math:`J` and whatever slack the bounds leave. With no
 bound active and :math:`\lambda = 0` this is the projector's step
 :math:`J^+v_1 + (I - J^+J)\dot q_0` (to :math:`O(\rho/\sigma_{min}^2)`). Tolerances: stage 2's
-equality holds to the solver's tolerance (1e-10 for the persistent OSQP problem), so the primary
-is kept to about 1e-10 m/s.
+equality holds to rounding when the active-set method solves it (below), to the solver's
+tolerance otherwise (1e-10 for the persistent OSQP problem), so the primary is kept to about
+1e-10 m/s.
 
 **Solvers.** ``solver="osqp-persistent"`` (the default, :data:`PERSISTENT_OSQP`) keeps one OSQP
 problem per stage, set up once with its sparsity pattern fixed and updated in place each tick
@@ -56,6 +57,17 @@ The polished point is then the optimum itself, and is used even if OSQP had not 
 than task rows, whose multipliers are not unique; or too many rounds), OSQP's own answer is used
 if it is ``solved``. ``polish_solution=False`` turns this off. Keep :math:`\rho \ll w_2`: the
 weighted QP's secondary target is :math:`w_2/(w_2 + \rho)\,\dot q_0`.
+
+**The previous tick's active set.** The active-set method is a solver in its own right: from any
+start (stage 2: any feasible one) it ends at a point that meets the KKT conditions, which for
+these convex QPs make it the optimum, or it reports that it did not. So each persistent stage
+first runs it alone, from the previous tick's answer of that stage (stage 2 from
+:math:`\dot q_1^*`), whose held joints are the previous tick's active set: consecutive ticks
+differ little, and one or two rounds usually end it. Only when its check fails (or on the first
+tick) does OSQP solve the stage, warm-started from that previous answer, and its answer is polished
+as above. The result is the same optimum either way (to rounding); only the time differs
+(status ``"solved, active set"`` and no ADMM iterations when OSQP was not needed), and the
+bounds are held exactly since every point the method visits is within them.
 
 **Failures.** A solve that does not report success (OSQP's ``solved``; ``qpsolvers`` returning no
 solution or raising), or whose output is not finite, never raises: the step returns the *safe
@@ -92,6 +104,9 @@ PERSISTENT_OSQP = "osqp-persistent"
 
 BOUND_TOLERANCE = 1e-9
 """rad/s: a solver's output may exceed a bound by this much as rounding (clipped silently)."""
+
+WARM_STATUS = "solved, active set"
+"""The status of a step whose persistent stages all came from the active-set method alone."""
 
 # Tight settings for qpsolvers' solvers, so that their outputs meet the bounds to 1e-9 too.
 _SOLVER_DEFAULTS: dict[str, dict[str, Any]] = {
@@ -213,6 +228,23 @@ class _BoundedQP:
         self.polish = bool(polish_solution)
         self._zeros = np.zeros(n)
 
+    def _active_set(
+        self,
+        j: FloatArray,
+        v: FloatArray,
+        mu: float,
+        c: FloatArray,
+        lower: FloatArray,
+        upper: FloatArray,
+        start: FloatArray,
+    ) -> FloatArray | None:
+        """The stage's exact optimum by the active-set kernel from ``start``, or ``None`` when
+        its KKT check fails (see the module docstring)."""
+        exact = np.empty(self.nq)
+        if polish(j, v, mu, c, lower, upper, start, DEFAULT_RANK_TOLERANCE, exact):
+            return exact
+        return None
+
     def _polished(
         self,
         result: OSQPResult,
@@ -227,10 +259,31 @@ class _BoundedQP:
         """OSQP's answer, polished to the exact optimum by the active-set method from ``start``
         (see the module docstring)."""
         if self.polish:
-            exact = np.empty(self.nq)
-            if polish(j, v, mu, c, lower, upper, start, DEFAULT_RANK_TOLERANCE, exact):
+            exact = self._active_set(j, v, mu, c, lower, upper, start)
+            if exact is not None:
                 return exact, result.status if result.solved else f"{result.status}, polished"
         return (result.x if result.solved else None), result.status
+
+    def _warm(
+        self,
+        problem: PersistentOSQP,
+        j: FloatArray,
+        v: FloatArray,
+        mu: float,
+        c: FloatArray,
+        lower: FloatArray,
+        upper: FloatArray,
+    ) -> FloatArray | None:
+        """The stage's optimum from the previous tick's (its active set), without OSQP, or
+        ``None`` (no previous tick, polishing off, or the KKT check failed: OSQP solves)."""
+        previous = problem.last_x
+        if previous is None or not self.polish:
+            return None
+        exact = self._active_set(j, v, mu, c, lower, upper, previous)
+        if exact is None:
+            # OSQP's own warm start is from the last tick it ran: start it here instead
+            problem.warm_start(previous)
+        return exact
 
     def _inputs(
         self,
@@ -452,12 +505,18 @@ class WeightedQP(_BoundedQP):
         px, qv = data[:t], data[t : t + n]
         lower, upper = data[t + n : t + 2 * n], data[t + 2 * n : t + 3 * n]
         scalars = (float(data[-2]), float(data[-1]))
-        if self._problem is not None:
-            result = self._problem.solve(qv, lower, upper, Px=px)
+        problem = self._problem
+        if problem is not None:
             # the cost divided by w₁ is ‖Jq̇ − v‖² + μ‖q̇ − c‖² (see the module docstring)
             mu = scalars[1] + (weights.secondary + weights.regularisation) / weights.primary
             c = (weights.secondary / weights.primary / mu) * dq0
+            x = self._warm(problem, j, v, mu, c, lower, upper)
+            if x is not None:
+                problem.last_x = x
+                return self._result(x, WARM_STATUS, lower, upper, j, v, qs, dt, scalars, 0)
+            result = problem.solve(qv, lower, upper, Px=px)
             x, status = self._polished(result, j, v, mu, c, lower, upper, result.x)
+            problem.last_x = x
             return self._result(x, status, lower, upper, j, v, qs, dt, scalars, result.iterations)
         x, status = self._solve_by_name(self._dense_p(px), qv, lower, upper)
         return self._result(x, status, lower, upper, j, v, qs, dt, scalars, 0)
@@ -533,14 +592,18 @@ class StrictQP(_BoundedQP):
         scalars = (float(data[-2]), float(data[-1]))
         stage1, stage2 = self._stage1, self._stage2
         iterations = 0
+        status = WARM_STATUS
         if stage1 is not None and stage2 is not None:
-            first = stage1.solve(qv, lower, upper, Px=px)
-            iterations = first.iterations
             mu = scalars[1] + self.weights.regularisation
-            polished, status = self._polished(first, j, v, mu, self._zeros, lower, upper, first.x)
-            if polished is None:
+            warm = self._warm(stage1, j, v, mu, self._zeros, lower, upper)
+            if warm is None:
+                first = stage1.solve(qv, lower, upper, Px=px)
+                iterations = first.iterations
+                warm, status = self._polished(first, j, v, mu, self._zeros, lower, upper, first.x)
+            stage1.last_x = warm
+            if warm is None:
                 return self._safe(j, v, qs, dt, f"stage 1: {status}", scalars, iterations)
-            x1 = polished
+            x1 = warm
         else:
             p = self._dense_p(px)
             found, status = self._solve_by_name(p, qv, lower, upper)
@@ -558,10 +621,13 @@ class StrictQP(_BoundedQP):
         l2, u2 = data2[a_size : a_size + rows], data2[a_size + rows : a_size + 2 * rows]
         q2 = data2[a_size + 2 * rows :]
         if stage2 is not None:
-            second = stage2.solve(q2, l2, u2, Ax=ax)
-            iterations += second.iterations
-            x, status = self._polished(second, j, l2[n:], 0.0, dq0, lower, upper, x1)
-            return self._result(x, second.status, lower, upper, j, v, qs, dt, scalars, iterations)
+            # the active-set method starts from x₁, feasible: OSQP only when its check fails
+            x = self._active_set(j, l2[n:], 0.0, dq0, lower, upper, x1) if self.polish else None
+            if x is None:
+                second = stage2.solve(q2, l2, u2, Ax=ax)
+                iterations += second.iterations
+                x, status = (second.x if second.solved else None), second.status
+            return self._result(x, status, lower, upper, j, v, qs, dt, scalars, iterations)
         b = l2[n:]
         found, status = self._solve_by_name(np.eye(n), q2, lower, upper, a=j, b=b)
         return self._result(found, status, lower, upper, j, v, qs, dt, scalars, 0)

@@ -28,7 +28,7 @@ Limits: the step must keep every joint in its step interval :math:`[\dot q_{lo},
    interval first stops on its bound). Scaling keeps the secondary in the null space, so the
    primary is untouched: the secondary gives way, never the primary.
 2. Otherwise the primary alone breaks a bound, and the step falls back to
-   :meth:`ResolvedRate.step <ivr_pin.control.resolved_rate.ResolvedRate.step>`: the damped
+   :class:`~ivr_pin.control.resolved_rate.ResolvedRate`'s step (its compiled ``solve``): the damped
    least-squares primary with the joints at their limits fixed and the velocity scaled, with no
    secondary term (:math:`\alpha = 0`); the step is flagged ``fallback`` and counted.
 """
@@ -180,25 +180,32 @@ class NullSpaceProjector:
             j, v, dq0, qs, self._limits, dt, self._threshold, self._max_damping,
             self.rank_tolerance, out,
         )  # fmt: skip
-        scalars = out[4 * n :].tolist()
         if status == STEP_NOT_FINITE:
             for value, name in ((j, "jacobian"), (v, "task_velocity"), (dq0, "secondary_velocity")):
                 require_finite(value, name)
             require_finite(qs, "q")
+        scalars = out[4 * n :].tolist()
+        step = object.__new__(NullSpaceStep)
         if status == STEP_PRIMARY_OUTSIDE:
             self.fallbacks += 1
-            limited = self.rate.step(j, v, qs, dt)
-            return NullSpaceStep(
-                dq=limited.dq,
-                q=limited.q,
+            # ResolvedRate.step's numbers without its checks and its SVD (the inputs are
+            # checked above): the command into out[:n], the velocities into out[n:2n]
+            self.rate.solve(j, (float(v[0]), float(v[1]), float(v[2])), qs, dt, out)
+            out[3 * n : 4 * n] = 0.0
+            step.__dict__.update(
+                dq=out[n : 2 * n],
+                q=out[:n],
                 primary=out[2 * n : 3 * n],
-                secondary=np.zeros(n),
+                secondary=out[3 * n : 4 * n],
                 secondary_scale=0.0,
                 damping=scalars[OUT_LAMBDA2] ** 0.5,
                 sigma_min=scalars[OUT_SIGMA_MIN],
                 fallback=True,
             )
-        return NullSpaceStep(
+            return step
+        # the frozen dataclass's __init__ sets each field through object.__setattr__ (about a
+        # microsecond for eight): filling the instance's dictionary gives the same object
+        step.__dict__.update(
             dq=out[:n],
             q=out[n : 2 * n],
             primary=out[2 * n : 3 * n],
@@ -208,6 +215,7 @@ class NullSpaceProjector:
             sigma_min=scalars[OUT_SIGMA_MIN],
             fallback=False,
         )
+        return step
 
 
 def _tolerance(rank_tolerance: float) -> float:

@@ -31,6 +31,7 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
+from ivr_pin.control.rate_kernels import damping_squared
 from ivr_pin.joint_vectors import FloatArray
 
 # Explicit signatures compile at import (from the on-disk cache after the first time), so no step
@@ -131,22 +132,6 @@ def _jacobi_svd_py(jacobian: FloatArray, b: FloatArray, w: FloatArray, sigma: Fl
 jacobi_svd = numba.njit(
     numba.void(_F8_2D_IN, _F8_2D, _F8_2D, _F8_1D), cache=True, nogil=True, error_model="numpy"
 )(_jacobi_svd_py)
-
-
-def _damping_squared_py(sigma_min: float, threshold: float, max_damping: float) -> float:
-    # resolved_rate.Damping.squared, compiled; the tests check that the two agree
-    if sigma_min >= threshold:
-        return 0.0
-    ratio = sigma_min / threshold
-    return max_damping * max_damping * (1.0 - ratio * ratio)
-
-
-damping_squared = numba.njit(
-    numba.float64(numba.float64, numba.float64, numba.float64),
-    cache=True,
-    nogil=True,
-    error_model="numpy",
-)(_damping_squared_py)
 
 
 def _smallest(sigma: FloatArray) -> float:
@@ -632,20 +617,19 @@ def _polish_py(
 ) -> bool:
     r"""The exact solution of a box-constrained least-squares QP by a primal active-set method.
 
-        With :math:`\mu > 0`: :math:`\min \lVert Jx - v
-    Vert^2 + \mu\lVert x - c
-    Vert^2` within
-        ``[lower, upper]``. With :math:`\mu = 0`: :math:`\min \lVert x - c
-    Vert^2` within the bounds
-        subject to :math:`Jx = Jx_s`, ``v`` being :math:`J x_s` for the feasible ``start``
-        :math:`x_s`. For a set of joints held at their bounds the free ones are in closed form from
-        the SVD of their columns :math:`J_F` (``r`` what the held ones leave of ``v``):
-        :math:`x_F = c_F + J_F^	op(J_F J_F^	op + \mu I)^{-1}(r - J_F c_F)`, the pseudo-inverse for
-        :math:`\mu = 0`. From ``start`` clipped into the bounds (its joints at a bound held), each
-        round moves towards that optimum as far as the bounds allow (Nocedal and Wright, 16.3): a
-        joint that blocks the move is held; at the optimum, a held joint whose multiplier has the
-        wrong sign is freed; until the KKT conditions hold (``out`` ← the solution, True) or 8n
-        rounds have passed (False).
+    With :math:`\mu > 0`: :math:`\min \lVert Jx - v\rVert^2 + \mu\lVert x - c\rVert^2` within
+    ``[lower, upper]``. With :math:`\mu = 0`: :math:`\min \lVert x - c\rVert^2` within the bounds
+    subject to :math:`Jx = Jx_s`, ``v`` being :math:`J x_s` for the feasible ``start``
+    :math:`x_s`. For a set of joints held at their bounds the free ones are in closed form from
+    the SVD of their columns :math:`J_F` (``r`` what the held ones leave of ``v``):
+    :math:`x_F = c_F + J_F^\top(J_F J_F^\top + \mu I)^{-1}(r - J_F c_F)`, the pseudo-inverse for
+    :math:`\mu = 0`. From ``start`` clipped into the bounds (its joints at a bound held), each
+    round moves towards that optimum as far as the bounds allow (Nocedal and Wright, 16.3): a
+    joint that blocks the move is held; at the optimum, a held joint whose multiplier has the
+    wrong sign is freed; until the KKT conditions hold (``out`` ← the solution, True) or 8n
+    rounds have passed (False). The KKT conditions are sufficient for this convex QP, so True
+    means ``out`` is the optimum whatever ``start`` was (any point: it only decides how many
+    rounds are needed).
     """
     m, n = jacobian.shape
     state = np.zeros(n, dtype=np.int64)  # -1 held at the lower bound, +1 at the upper, 0 free
@@ -748,3 +732,73 @@ polish = numba.njit(
     nogil=True,
     error_model="numpy",
 )(_polish_py)
+
+
+def _activation_py(distance: float, activation_distance: float) -> float:
+    s = distance / activation_distance
+    if s >= 1.0:
+        return 0.0
+    s = max(s, 0.0)
+    return 1.0 - s * s * (3.0 - 2.0 * s)
+
+
+activation = numba.njit(
+    numba.float64(numba.float64, numba.float64), cache=True, nogil=True, error_model="numpy"
+)(_activation_py)
+
+# Indices of the scalars after the three vectors (gradient, velocity: n; position: 3) in
+# clearance_kernel's output.
+CLEARANCE_DISTANCE = 0
+CLEARANCE_ACTIVATION = 1
+
+
+def _clearance_py(
+    position: FloatArray,
+    jacobian: FloatArray,
+    obstacle: FloatArray,
+    gain: float,
+    activation_distance: float,
+    at_obstacle: float,
+    out: FloatArray,
+) -> bool:
+    r"""The clearance task (:mod:`ivr_pin.control.clearance`) from the frame's ``position``
+    (``(3,)`` m) and the first three rows of ``jacobian`` (``(≥3, n)`` m/rad).
+
+    ``out`` ← ``[∇d (n), q̇₀ = k w ∇d (n), p (3), d, w]``. Returns False (``out`` partly
+    written) if an input is not finite.
+    """
+    n = jacobian.shape[1]
+    if not (_finite_1d(position) and _finite_1d(obstacle)):
+        return False
+    for k in range(3):
+        for j in range(n):
+            if not math.isfinite(jacobian[k, j]):
+                return False
+    d0 = position[0] - obstacle[0]
+    d1 = position[1] - obstacle[1]
+    d2 = position[2] - obstacle[2]
+    distance = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    weight = activation(distance, activation_distance)
+    scale = gain * weight
+    # at the obstacle point, zero is a subgradient of the distance (see clearance's docstring)
+    inverse = 0.0 if distance < at_obstacle else 1.0 / distance
+    u0, u1, u2 = d0 * inverse, d1 * inverse, d2 * inverse
+    for j in range(n):
+        g = jacobian[0, j] * u0 + jacobian[1, j] * u1 + jacobian[2, j] * u2
+        out[j] = g
+        out[n + j] = scale * g
+    for k in range(3):
+        out[2 * n + k] = position[k]
+    out[2 * n + 3 + CLEARANCE_DISTANCE] = distance
+    out[2 * n + 3 + CLEARANCE_ACTIVATION] = weight
+    return True
+
+
+clearance_kernel = numba.njit(
+    numba.boolean(
+        _F8_1D_IN, _F8_2D_IN, _F8_1D_IN, numba.float64, numba.float64, numba.float64, _F8_1D
+    ),
+    cache=True,
+    nogil=True,
+    error_model="numpy",
+)(_clearance_py)

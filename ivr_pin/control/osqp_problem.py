@@ -140,6 +140,13 @@ class PersistentOSQP:
         self._binding = (
             binding if binding is not None and all(hasattr(binding, a) for a in required) else None
         )
+        self.last_x: FloatArray | None = None
+        """The controller's last answer of this problem (its own to keep: the active-set
+        method starts there the next tick); ``None`` before the first or after a failure."""
+
+    def warm_start(self, x: FloatArray) -> None:
+        """Start the next solve's ADMM from the primal point ``x`` (``(n,)``)."""
+        self.problem.warm_start(x=x)
 
     def solve(
         self,
