@@ -29,6 +29,7 @@ unit: install
 bench: install
 	$(BIN)/python benchmarks/kinematics.py
 	$(BIN)/python benchmarks/control.py
+	$(BIN)/python benchmarks/nullspace.py
 	$(BIN)/python benchmarks/world.py
 	$(BIN)/python benchmarks/vision.py
 
