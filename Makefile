@@ -33,12 +33,13 @@ bench: install
 	$(BIN)/python benchmarks/world.py
 	$(BIN)/python benchmarks/vision.py
 
-# The README's pictures, from the command line's own runs (about 3 minutes).
+# The README's pictures, from the command line's own runs (about 4 minutes).
 pictures: install
-	$(BIN)/ivr-pin track --duration 30 --out out/pictures/track-default
+	$(BIN)/ivr-pin compare --duration 30 --out out/pictures/compare
 	$(BIN)/ivr-pin track --duration 30 --gains report --out out/pictures/track-report
 	mkdir -p docs
-	cp out/pictures/track-default/tracking.png docs/tracking-default.png
+	cp out/pictures/compare/green_box.png docs/green-box.png
+	cp out/pictures/compare/none/tracking.png docs/tracking-default.png
 	cp out/pictures/track-report/tracking.png docs/tracking-report.png
 
 install: $(STAMP)

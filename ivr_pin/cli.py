@@ -7,12 +7,15 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from ivr_pin import __version__
 from ivr_pin.control.variants import VARIANTS
 from ivr_pin.errors import InputError, IvrPinError
 
 if TYPE_CHECKING:
     from ivr_pin.sim import World
+    from ivr_pin.video import RgbImage
 
 _DEFAULT_DURATION = 10.0
 _DEFAULT_FPS = 30.0
@@ -108,7 +111,7 @@ def _render(args: argparse.Namespace) -> int:
     if args.video:
         still_only = [
             name for name, value in (("--q", args.q), ("--t", args.t)) if value is not None
-        ]
+        ] + (["--detections"] if args.detections else [])
         if still_only:
             verb = "apply" if len(still_only) > 1 else "applies"
             raise InputError(
@@ -140,8 +143,16 @@ def _render_still(args: argparse.Namespace) -> int:
         # q = None is the arm at all zeros.
         world.reset(args.q, t)
         images = world.render()
+        if args.detections:
+            images, summary = _with_detections(world, images)
+            print(summary, file=sys.stderr)
     directory = _output_dir(args.out)
-    for name, image in images.items():
+    outputs = dict(images)
+    if args.detections:
+        from ivr_pin.video import label, side_by_side
+
+        outputs["views"] = side_by_side([label(images[n], n) for n in world.camera_names])
+    for name, image in outputs.items():
         path = directory / f"{name}.png"
         try:
             Image.fromarray(image).save(path)
@@ -149,6 +160,26 @@ def _render_still(args: argparse.Namespace) -> int:
             raise InputError(f"cannot write {path}: {error.strerror or error}") from None
         print(path)
     return 0
+
+
+def _with_detections(
+    world: "World", images: dict[str, "RgbImage"]
+) -> tuple[dict[str, "RgbImage"], str]:
+    """The images with what perception found in them drawn on, and a line on how well it did."""
+    from ivr_pin.overlay import draw_detections
+    from ivr_pin.vision.perception import Perception
+
+    cameras = world.camera_models()
+    estimate = Perception(cameras, world.arm).perceive_still(images, world.t)
+    truth = world.truth()
+    drawn = {n: draw_detections(images[n], estimate, cameras[n], world.arm) for n in images}
+    joint_error = float(np.max(np.abs(estimate.q - truth.q)))
+    sphere_error = float(np.linalg.norm(estimate.sphere.position - truth.sphere))
+    summary = (
+        f"detections: joints within {joint_error:.3f} rad of the truth, sphere within "
+        f"{sphere_error:.3f} m"
+    )
+    return drawn, summary
 
 
 def _render_video(args: argparse.Namespace) -> int:
@@ -402,6 +433,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="T",
         default=None,
         help="time, s: where the targets are and the light sweep is (default: 0)",
+    )
+    still.add_argument(
+        "--detections",
+        action="store_true",
+        help="draw what perception finds in the images on them (the arm's fitted joints, the "
+        "sphere and the box), and write both views side by side to DIR/views.png",
     )
     video = render.add_argument_group("video")
     video.add_argument(

@@ -107,12 +107,7 @@ def estimate_end_effector_from_images(
         perception = Perception(world.camera_models(), model)
         for q in poses:
             world.reset(q)
-            perception.reset()  # no idea of the pose: found from the images alone
-            images = world.render()
-            estimate = perception.perceive(images, world.t)
-            # once more on the same images: the spheres' outlines are then fitted with their
-            # silhouettes predicted where the first pass found them (a cold start has none)
-            estimate = perception.perceive(images, world.t)
+            estimate = perception.perceive_still(world.render(), world.t)
             estimates.append(model.frame_position(estimate.q, "end_effector"))
     return estimates
 

@@ -378,3 +378,23 @@ def test_an_unreadable_scenario_is_exit_2(
     status, _, stderr = render(capsys, "--scenario", str(tmp_path), "--out", str(tmp_path / "o"))
     assert status == 2
     assert "cannot read scenario file" in stderr and str(tmp_path) in stderr
+
+
+def test_render_draws_what_perception_found(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    q = ["0.3", "0.5", "-0.4", "0.8"]
+    status, out, err = render(capsys, "--out", str(tmp_path), "--q", *q, "--t", "4", "--detections")
+    assert status == 0
+    assert out.split() == [str(tmp_path / f"{n}.png") for n in ("camera1", "camera2", "views")]
+    joints = float(err.split("joints within ")[1].split(" rad")[0])
+    sphere = float(err.split("sphere within ")[1].split(" m")[0])
+    assert joints < 0.02 and sphere < 0.02  # from the two images alone
+    plain = tmp_path / "plain"
+    assert render(capsys, "--out", str(plain), "--q", *q, "--t", "4")[0] == 0
+    drawn, bare = read_rgb(tmp_path / "camera1.png"), read_rgb(plain / "camera1.png")
+    assert drawn.shape == bare.shape and 50 < np.count_nonzero((drawn != bare).any(axis=2)) < 5000
+    views = read_rgb(tmp_path / "views.png")
+    assert views.shape[0] == drawn.shape[0] and views.shape[1] > 2 * drawn.shape[1]
+    status, _, err = render(capsys, "--out", str(tmp_path), "--video", "--detections")
+    assert status == 2 and "--detections" in err

@@ -188,6 +188,17 @@ class Perception:
         self._memories = {name: BlobMemory() for name in self.cameras}
         self._frame = 0
 
+    def perceive_still(self, images: Mapping[str, Image], t: float = 0.0) -> Estimate:
+        """Estimate the arm and the targets from one image per camera with no history: a still.
+
+        Forgets everything first (no idea of the pose), then looks twice at the same images:
+        the second pass fits the spheres' outlines with their silhouettes predicted where the
+        first pass found the arm (a cold start has none), which is worth a few millimetres.
+        """
+        self.reset()
+        self.perceive(images, t)
+        return self.perceive(images, t)
+
     def perceive(
         self,
         images: Mapping[str, Image],
