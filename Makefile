@@ -37,7 +37,9 @@ bench: install
 pictures: install
 	$(BIN)/ivr-pin compare --duration 30 --out out/pictures/compare
 	$(BIN)/ivr-pin track --duration 30 --gains report --out out/pictures/track-report
+	$(BIN)/ivr-pin render --out out/pictures/views --q 0.3 0.5 -0.4 0.8 --t 4 --detections
 	mkdir -p docs
+	cp out/pictures/views/views.png docs/views.png
 	cp out/pictures/compare/green_box.png docs/green-box.png
 	cp out/pictures/compare/none/tracking.png docs/tracking-default.png
 	cp out/pictures/track-report/tracking.png docs/tracking-report.png
