@@ -99,6 +99,27 @@ def test_a_black_or_blank_frame_keeps_the_last_estimate(world: World) -> None:
     assert estimate.sphere.coasting and estimate.box.coasting
 
 
+def test_a_dropped_frame_is_a_view_that_shows_nothing(world: World) -> None:
+    q = np.array([0.3, 0.4, -0.2, 0.5])
+    perception = Perception(world.camera_models(), world.arm)
+    good = perceive_for(world, perception, q)
+    assert good is not None and good.dropped == ()
+    images = world.render()
+    estimate = perception.perceive({"camera1": None, "camera2": images["camera2"]}, world.t + 0.03)
+    assert estimate.dropped == ("camera1",)
+    assert {name for camera, name in estimate.hidden if camera == "camera1"} == {
+        "yellow", "blue", "green", "red", "sphere", "box"
+    }  # fmt: skip
+    assert np.abs(estimate.q - good.q).max() < 0.05  # camera2 alone: no jump
+    assert estimate.sphere.coasting  # one view cannot place it
+    # both dropped: the estimate holds and the targets coast; frames back: all seen again
+    estimate = perception.perceive(dict.fromkeys(images), world.t + 0.06)
+    assert estimate.dropped == ("camera1", "camera2") and np.all(np.isfinite(estimate.q))
+    back = perception.perceive(world.render(), world.t + 0.1)
+    assert back.dropped == () and not back.sphere.coasting
+    assert np.abs(back.q - q).max() < 0.02
+
+
 @pytest.mark.parametrize(
     ("images", "message"),
     [

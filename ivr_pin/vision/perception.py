@@ -24,6 +24,7 @@ from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.model import ArmModel
 from ivr_pin.vision.blobs import (
+    JOINT_SPHERE_COLOURS,
     BlobMemory,
     SphereObservation,
     find_blobs,
@@ -79,6 +80,7 @@ class Estimate:
         box: the orange box's filtered position and velocity.
         hidden: (camera, object) pairs not seen in this frame pair.
         views: each camera's target observation (which blob is the sphere, which the box).
+        dropped: the cameras whose frame was dropped (given as ``None``).
     """
 
     t: float
@@ -92,6 +94,7 @@ class Estimate:
     report: Callable[[], tuple[FloatArray, FloatArray]] = field(repr=False)
     """Works out the report's baseline figures (what :attr:`q_baseline` and
     :attr:`sphere_baseline` return)."""
+    dropped: tuple[str, ...] = ()
     _report: list[tuple[FloatArray, FloatArray]] = field(
         repr=False, init=False, default_factory=list
     )
@@ -201,14 +204,16 @@ class Perception:
 
     def perceive(
         self,
-        images: Mapping[str, Image],
+        images: Mapping[str, Image | None],
         t: float,
         q_command: npt.ArrayLike | None = None,
     ) -> Estimate:
         """Estimate the arm and the targets from one image per camera taken at time ``t`` (s).
 
         Args:
-            images: one RGB image per camera, by camera name.
+            images: one RGB image per camera, by camera name; ``None`` for a camera whose frame
+                was dropped (everything it would have shown counts as hidden, and the camera is
+                listed in ``Estimate.dropped``).
             t: when they were taken, s.
             q_command: in a closed loop, the joint position command (rad) the arm has been
                 following since the previous frame: the joint fit predicts the arm there (see
@@ -220,7 +225,11 @@ class Perception:
         """
         missing = [name for name in self.cameras if name not in images]
         if missing:
-            raise InputError(f"no image from camera(s) {missing}; got images from {list(images)}")
+            raise InputError(
+                f"no image from camera(s) {missing}; got images from {list(images)} (pass None "
+                "for a camera whose frame was dropped)"
+            )
+        dropped = tuple(name for name in self.cameras if images[name] is None)
         sphere_pixels: dict[str, dict[str, FloatArray | None]] = {}
         views: dict[str, TargetObservation] = {}
         hidden: list[tuple[str, str]] = []
@@ -230,12 +239,20 @@ class Perception:
         for name, frame in geometry.items():
             expected = frame.sphere_expected
             before = self._spheres.get(name)
+            image = images[name]
+            if image is None:
+                # a dropped frame shows nothing; the last frame's spheres stay for the next one
+                sphere_pixels[name] = dict.fromkeys(JOINT_SPHERE_COLOURS)
+                views[name] = classify_targets([], frame.target_pixels, frame.target_radii)
+                hidden += [(name, s) for s in JOINT_SPHERE_COLOURS]
+                hidden += [(name, "sphere"), (name, "box")]
+                continue
             kept: frozenset[str] = frozenset()
-            if not refresh and before is not None and self._still_there(images[name], before):
+            if not refresh and before is not None and self._still_there(image, before):
                 kept = self._static
             regions = self._regions(name, frame, kept)
             memory = self._memories[name]
-            blobs = find_blobs(images[name], regions=regions, memory=memory)
+            blobs = find_blobs(image, regions=regions, memory=memory)
             # a sphere whose blob is the same as last frame's keeps its centre (no new fit)
             spheres = observe_spheres(blobs, expected, before)
             if regions is not None and before is not None:
@@ -247,7 +264,7 @@ class Perception:
                 # something expected is missing: look at the whole frame now and then
                 since = self._frames_since_full.get(name, 0) + 1
                 if since >= REACQUIRE_EVERY:
-                    blobs = find_blobs(images[name], memory=memory)
+                    blobs = find_blobs(image, memory=memory)
                     spheres = observe_spheres(blobs, expected, self._spheres.get(name))
                     since = 0
                 self._frames_since_full[name] = since
@@ -292,6 +309,7 @@ class Perception:
             box=box,
             hidden=tuple(hidden),
             views=views,
+            dropped=dropped,
             report=lambda: self._baselines(sphere_pixels, views),
         )
 
