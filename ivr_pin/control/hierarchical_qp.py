@@ -53,10 +53,13 @@ stage's answer is *polished*: from it (stage 2: from :math:`\dot q_1^*`, which i
 primal active-set method (:func:`~ivr_pin.control.nullspace_kernels.polish`) solves the QP
 exactly, the free joints in closed form from an SVD, and stops when the KKT conditions hold.
 The polished point is then the optimum itself, and is used even if OSQP had not converged
-(status ``"..., polished"``). When the check fails (a degenerate stage 2, with fewer free joints
-than task rows, whose multipliers are not unique; or too many rounds), OSQP's own answer is used
-if it is ``solved``. ``polish_solution=False`` turns this off. Keep :math:`\rho \ll w_2`: the
-weighted QP's secondary target is :math:`w_2/(w_2 + \rho)\,\dot q_0`.
+(status ``"..., polished"``). In a degenerate stage 2 (the free joints' columns spanning fewer
+than the task's rows) the multipliers are not unique; along one missing direction the check
+takes the multipliers that give the held joints their right signs, if any do
+(:func:`~ivr_pin.control.nullspace_kernels._shift_multipliers_py`). When the check fails (two or
+more missing directions, or too many rounds), OSQP's own answer is used if it is ``solved``.
+``polish_solution=False`` turns this off. Keep :math:`\rho \ll w_2`: the weighted QP's secondary
+target is :math:`w_2/(w_2 + \rho)\,\dot q_0`.
 
 **The previous tick's active set.** The active-set method is a solver in its own right: from any
 start (stage 2: any feasible one) it ends at a point that meets the KKT conditions, which for

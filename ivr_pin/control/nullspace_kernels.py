@@ -531,9 +531,13 @@ def _free_optimum(
     rank_tolerance: float,
     out: FloatArray,
     nu: FloatArray,
-) -> None:
+    left_null: FloatArray,
+) -> int:
     """``out`` ← ``x`` with the free joints (``state == 0``) at the subproblem's optimum, the
-    held ones as in ``x``; ``nu`` ← the equality's multipliers (used when ``mu == 0``)."""
+    held ones as in ``x``; ``nu`` ← the equality's multipliers of least norm (used when
+    ``mu == 0``), ``left_null[:, :k]`` ← an orthonormal basis of the left null space of the
+    free joints' columns :math:`J_F` (``mu == 0``; any multiple of it may be added to ``nu``).
+    Returns ``k``."""
     m, n = jacobian.shape
     nf = 0
     for j in range(n):
@@ -557,12 +561,17 @@ def _free_optimum(
             for k in range(m):
                 r[k] -= jacobian[k, j] * x[j]
     if nf == 0:
-        return
+        # no free joint: every multiplier is free
+        for k in range(m):
+            for i in range(m):
+                left_null[k, i] = 1.0 if k == i else 0.0
+        return int(m)
     b = np.empty((nf, m))
     w = np.empty((m, m))
     sigma = np.empty(m)
     jacobi_svd(columns[:, :nf], b, w, sigma)
     floor = _rank_floor_jit(sigma, rank_tolerance)
+    null = 0
     for i in range(m):
         s2 = sigma[i] * sigma[i]
         if mu > 0.0:
@@ -570,6 +579,9 @@ def _free_optimum(
         elif sigma[i] > floor:
             denominator = s2
         else:
+            for k in range(m):
+                left_null[k, null] = w[k, i]
+            null += 1
             continue
         wr = 0.0
         for k in range(m):
@@ -584,10 +596,11 @@ def _free_optimum(
             # free joints: (x_F - c_F) + J_Fᵀν = 0, so ν = -(J_Fᵀ)⁺(x_F - c_F) = -Σ w_i gain
             for k in range(m):
                 nu[k] -= w[k, i] * gain
+    return null
 
 
 _free_optimum_jit = numba.njit(
-    numba.void(
+    numba.int64(
         _F8_2D_IN,
         _F8_1D_IN,
         numba.float64,
@@ -597,11 +610,58 @@ _free_optimum_jit = numba.njit(
         numba.float64,
         _F8_1D,
         _F8_1D,
+        _F8_2D,
     ),
     cache=True,
     nogil=True,
     error_model="numpy",
 )(_free_optimum)
+
+
+def _shift_multipliers_py(
+    jacobian: FloatArray, state: npt.NDArray[np.int64], left_null: FloatArray, g: FloatArray
+) -> None:
+    r"""With fewer independent free columns than task rows (stage 2 with joints held), the
+    multipliers are :math:`\nu + t\,w_0` for any :math:`t` (:math:`w_0` = ``left_null[:, 0]``,
+    :math:`J_F^\top w_0 = 0`, so the free joints stay stationary), and the held joints'
+    :math:`g_j + t\,(J^\top w_0)_j`. ``g`` ← those at the :math:`t` nearest 0 that gives every
+    held joint its right sign (≥ 0 at a lower bound, ≤ 0 at an upper), if there is one: then the
+    KKT conditions hold; otherwise ``g`` is left as it was (the least-norm multipliers)."""
+    m, n = jacobian.shape
+    lowest, highest = -math.inf, math.inf
+    for j in range(n):
+        if state[j] == 0:
+            continue
+        sign = 1.0 if state[j] < 0 else -1.0
+        a = 0.0
+        for k in range(m):
+            a += jacobian[k, j] * left_null[k, 0]
+        # sign·(g_j + t a) ≥ 0
+        slope, value = sign * a, sign * g[j]
+        if abs(slope) <= 1e-12:
+            if value < -1e-12:
+                return
+        elif slope > 0.0:
+            lowest = max(lowest, -value / slope)
+        else:
+            highest = min(highest, -value / slope)
+    if lowest > highest:
+        return
+    t = min(highest, max(lowest, 0.0))
+    for j in range(n):
+        if state[j] != 0:
+            a = 0.0
+            for k in range(m):
+                a += jacobian[k, j] * left_null[k, 0]
+            g[j] += t * a
+
+
+_shift_multipliers = numba.njit(
+    numba.void(_F8_2D_IN, numba.int64[:], _F8_2D, _F8_1D),
+    cache=True,
+    nogil=True,
+    error_model="numpy",
+)(_shift_multipliers_py)
 
 
 def _polish_py(
@@ -658,8 +718,11 @@ def _polish_py(
     nu = np.empty(m)
     g = np.empty(n)
     residual = np.empty(m)
+    left_null = np.empty((m, m))
     for _ in range(8 * n + 1):
-        _free_optimum_jit(jacobian, v, mu, c, state, x, rank_tolerance, target, nu)
+        null = _free_optimum_jit(
+            jacobian, v, mu, c, state, x, rank_tolerance, target, nu, left_null
+        )
         # the longest step towards the target within the bounds
         alpha, blocking = 1.0, -1
         for j in range(n):
@@ -692,6 +755,8 @@ def _polish_py(
                 for k in range(m):
                     total += jacobian[k, j] * nu[k]
                 g[j] = total
+            if null == 1:
+                _shift_multipliers(jacobian, state, left_null, g)
         else:
             for k in range(m):
                 total = -v[k]
