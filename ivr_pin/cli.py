@@ -243,6 +243,12 @@ def _track(args: argparse.Namespace) -> int:
     from ivr_pin.trajectories import load_scenario
 
     scenario = None if args.scenario is None else load_scenario(args.scenario)
+    injector = None
+    if args.faults is not None:
+        from ivr_pin.faults import FaultInjector, load_faults, standard_faults
+
+        faults = standard_faults() if args.faults == "standard" else load_faults(args.faults)
+        injector = FaultInjector(faults, seed=args.seed)
     out = _output_dir(args.out)
     frames = max(1, round(args.duration * CAMERA_RATE))
     with tqdm(total=frames, desc="track", unit="frame", file=sys.stderr) as bar:
@@ -253,6 +259,7 @@ def _track(args: argparse.Namespace) -> int:
             state_feedback=args.state_feedback,
             video=out / "video" if args.video else None,
             progress=lambda done, total: bar.update(done - bar.n),
+            fault=injector,
             variant=args.variant,
         )
     metrics = write_tracking_outputs(log, out)
@@ -284,8 +291,25 @@ def _tracking_summary(metrics: dict[str, object], gains: str, state_feedback: bo
             f"  null space: {metrics['variant']}; green joint to box min "
             f"{metrics['green_box_min_m']:.3f} m, mean {metrics['green_box_mean_m']:.3f} m; "
             f"solver failures {metrics['solver_failures']}",
+            *_fault_summary(metrics),
         ]
     )
+
+
+def _fault_summary(metrics: dict[str, object]) -> list[str]:
+    """A line on the injected faults, if there were any."""
+    if not metrics["fault_frames"]:
+        return []
+    kinds = metrics["fault_frames_by_kind"]
+    assert isinstance(kinds, dict)
+    touched = ", ".join(f"{kind} {count}" for kind, count in kinds.items() if count)
+    return [
+        f"  faults in {metrics['fault_frames']} frame pairs ({touched}); dropped views "
+        f"{metrics['dropped_views']}; above the reach floor the error was RMS "
+        f"{metrics['tracking_excess_rms_during_faults_m']:.3f} m during them (and "
+        f"{metrics['fault_recovery_s']:g} s after), "
+        f"{metrics['tracking_excess_rms_without_faults_m']:.3f} m otherwise"
+    ]
 
 
 def _compare(args: argparse.Namespace) -> int:
@@ -550,6 +574,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="spend the spare degree of freedom keeping the green joint from the box: by the "
         "null-space projector, a weighted or a strict QP (OSQP); none (default) does not",
     )
+    track.add_argument(
+        "--faults",
+        metavar="FILE|standard",
+        default=None,
+        help="spoil the camera frames: a TOML file of [[fault]] tables (kinds black, drop, "
+        "delay, noise, light, occluder; see ivr_pin/faults.py), or 'standard', one of each "
+        "over 7-29 s",
+    )
+    track.add_argument("--seed", type=int, default=0, help="the faults' noise seed (default 0)")
     track.set_defaults(run=_track)
 
     compare = commands.add_parser(

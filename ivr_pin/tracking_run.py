@@ -30,21 +30,24 @@ import csv
 import json
 import math
 import time
-from collections.abc import Callable
-from dataclasses import dataclass, fields
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 
+from ivr_pin.camera import CameraModel
 from ivr_pin.control import JointLimits, PIDGains, TargetTracker
 from ivr_pin.control.variants import null_space_controller
+from ivr_pin.faults import FaultInjector
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.overlay import draw_detections
 from ivr_pin.plots import plot_tracking
 from ivr_pin.sim import World
 from ivr_pin.trajectories import Scenario
 from ivr_pin.video import VideoWriter, label, side_by_side
-from ivr_pin.vision.perception import Image, Perception
+from ivr_pin.vision.perception import Estimate, Image, Perception
 from ivr_pin.workspace import reach_gap
 
 CAMERA_RATE = 30.0
@@ -73,6 +76,8 @@ class TrackingLog:
         step_us: (N,) the controller's step, µs.
         vision_ms: (N,) perception per frame pair, ms.
         hidden: (N,) how many (camera, sphere or target) pairs perception did not see.
+        dropped: (N,) how many cameras delivered no frame.
+        faults: (N,) how many kinds of fault spoilt the frame pair (a FaultInjector's).
         red_hidden: (N,) in how many views the red sphere (the end effector) was not seen:
             tracking well puts it inside the orange sphere, which is larger.
         reprojection_rms_px: (N,) how well the fitted arm explains the sphere blobs, px.
@@ -85,6 +90,7 @@ class TrackingLog:
         velocity_limit_exceeded_steps: physics steps with a joint over its velocity limit.
         solver_failures: steps whose QP failed and sent the safe command (0 without a QP).
         variant: how the spare degree of freedom was spent (``none``: it was not).
+        fault_frames_by_kind: frame pairs each kind of injected fault touched.
     """
 
     t: FloatArray
@@ -100,6 +106,8 @@ class TrackingLog:
     step_us: FloatArray
     vision_ms: FloatArray
     hidden: FloatArray
+    dropped: FloatArray
+    faults: FloatArray
     red_hidden: FloatArray
     reprojection_rms_px: FloatArray
     sphere_coasting: FloatArray
@@ -110,6 +118,7 @@ class TrackingLog:
     velocity_limit_exceeded_steps: int
     solver_failures: int = 0
     variant: str = "none"
+    fault_frames_by_kind: dict[str, int] = field(default_factory=dict)
 
 
 def run_tracking(
@@ -120,7 +129,7 @@ def run_tracking(
     q0: FloatArray | None = None,
     video: Path | None = None,
     progress: Callable[[int, int], None] | None = None,
-    fault: Callable[[float, dict[str, Image]], dict[str, Image]] | None = None,
+    fault: Callable[[float, dict[str, Image]], Mapping[str, Image | None]] | None = None,
     variant: str = "none",
 ) -> TrackingLog:
     """Run the closed loop for ``duration`` seconds and log it.
@@ -134,7 +143,9 @@ def run_tracking(
         video: write both camera views with the detections drawn to ``<video>.mp4`` (or .gif).
         progress: called with (frames done, frames in all) after every frame.
         fault: applied to each frame pair (time s, images by camera) before perception sees
-            it, to inject a fault: a dropped or darkened view, a target painted out, ...
+            it, to inject a fault: a dropped or darkened view, a target painted out, ...; a
+            :class:`~ivr_pin.faults.FaultInjector`'s faults are also logged frame by frame
+            and counted in the metrics.
         variant: the null-space controller, by name (:func:`null_space_controller`): ``none``,
             ``projector``, ``qp-weighted`` or ``qp-strict``.
 
@@ -158,10 +169,12 @@ def run_tracking(
         try:
             for frame in range(frames):
                 images = world.render()
+                seen: Mapping[str, Image | None] = images
                 if fault is not None:
-                    images = fault(world.t, images)
+                    seen = fault(world.t, images)
+                faults = fault.active(world.t) if isinstance(fault, FaultInjector) else ()
                 began = time.perf_counter()
-                estimate = perception.perceive(images, world.t, q_command)
+                estimate = perception.perceive(seen, world.t, q_command)
                 vision_ms = (time.perf_counter() - began) * 1e3
                 truth = world.truth()
                 q_control = truth.q if state_feedback else estimate.q
@@ -188,6 +201,8 @@ def run_tracking(
                         "step_us": step_us,
                         "vision_ms": vision_ms,
                         "hidden": len(estimate.hidden),
+                        "dropped": len(estimate.dropped),
+                        "faults": len(faults),
                         "red_hidden": sum(obj == "red" for _, obj in estimate.hidden),
                         "reprojection_rms_px": estimate.reprojection_rms_px,
                         "sphere_coasting": estimate.sphere.coasting,
@@ -197,7 +212,7 @@ def run_tracking(
                 )
                 if writer is not None:
                     views = [
-                        label(draw_detections(images[n], estimate, cameras[n], world.arm), n)
+                        label(_annotated(seen[n], images[n], estimate, cameras[n], world), n)
                         for n in cameras
                     ]
                     writer.write(side_by_side(views))
@@ -219,7 +234,18 @@ def run_tracking(
             velocity_limit_exceeded_steps=world.velocity_limit_exceeded_steps,
             solver_failures=tracker.solver_failures,
             variant=variant,
+            fault_frames_by_kind=(
+                dict(fault.frames_by_kind) if isinstance(fault, FaultInjector) else {}
+            ),
         )
+
+
+def _annotated(
+    seen: Image | None, rendered: Image, estimate: Estimate, camera: CameraModel, world: World
+) -> Image:
+    """The view perception saw, with its detections drawn; a dropped frame as black."""
+    shown = np.zeros_like(rendered) if seen is None else seen
+    return draw_detections(shown, estimate, camera, world.arm)
 
 
 def _video(stem: Path | None, world: World) -> VideoWriter | None:
@@ -267,6 +293,7 @@ def tracking_metrics(log: TrackingLog, settle_s: float = SETTLE_S) -> dict[str, 
         "refused_steps": int(log.refused.sum()),
         "red_hidden_frames": int(np.count_nonzero(log.red_hidden[settled] == 2)),
         "saturated_steps": int(log.saturated.sum()),
+        **_fault_metrics(log, settled, excess),
         "step_median_us": float(np.median(log.step_us)),
         "step_p99_us": float(np.percentile(log.step_us, 99)),
         "vision_ms_median": float(np.median(log.vision_ms)),
@@ -282,16 +309,16 @@ def write_tracking_outputs(log: TrackingLog, out: Path) -> dict[str, object]:
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2, allow_nan=True) + "\n")
     # every per-frame array of the log, in its order: positions as _x, _y, _z, joints _1.._4
     columns: dict[str, FloatArray] = {}
-    for field in fields(log):
-        values = getattr(log, field.name)
+    for entry in fields(log):
+        values = getattr(log, entry.name)
         if not isinstance(values, np.ndarray):
             continue  # a count over the run
         if values.ndim == 1:
-            columns[field.name] = values[:, None]
+            columns[entry.name] = values[:, None]
             continue
         suffixes = "xyz" if values.shape[1] == 3 else [str(j + 1) for j in range(values.shape[1])]
         for i, suffix in enumerate(suffixes):
-            columns[f"{field.name}_{suffix}"] = values[:, i : i + 1]
+            columns[f"{entry.name}_{suffix}"] = values[:, i : i + 1]
     with (out / "log.csv").open("w", newline="") as file:
         writer = csv.writer(file)
         writer.writerow(list(columns))
@@ -308,6 +335,33 @@ def write_tracking_outputs(log: TrackingLog, out: Path) -> dict[str, object]:
         f"out of reach alone: {metrics['reach_floor_rms_m']:.3f} m",
     )
     return metrics
+
+
+RECOVERY_S = 1.0
+"""Seconds after a fault that still count as its frames in the degradation figures."""
+
+
+def _fault_metrics(
+    log: TrackingLog, settled: npt.NDArray[np.bool_], excess: FloatArray
+) -> dict[str, object]:
+    """What the faults touched, and the tracking error above the reach floor during each
+    fault and the :data:`RECOVERY_S` after it, against the rest of the scored frames."""
+    faulted = log.faults > 0
+    times = log.t[faulted]
+    last = np.searchsorted(times, log.t, side="right") - 1
+    recent = (
+        (last >= 0) & (log.t - times[np.maximum(last, 0)] <= RECOVERY_S) if times.size else faulted
+    )
+    during, clean = settled & recent, settled & ~recent
+    return {
+        "fault_frames": int(faulted.sum()),
+        "fault_frames_by_kind": dict(log.fault_frames_by_kind),
+        "fault_recovery_s": RECOVERY_S,
+        "dropped_views": int(log.dropped.sum()),
+        "hidden_views": int(log.hidden.sum()),
+        "tracking_excess_rms_during_faults_m": _rms(excess[during]) if during.any() else math.nan,
+        "tracking_excess_rms_without_faults_m": _rms(excess[clean]) if clean.any() else math.nan,
+    }
 
 
 def _rms(values: FloatArray) -> float:

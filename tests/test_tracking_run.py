@@ -26,7 +26,12 @@ def test_from_upright_the_end_effector_reaches_the_sphere_by_camera(log: Trackin
 
 def test_the_metrics_and_files(log: TrackingLog, tmp_path: Path) -> None:
     metrics = write_tracking_outputs(log, tmp_path)
-    assert json.loads((tmp_path / "metrics.json").read_text()) == pytest.approx(metrics)
+    written = json.loads((tmp_path / "metrics.json").read_text())
+    assert written.keys() == metrics.keys()
+    for key, value in metrics.items():
+        assert written[key] == (
+            pytest.approx(value, nan_ok=True) if isinstance(value, float) else value
+        )
     for key in ("tracking_rms_m", "tracking_max_m", "joint_limit_violations", "step_median_us"):
         assert key in metrics
     assert metrics["frames"] == len(log.t) == 75
