@@ -131,6 +131,8 @@ def run_tracking(
     progress: Callable[[int, int], None] | None = None,
     fault: Callable[[float, dict[str, Image]], Mapping[str, Image | None]] | None = None,
     variant: str = "none",
+    image_noise_std: float = 0.0,
+    seed: int = 0,
 ) -> TrackingLog:
     """Run the closed loop for ``duration`` seconds and log it.
 
@@ -148,6 +150,8 @@ def run_tracking(
             and counted in the metrics.
         variant: the null-space controller, by name (:func:`null_space_controller`): ``none``,
             ``projector``, ``qp-weighted`` or ``qp-strict``.
+        image_noise_std: Gaussian noise on every rendered pixel, grey levels (World's).
+        seed: the image noise's seed: the same seed, the same run.
 
     Raises:
         InputError: an unknown ``variant``.
@@ -155,7 +159,7 @@ def run_tracking(
     frames = max(1, round(duration * CAMERA_RATE))
     dt = 1.0 / CAMERA_RATE
     rows: list[dict[str, object]] = []
-    with World(scenario=scenario) as world:
+    with World(scenario=scenario, image_noise_std=image_noise_std, seed=seed) as world:
         null_space = null_space_controller(variant, JointLimits.from_arm(world.arm))
         start = np.zeros(world.arm.nq) if q0 is None else np.asarray(q0, dtype=np.float64)
         world.reset(start)
