@@ -30,7 +30,7 @@ import csv
 import json
 import math
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
@@ -38,9 +38,10 @@ import numpy as np
 import numpy.typing as npt
 
 from ivr_pin.camera import CameraModel
-from ivr_pin.control import JointLimits, PIDGains, TargetTracker
+from ivr_pin.control import JointCommand, JointLimits, PIDGains, TargetTracker
 from ivr_pin.control.variants import null_space_controller
 from ivr_pin.faults import FaultInjector
+from ivr_pin.ground_truth import GroundTruth
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.overlay import draw_detections
 from ivr_pin.plots import plot_tracking
@@ -121,6 +122,73 @@ class TrackingLog:
     fault_frames_by_kind: dict[str, int] = field(default_factory=dict)
 
 
+@dataclass(frozen=True, eq=False)
+class LoopFrame:
+    """One camera frame of the closed loop: what was seen, made of it, and commanded.
+
+    Attributes:
+        images: the rendered views, by camera.
+        seen: the views as perception got them (spoilt by a fault; ``None``: dropped).
+        faults: the kinds of a :class:`~ivr_pin.faults.FaultInjector`'s faults active.
+        estimate: perception's estimate.
+        truth: the World's truth when the frame was taken (for scoring only).
+        command: the controller's command, which the servos then follow for a frame.
+        step_us: the controller's step, µs.
+        vision_ms: perception of the frame pair, ms.
+    """
+
+    images: dict[str, Image]
+    seen: Mapping[str, Image | None]
+    faults: tuple[str, ...]
+    estimate: Estimate
+    truth: GroundTruth
+    command: JointCommand
+    step_us: float
+    vision_ms: float
+
+
+def closed_loop(
+    world: World,
+    perception: Perception,
+    tracker: TargetTracker,
+    frames: int,
+    state_feedback: bool = False,
+    fault: Callable[[float, dict[str, Image]], Mapping[str, Image | None]] | None = None,
+) -> Iterator[LoopFrame]:
+    """The loop of :func:`run_tracking`, a frame at a time, from the World's present state.
+
+    Each frame: render, spoil (``fault``), perceive (told the last command), step the
+    controller (on the estimated joints, or the true ones with ``state_feedback``), yield, and
+    then let the servos follow the command for a frame (``1 / CAMERA_RATE`` s). Nothing is
+    kept: a long run (``ivr-pin soak``) streams through it in constant memory.
+    """
+    dt = 1.0 / CAMERA_RATE
+    q_command: FloatArray | None = None  # none before the first step
+    for _ in range(frames):
+        images = world.render()
+        seen: Mapping[str, Image | None] = images
+        if fault is not None:
+            seen = fault(world.t, images)
+        faults = fault.active(world.t) if isinstance(fault, FaultInjector) else ()
+        began = time.perf_counter()
+        estimate = perception.perceive(seen, world.t, q_command)
+        vision_ms = (time.perf_counter() - began) * 1e3
+        truth = world.truth()
+        q_control = truth.q if state_feedback else estimate.q
+        began = time.perf_counter_ns()
+        command = tracker.step(
+            q_control,
+            estimate.sphere.position,
+            estimate.sphere.velocity,
+            dt,
+            obstacle=estimate.box.position,
+        )
+        step_us = (time.perf_counter_ns() - began) / 1e3
+        yield LoopFrame(images, seen, faults, estimate, truth, command, step_us, vision_ms)
+        world.step(command.q, dt)
+        q_command = command.q
+
+
 def run_tracking(
     duration: float = 30.0,
     gains: PIDGains | None = None,
@@ -157,7 +225,6 @@ def run_tracking(
         InputError: an unknown ``variant``.
     """
     frames = max(1, round(duration * CAMERA_RATE))
-    dt = 1.0 / CAMERA_RATE
     rows: list[dict[str, object]] = []
     with World(scenario=scenario, image_noise_std=image_noise_std, seed=seed) as world:
         null_space = null_space_controller(variant, JointLimits.from_arm(world.arm))
@@ -169,28 +236,11 @@ def run_tracking(
         tracker = TargetTracker(world.arm, gains, null_space=null_space)
         tracker.reset(start)
         writer = _video(video, world)
-        q_command: FloatArray | None = None  # none before the first step
         try:
-            for frame in range(frames):
-                images = world.render()
-                seen: Mapping[str, Image | None] = images
-                if fault is not None:
-                    seen = fault(world.t, images)
-                faults = fault.active(world.t) if isinstance(fault, FaultInjector) else ()
-                began = time.perf_counter()
-                estimate = perception.perceive(seen, world.t, q_command)
-                vision_ms = (time.perf_counter() - began) * 1e3
-                truth = world.truth()
-                q_control = truth.q if state_feedback else estimate.q
-                began = time.perf_counter_ns()
-                command = tracker.step(
-                    q_control,
-                    estimate.sphere.position,
-                    estimate.sphere.velocity,
-                    dt,
-                    obstacle=estimate.box.position,
-                )
-                step_us = (time.perf_counter_ns() - began) / 1e3
+            for index, frame in enumerate(
+                closed_loop(world, perception, tracker, frames, state_feedback, fault)
+            ):
+                truth, estimate, command = frame.truth, frame.estimate, frame.command
                 rows.append(
                     {
                         "t": truth.t,
@@ -202,11 +252,11 @@ def run_tracking(
                         "q_true": truth.q,
                         "q_estimated": estimate.q,
                         "q_command": command.q,
-                        "step_us": step_us,
-                        "vision_ms": vision_ms,
+                        "step_us": frame.step_us,
+                        "vision_ms": frame.vision_ms,
                         "hidden": len(estimate.hidden),
                         "dropped": len(estimate.dropped),
-                        "faults": len(faults),
+                        "faults": len(frame.faults),
                         "red_hidden": sum(obj == "red" for _, obj in estimate.hidden),
                         "reprojection_rms_px": estimate.reprojection_rms_px,
                         "sphere_coasting": estimate.sphere.coasting,
@@ -216,14 +266,12 @@ def run_tracking(
                 )
                 if writer is not None:
                     views = [
-                        label(_annotated(seen[n], images[n], estimate, cameras[n], world), n)
-                        for n in cameras
+                        label(_annotated(frame.seen[n], frame.images[n], estimate, c, world), n)
+                        for n, c in cameras.items()
                     ]
                     writer.write(side_by_side(views))
-                world.step(command.q, dt)
-                q_command = command.q
                 if progress is not None:
-                    progress(frame + 1, frames)
+                    progress(index + 1, frames)
         finally:
             if writer is not None:
                 writer.close()
