@@ -273,6 +273,12 @@ plt.show()
 # all joint configurations within the limits) gives the least distance the end effector can
 # have from it, which here is exactly $4.61 - \|p - s\|$: only the inner wall of the shell
 # binds.
+#
+# The workspace is a solid of revolution about z (joint 1 turns everything), so the half-plane
+# of $\rho = \sqrt{x^2 + y^2}$ and $z$ shows it exactly, orbit included. It also shows that the
+# shell is not full below the shoulder: the first link cannot point below the horizontal, so
+# only the elbow's bend brings the hand down there, and never lower than $2.5 - 3 = -0.5$ m,
+# the floor.
 
 # %%
 t = np.linspace(0.0, 30.0, 121)
@@ -289,17 +295,22 @@ shell_deficit = np.maximum(r_inner - orbit_r, 0.0)
 print(f"max |reach_gap - (4.61 - distance)+|: {np.abs(gap - shell_deficit).max():.1e} m")
 
 fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
+# joint 1 turns everything about z, so the workspace is a solid of revolution: in the
+# half-plane (ρ = distance from the z axis, z) every point, of the workspace or of the orbit,
+# is drawn where it really is relative to the shell
 ax = axes[0]
-ax.scatter(p_work[section, 0], p_work[section, 2], s=1, alpha=0.2, color="grey")
-ax.plot(orbit[:, 0], orbit[:, 2], "-", color="orange", lw=2, label="sphere orbit (x–z)")
-ax.plot(orbit[outside, 0], orbit[outside, 2], ".", color="red", ms=4, label="out of reach")
+rho_work, rho_orbit = np.hypot(p_work[:, 0], p_work[:, 1]), np.hypot(orbit[:, 0], orbit[:, 1])
+ax.scatter(rho_work[::4], p_work[::4, 2], s=0.3, alpha=0.2, color="grey", label="workspace")
+ax.plot(rho_orbit, orbit[:, 2], "-", color="orange", lw=2, label="sphere orbit")
+ax.plot(rho_orbit[outside], orbit[outside, 2], ".", color="red", ms=4, label="out of reach")
+half = np.linspace(-np.pi / 2, np.pi / 2, 181)
 for radius in (r_inner, r_outer):
-    ax.plot(radius * np.cos(angles), 2.5 + radius * np.sin(angles), "k--", lw=0.8)
+    ax.plot(radius * np.cos(half), 2.5 + radius * np.sin(half), "k--", lw=0.8)
 ax.set_aspect("equal")
-ax.set_xlabel("x (m)")
+ax.set_xlabel("ρ = distance from the z axis (m)")
 ax.set_ylabel("z (m)")
-ax.legend(fontsize=7, loc="lower left")
-ax.set_title("orbit against the section |y| < 0.15 m")
+ax.legend(fontsize=7, loc="lower left", markerscale=4)
+ax.set_title("orbit against the workspace, in the (ρ, z) half-plane")
 ax = axes[1]
 ax.plot(orbit[:, 0], orbit[:, 1], color="orange", lw=2)
 ax.plot(orbit[outside, 0], orbit[outside, 1], ".", color="red", ms=4)

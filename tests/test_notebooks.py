@@ -65,3 +65,11 @@ def test_notebook_runs(
     )
     assert "all checks passed" in last, f"{name}'s last cell printed {last!r}"
     nbformat.validate(notebook)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_notebook_is_stored_as_jupytext_writes_it(name: str) -> None:
+    """Opening a notebook in Jupyter (jupytext) and saving it changes nothing: no diff noise."""
+    path = NOTEBOOKS / f"{name}.py"
+    text = path.read_text()
+    assert jupytext.writes(jupytext.reads(text, fmt="py:percent"), fmt="py:percent") == text
