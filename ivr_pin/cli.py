@@ -350,6 +350,68 @@ def _compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    """``sweep``: variants × gains × seeds × scenarios, serially or on Dask."""
+    import os
+    import time
+
+    from tqdm import tqdm
+
+    from ivr_pin.sweep import (
+        SERIAL,
+        EpisodeError,
+        EpisodeResult,
+        episodes,
+        run_sweep,
+        sweep_table,
+        validate_episodes,
+        write_sweep_outputs,
+    )
+
+    if args.seed_list is not None:
+        seeds = args.seed_list
+    elif args.seeds < 1:
+        raise InputError(f"--seeds must be ≥ 1; got {args.seeds}")
+    else:
+        seeds = list(range(args.seeds))
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers must be ≥ 1; got {args.workers}")
+    grid = episodes(
+        args.variants, args.gains, seeds, args.scenarios or [None], args.duration, args.noise
+    )
+    # every scenario file is read here, before a cluster starts (run_sweep would, after)
+    validate_episodes(grid)
+    scheduler = args.scheduler
+    workers = args.workers if args.workers is not None else min(len(grid), os.cpu_count() or 1)
+    out = _output_dir(args.out)
+    where = (
+        "serially" if scheduler == SERIAL
+        else f"on {workers} local Dask workers" if scheduler is None
+        else f"on the Dask cluster at {scheduler}"
+    )  # fmt: skip
+    print(f"ivr-pin sweep: {len(grid)} episodes {where}", file=sys.stderr)
+    began = time.perf_counter()
+    with tqdm(total=len(grid), desc="sweep", unit="episode", file=sys.stderr) as bar:
+
+        def progress(done: int, total: int, row: EpisodeResult) -> None:
+            bar.set_postfix_str(row.episode.describe(), refresh=False)
+            bar.update(done - bar.n)
+
+        try:
+            rows = run_sweep(grid, scheduler, workers, progress)
+        except EpisodeError as error:
+            # not bad input: the run itself failed
+            print(f"ivr-pin sweep: error: {error}", file=sys.stderr)
+            return 1
+    elapsed = time.perf_counter() - began
+    write_sweep_outputs(rows, out)
+    print(sweep_table(rows))
+    print(f"{len(rows)} episodes {where} in {elapsed:.1f} s")
+    for name in ("sweep.csv", "metrics.json", "sweep.png"):
+        print(out / name)
+    return 0
+
+
 def _estimation_summary(metrics: dict[str, object]) -> str:
     """The headline figures of an estimation run, as a short table."""
     rms = metrics["joint_rms_rad"]
@@ -614,6 +676,72 @@ def build_parser() -> argparse.ArgumentParser:
     )
     compare.add_argument("--video", action="store_true", help="also write each run's two views")
     compare.set_defaults(run=_compare)
+
+    sweep = commands.add_parser(
+        "sweep",
+        help="many scored runs (variants × gains × seeds × scenarios) in parallel on Dask",
+        description=(
+            "The closed loop of `ivr-pin track` once per combination of null-space variant, "
+            "gains preset, seed and scenario, on a local Dask cluster (one process per worker) "
+            "by default, on an existing one with --scheduler ADDRESS, or in this process with "
+            "--scheduler serial; the same seeds give the same results either way. A seed sets "
+            "the image noise and the start pose (each joint uniform within half its range "
+            "around 0). Writes DIR/sweep.csv (one row per episode), DIR/metrics.json (the "
+            "rows and a summary over seeds) and DIR/sweep.png, and prints a table over seeds."
+        ),
+    )
+    _add_run_options(sweep)
+    sweep.add_argument(
+        "--variants",
+        nargs="+",
+        default=list(VARIANTS),
+        metavar="VARIANT",
+        help=f"null-space variants (default all: {' '.join(VARIANTS)})",
+    )
+    sweep.add_argument(
+        "--gains",
+        nargs="+",
+        default=["default"],
+        metavar="PRESET",
+        help="PID presets: default, report (default: default)",
+    )
+    seeds = sweep.add_mutually_exclusive_group()
+    seeds.add_argument(
+        "--seeds", type=int, metavar="N", default=3, help="seeds 0 … N-1 (default 3)"
+    )
+    seeds.add_argument(
+        "--seed-list", nargs="+", type=int, metavar="SEED", default=None, help="these seeds"
+    )
+    sweep.add_argument(
+        "--scenarios",
+        nargs="+",
+        metavar="FILE",
+        default=None,
+        help="TOML files of the targets' trajectories (default: the original orbits)",
+    )
+    sweep.add_argument(
+        "--noise",
+        type=_non_negative_float,
+        metavar="STD",
+        default=0.0,
+        help="Gaussian image noise, 8-bit levels (default 0: the seed then sets the start alone)",
+    )
+    sweep.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        default=None,
+        help="local Dask workers, a process each (default: one per CPU, at most one per episode)",
+    )
+    sweep.add_argument(
+        "--scheduler",
+        metavar="ADDRESS|serial",
+        default=None,
+        help="an existing Dask scheduler (tcp://host:8786; its workers need ivr-pin and the "
+        "scenario files), or 'serial' to run here, one after the other (default: a local "
+        "cluster)",
+    )
+    sweep.set_defaults(run=_sweep)
     return parser
 
 
