@@ -54,9 +54,17 @@ def _tiny_weights(n: int) -> FloatArray:
     return weights
 
 
+def real_array(value: npt.ArrayLike) -> FloatArray:
+    """``np.asarray(value, dtype=np.float64)``, but a :class:`TypeError` for complex numbers,
+    whose imaginary parts numpy would drop with only a ``ComplexWarning``."""
+    if np.iscomplexobj(value):
+        raise TypeError("complex numbers are not real")
+    return np.asarray(value, dtype=np.float64, order="C")
+
+
 def _to_float_array(q: npt.ArrayLike, name: str) -> FloatArray:
     try:
-        return np.asarray(q, dtype=np.float64, order="C")
+        return real_array(q)
     except (TypeError, ValueError) as error:
         raise InputError(f"{name} must be an array of joint angles; got {q!r} ({error})") from None
 

@@ -204,7 +204,7 @@ class ArmModel:
         several markers at once wants.
         """
         q = as_joint_vector(q, self.nq)
-        ids = [self._frame_ids[f] if f in self._frame_ids else self.frame_id(f) for f in frames]
+        ids = [self.frame_id(f) for f in frames]
         model, data = self.model, self.data
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)

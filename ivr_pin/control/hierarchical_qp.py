@@ -93,7 +93,7 @@ import numpy.typing as npt
 import qpsolvers
 import scipy.sparse as sp  # type: ignore[import-untyped]
 
-from ivr_pin.control.inputs import float_array, require_finite, time_step
+from ivr_pin.control.inputs import float_array, jacobian_array, require_finite, time_step
 from ivr_pin.control.nullspace import DEFAULT_RANK_TOLERANCE
 from ivr_pin.control.nullspace_kernels import finish, hierarchy_qp, polish, primary_qp
 from ivr_pin.control.osqp_problem import OSQPResult, OSQPSettings, PersistentOSQP, dense_csc
@@ -297,7 +297,7 @@ class _BoundedQP:
         dt: float,
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float]:
         return (
-            float_array(jacobian, self._j_shape, "jacobian"),
+            jacobian_array(jacobian, self._j_shape),
             float_array(task_velocity, (3,), "task_velocity"),
             float_array(secondary_velocity, self._q_shape, "secondary_velocity"),
             float_array(q, self._q_shape, "q"),

@@ -12,7 +12,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ivr_pin.errors import InputError
-from ivr_pin.joint_vectors import FloatArray
+from ivr_pin.joint_vectors import FloatArray, real_array
 
 _FLOAT64 = np.dtype(np.float64)
 
@@ -22,11 +22,32 @@ def float_array(value: npt.ArrayLike, shape: tuple[int, ...], name: str) -> Floa
     if type(value) is np.ndarray and value.dtype is _FLOAT64 and value.shape == shape:
         return value
     try:
-        array = np.asarray(value, dtype=np.float64)
+        array = real_array(value)
     except (TypeError, ValueError):
         raise InputError(f"{name} must be a float array of shape {shape}; got {value!r}") from None
     if array.shape != shape:
         raise InputError(f"{name} must have shape {shape}; got an array of shape {array.shape}")
+    return array
+
+
+MAX_JACOBIAN_ENTRY = 1e150
+"""m/rad: a Jacobian entry beyond this is refused; the controllers square the Jacobian, and
+those squares would overflow (a lever arm of 1e150 m is no robot's)."""
+
+
+def jacobian_array(value: npt.ArrayLike, shape: tuple[int, ...]) -> FloatArray:
+    """``value`` as a float64 Jacobian of ``shape`` whose entries' squares do not overflow
+    (NaN and infinities pass, for the caller's finiteness check to name)."""
+    array = float_array(value, shape, "jacobian")
+    if (
+        array.size
+        and not (array.min() >= -MAX_JACOBIAN_ENTRY and array.max() <= MAX_JACOBIAN_ENTRY)
+        and np.isfinite(array).all()
+    ):
+        raise InputError(
+            f"jacobian entries must be at most {MAX_JACOBIAN_ENTRY:g} m/rad in magnitude "
+            f"(their squares overflow); got {array!r}"
+        )
     return array
 
 

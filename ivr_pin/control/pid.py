@@ -54,6 +54,8 @@ class PIDGains:
         for name in ("kp", "ki", "kd"):
             value = getattr(self, name)
             try:
+                if isinstance(value, str):  # "123" would be read as (1, 2, 3)
+                    raise TypeError(name)
                 gains = tuple(float(x) for x in value)
             except (TypeError, ValueError):
                 raise InputError(
@@ -63,8 +65,12 @@ class PIDGains:
                 raise InputError(f"PIDGains.{name} must be 3 finite numbers >= 0; got {value!r}")
             # a list or an array would make the frozen dataclass unhashable and mutable
             object.__setattr__(self, name, gains)
-        if not math.isfinite(self.feedforward):
-            raise InputError(f"PIDGains.feedforward must be finite; got {self.feedforward!r}")
+        if isinstance(self.feedforward, bool | str) or not (
+            isinstance(self.feedforward, int | float) and math.isfinite(self.feedforward)
+        ):
+            raise InputError(
+                f"PIDGains.feedforward must be a finite number; got {self.feedforward!r}"
+            )
 
     @classmethod
     def uniform(cls, kp: float, ki: float, kd: float, feedforward: float = 1.0) -> "PIDGains":

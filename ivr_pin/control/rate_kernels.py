@@ -130,21 +130,34 @@ def _dls_free_py(
             c11 = a00 * a22 - a02 * a02
             c12 = a01 * a02 - a00 * a12
             c22 = a00 * a11 - a01 * a01
+            inv_det = 1.0 / det
+            x0 = (c00 * vx + c01 * vy + c02 * vz) * inv_det
+            x1 = (c01 * vx + c11 * vy + c12 * vz) * inv_det
+            x2 = (c02 * vx + c12 * vy + c22 * vz) * inv_det
         else:
-            sigma = math.sqrt(smallest_eigenvalue(a00, a01, a02, a11, a12, a22))
+            # The eigenvalue is accurate to ~1e-16 of the largest only: where J is (nearly)
+            # singular with large entries it can come out ≥ ε² and leave a singular step
+            # undamped. σ_min² ≤ 3 det / (sum of the principal 2 × 2 minors), as σ₁²σ₂² is the
+            # largest of the three products of eigenvalues they sum; det = 0 is then σ_min = 0.
+            minors = c00 + (a00 * a22 - a02 * a02) + (a00 * a11 - a01 * a01)
+            bound = 3.0 * det / minors if minors > 0.0 else 0.0
+            smallest = min(smallest_eigenvalue(a00, a01, a02, a11, a12, a22), max(bound, 0.0))
+            sigma = math.sqrt(smallest)
             lam2 = damping_squared(sigma, threshold, max_damping)
-            m00, m11, m22 = a00 + lam2, a11 + lam2, a22 + lam2
-            c00 = m11 * m22 - a12 * a12
-            c01 = a02 * a12 - a01 * m22
-            c02 = a01 * a12 - a02 * m11
-            c11 = m00 * m22 - a02 * a02
-            c12 = a01 * a02 - m00 * a12
-            c22 = m00 * m11 - a01 * a01
-            det = m00 * c00 + a01 * c01 + a02 * c02
-        inv_det = 1.0 / det
-        x0 = (c00 * vx + c01 * vy + c02 * vz) * inv_det
-        x1 = (c01 * vx + c11 * vy + c12 * vz) * inv_det
-        x2 = (c02 * vx + c12 * vy + c22 * vz) * inv_det
+            # (J Jᵀ + λ²I) x = v by L D Lᵀ: near a singularity the adjugate's cofactors cancel
+            # (to nothing, or below zero, once σ_max ≫ λ: NaN steps), the factorisation of a
+            # positive definite matrix does not. No pivot is below the smallest eigenvalue,
+            # σ_min² + λ² > 0 (λ = λ_max where σ_min = 0): that floor only removes rounding.
+            floor = smallest + lam2
+            d0 = max(a00 + lam2, floor)
+            l10, l20 = a01 / d0, a02 / d0
+            d1 = max(a11 + lam2 - l10 * a01, floor)
+            l21 = (a12 - l20 * a01) / d1
+            d2 = max(a22 + lam2 - l20 * a02 - l21 * l21 * d1, floor)
+            y1 = vy - l10 * vx
+            x2 = (vz - l20 * vx - l21 * y1) / d2
+            x1 = y1 / d1 - l21 * x2
+            x0 = vx / d0 - l10 * x1 - l20 * x2
         for j in range(n):
             if not fixed[j]:
                 dq[j] = jacobian[0, j] * x0 + jacobian[1, j] * x1 + jacobian[2, j] * x2
@@ -174,7 +187,9 @@ def _dls_free_py(
     smallest = max(half_trace - math.sqrt(gap * gap + gab * gab), 0.0)
     lam2 = damping_squared(math.sqrt(smallest), threshold, max_damping)
     maa, mbb = gaa + lam2, gbb + lam2
-    inv_det = 1.0 / (maa * mbb - gab * gab)
+    # the determinant is at least (smallest + λ²)² > 0 but can cancel to 0 when gaa, gbb ≫ λ²
+    s2 = smallest + lam2
+    inv_det = 1.0 / max(maa * mbb - gab * gab, s2 * s2)
     dq[a] = (mbb * ra - gab * rb) * inv_det
     dq[b] = (maa * rb - gab * ra) * inv_det
     return lam2

@@ -46,9 +46,10 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from ivr_pin.control.inputs import MAX_JACOBIAN_ENTRY, jacobian_array
 from ivr_pin.control.rate_kernels import resolved_rate
 from ivr_pin.errors import InputError
-from ivr_pin.joint_vectors import FloatArray
+from ivr_pin.joint_vectors import FloatArray, real_array
 from ivr_pin.model import ArmModel
 
 _TAU = 2.0 * math.pi
@@ -72,11 +73,15 @@ class Damping:
     def __post_init__(self) -> None:
         for name in ("threshold", "max_damping"):
             value = getattr(self, name)
+            # the law squares both: beyond 1e150 m/rad that overflows, below 1e-150 it
+            # underflows to no damping at all (and singular steps come out NaN)
             if isinstance(value, bool) or not (
-                isinstance(value, int | float) and math.isfinite(value) and value > 0
+                isinstance(value, int | float)
+                and 1 / MAX_JACOBIAN_ENTRY <= value <= MAX_JACOBIAN_ENTRY
             ):
                 raise InputError(
-                    f"Damping.{name} must be a finite number > 0 (m/rad); got {value!r}"
+                    f"Damping.{name} must be a number in [{1 / MAX_JACOBIAN_ENTRY:g}, "
+                    f"{MAX_JACOBIAN_ENTRY:g}] (m/rad); got {value!r}"
                 )
 
     def squared(self, sigma_min: float) -> float:
@@ -105,17 +110,20 @@ def damped_least_squares(
         ``(n,)`` joint velocities, rad/s.
     """
     law = Damping() if damping is None else damping
-    j = np.asarray(jacobian, dtype=np.float64)
-    v = np.asarray(task_velocity, dtype=np.float64)
+    j = _checked_array(jacobian, None, "jacobian")
+    v = _checked_array(task_velocity, None, "task_velocity")
     if j.ndim != 2 or v.shape != (j.shape[0],):
         raise InputError(
             f"jacobian must be (m, n) and task_velocity (m,); got {j.shape} and {v.shape}"
         )
     u, sigma, vt = np.linalg.svd(j, full_matrices=False)
     lam2 = law.squared(float(sigma[-1])) if sigma.size else 0.0
-    denominator = sigma * sigma + lam2
-    # λ = 0 only when every σ ≥ ε > 0, so a zero denominator means σ = 0 and a zero gain.
-    gain = np.divide(sigma, denominator, out=np.zeros_like(sigma), where=denominator > 0)
+    # σ/(σ² + λ²) as 1/(σ + λ²/σ): no overflow of σ² for a huge σ (the gain is then tiny);
+    # λ = 0 only when every σ ≥ ε > 0, so σ = 0 means λ > 0 and a zero gain.
+    gain = np.zeros_like(sigma)
+    positive = sigma > 0
+    with np.errstate(over="ignore"):  # λ²/σ overflowing to inf is a gain of 0, as it should be
+        gain[positive] = 1.0 / (sigma[positive] + lam2 / sigma[positive])
     dq: FloatArray = vt.T @ (gain * (u.T @ v))
     return dq
 
@@ -138,13 +146,24 @@ class JointLimits:
     continuous: tuple[bool, ...]
 
     def __post_init__(self) -> None:
-        n = len(self.lower)
+        n = 0
         for name in ("lower", "upper", "velocity", "continuous"):
             values = getattr(self, name)
+            if isinstance(values, str) or not isinstance(values, Sequence | np.ndarray):
+                raise InputError(
+                    f"JointLimits.{name} must be a sequence, one value per joint; got {values!r}"
+                )
+            n = len(values) if name == "lower" else n
             if len(values) != n:
                 raise InputError(
                     f"JointLimits.{name} must have one value per joint ({n}); got {values!r}"
                 )
+            kinds = (bool, np.bool_) if name == "continuous" else (int, float, np.number)
+            if not all(isinstance(x, kinds) for x in values) or (
+                name != "continuous" and any(isinstance(x, bool | np.bool_) for x in values)
+            ):
+                what = "booleans" if name == "continuous" else "numbers"
+                raise InputError(f"JointLimits.{name} must be {what}; got {values!r}")
         for j in range(n):
             lo, hi, speed = self.lower[j], self.upper[j], self.velocity[j]
             if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
@@ -234,7 +253,7 @@ class ResolvedRate:
             q: ``(n,)`` rad, the joints now.
             dt: the step, s (> 0).
         """
-        j = _checked_array(jacobian, (3, self.nq), "jacobian")
+        j = jacobian_array(_checked_array(jacobian, (3, self.nq), "jacobian"), (3, self.nq))
         v = _checked_array(task_velocity, (3,), "task_velocity")
         qs = _checked_array(q, (self.nq,), "q")
         if isinstance(dt, bool) or not (
@@ -243,6 +262,11 @@ class ResolvedRate:
             raise InputError(f"dt must be a finite time step > 0 s; got {dt!r}")
         out = np.empty(2 * self.nq)
         scale, lam, saturated = self.solve(j, (float(v[0]), float(v[1]), float(v[2])), qs, dt, out)
+        if not np.isfinite(out).all():
+            raise InputError(
+                f"the step overflows: task_velocity {v!r} or the way back onto the limits from "
+                f"q {qs!r} within dt {dt!r} s is too large to compute"
+            )
         fixed = tuple(bool(x) for x in self.fixed)
         free = j[:, ~self.fixed]
         sigma = float(np.linalg.svd(free, compute_uv=False)[-1]) if free.size else 0.0
@@ -295,12 +319,13 @@ class ResolvedRate:
         )
 
 
-def _checked_array(value: npt.ArrayLike, shape: tuple[int, ...], name: str) -> FloatArray:
+def _checked_array(value: npt.ArrayLike, shape: tuple[int, ...] | None, name: str) -> FloatArray:
+    """``value`` as a finite float64 array of ``shape`` (any shape for ``None``)."""
     try:
-        array = np.asarray(value, dtype=np.float64)
+        array = real_array(value)
     except (TypeError, ValueError):
         raise InputError(f"{name} must be a float array of shape {shape}; got {value!r}") from None
-    if array.shape != shape:
+    if shape is not None and array.shape != shape:
         raise InputError(f"{name} must have shape {shape}; got an array of shape {array.shape}")
     if not np.isfinite(array).all():
         raise InputError(f"{name} must be finite; got {array!r}")

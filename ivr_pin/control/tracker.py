@@ -15,7 +15,8 @@ Each step, at the estimated joints :math:`\hat q` (rad) and for the target :math
 
 The controller sees only estimates: it never reads the simulator's ground truth.
 
-Refusals. An estimate with a NaN or an infinity (a lost track, a failed fit) is refused: the
+Refusals. An estimate with a NaN or an infinity (a lost track, a failed fit), or one so large
+that the task velocity comes out beyond 1e150 m/s (or overflows), is refused: the
 step returns the previous command unchanged (zero velocity: no jump), flagged ``refused``, and
 counts it in :attr:`TargetTracker.refusals`; the PID's state is left as it was, and the next
 good step differentiates over the whole time since the last good one. Before any command exists
@@ -38,10 +39,13 @@ from ivr_pin.control.rate_kernels import SHORTFALL, SHORTFALL_FLOOR
 from ivr_pin.control.resolved_rate import Damping, JointLimits, ResolvedRate
 from ivr_pin.control.variants import NullSpaceController
 from ivr_pin.errors import InputError
-from ivr_pin.joint_vectors import FloatArray
+from ivr_pin.joint_vectors import FloatArray, real_array
 from ivr_pin.model import ArmModel
 
 _FLOAT64 = np.dtype(np.float64)
+_MAX_TASK_SPEED = 1e150
+"""m/s: a task velocity beyond this (an overflowed or absurd estimate) is refused: the
+resolved-rate step would overflow in turn."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,6 +95,8 @@ class TargetTracker:
             tracks by damped least squares alone.
         clearance: the secondary task: keep a frame away from the obstacle point given to
             :meth:`step`; ``None`` takes :class:`Clearance`'s defaults (the green joint).
+        limits: the joint limits the commands keep to (give ``null_space`` the same);
+            ``None`` takes the arm's own (:meth:`JointLimits.from_arm`).
     """
 
     def __init__(
@@ -106,6 +112,7 @@ class TargetTracker:
         integral_band: float = 0.1,
         null_space: NullSpaceController | None = None,
         clearance: Clearance | None = None,
+        limits: JointLimits | None = None,
     ) -> None:
         self.arm = ArmModel() if arm is None else arm
         self.nq = self.arm.nq
@@ -122,7 +129,8 @@ class TargetTracker:
             integral_limit=integral_limit,
             integral_band=integral_band,
         )
-        self.rate = ResolvedRate(JointLimits.from_arm(self.arm), damping)
+        self.limits = JointLimits.from_arm(self.arm) if limits is None else limits
+        self.rate = ResolvedRate(self.limits, damping)
         self.null_space = null_space
         self.clearance = (
             Clearance(self.arm) if clearance is None and null_space is not None else clearance
@@ -211,6 +219,11 @@ class TargetTracker:
         error = (target[0] - position[0], target[1] - position[1], target[2] - position[2])
         pid = self.pid
         v = pid.velocity(error, position, target_speed, dt + self._unmeasured_time)
+        speed = abs(v[0]) + abs(v[1]) + abs(v[2])
+        if not speed < _MAX_TASK_SPEED:
+            # finite estimates so large that the task velocity overflowed (NaN or inf): no
+            # command can be computed from them, so they are refused as a non-finite one is
+            return self._refuse(q, dt)
         self._unmeasured_time = 0.0
         values = np.empty(self._command_size)
         if self.null_space is None:
@@ -244,9 +257,13 @@ class TargetTracker:
         result = self.null_space.step(jacobian, v, secondary, q, dt)
         values[:n] = result.q
         values[n : 2 * n] = result.dq
-        miss = jacobian @ result.dq - v
+        # an estimate far beyond a limit is brought back at a speed that can overflow here: a
+        # step that misses by inf or NaN is as saturated as can be
+        with np.errstate(over="ignore", invalid="ignore"):
+            miss = jacobian @ result.dq - v
+            missed = float(np.sqrt(miss @ miss))
         wanted = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-        saturated = float(np.sqrt(miss @ miss)) > SHORTFALL * wanted + SHORTFALL_FLOOR
+        saturated = not missed <= SHORTFALL * wanted + SHORTFALL_FLOOR
         return result.damping, saturated
 
     @property
@@ -296,7 +313,7 @@ def _floats(value: npt.ArrayLike, n: int, name: str) -> list[float]:
         floats: list[float] = value.tolist()
         return floats
     try:
-        array = np.asarray(value, dtype=np.float64)
+        array = real_array(value)
     except (TypeError, ValueError):
         raise InputError(f"{name} must be {n} numbers; got {value!r}") from None
     if array.shape != (n,):
