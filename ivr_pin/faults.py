@@ -97,7 +97,8 @@ class Fault:
             raise InputError(f"noise std and light gain must be > 0; got {self.std}, {self.gain}")
         region = self.region
         if (
-            len(region) != 4
+            not isinstance(region, tuple | list)
+            or len(region) != 4
             or not all(isinstance(x, int | float) and 0.0 <= x <= 1.0 for x in region)
             or not (region[0] < region[2] and region[1] < region[3])
         ):
@@ -218,6 +219,8 @@ def load_faults(path: str | Path) -> tuple[Fault, ...]:
     known = {field.name for field in fields(Fault)}
     faults = []
     for index, table in enumerate(tables, start=1):
+        if not isinstance(table, dict):
+            raise InputError(f"{file}: fault {index} must be a [[fault]] table; got {table!r}")
         unknown = set(table) - known
         if unknown:
             raise InputError(
