@@ -389,7 +389,8 @@ def _sweep(args: argparse.Namespace) -> int:
         else f"on {workers} local Dask workers" if scheduler is None
         else f"on the Dask cluster at {scheduler}"
     )  # fmt: skip
-    print(f"ivr-pin sweep: {len(grid)} episodes {where}", file=sys.stderr)
+    count = f"{len(grid)} episode{'s' if len(grid) > 1 else ''}"
+    print(f"ivr-pin sweep: {count} {where}", file=sys.stderr)
     began = time.perf_counter()
     with tqdm(total=len(grid), desc="sweep", unit="episode", file=sys.stderr) as bar:
 
@@ -406,7 +407,7 @@ def _sweep(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - began
     write_sweep_outputs(rows, out)
     print(sweep_table(rows))
-    print(f"{len(rows)} episodes {where} in {elapsed:.1f} s")
+    print(f"{count} {where} in {elapsed:.1f} s")
     for name in ("sweep.csv", "metrics.json", "sweep.png"):
         print(out / name)
     return 0

@@ -200,7 +200,8 @@ def episodes(
         variants: names from :data:`VARIANTS`.
         gains: names from :data:`~ivr_pin.tracking_run.GAINS`.
         seeds: integers ≥ 0.
-        scenarios: scenario TOML paths; ``None`` is the original orbits.
+        scenarios: scenario TOML paths, made absolute here (a worker's working directory is
+            not this one's); ``None`` is the original orbits.
         duration_s: s, each episode.
         image_noise_std: grey levels, each episode.
 
@@ -215,9 +216,10 @@ def episodes(
     ):
         if not values or len(set(values)) != len(values):
             raise InputError(f"{name} must be a non-empty list without repeats; got {values!r}")
+    paths = [None if s is None else str(Path(s).absolute()) for s in scenarios]
     built = [
         Episode(variant, gain, seed, scenario, duration_s, image_noise_std)
-        for variant, gain, scenario, seed in itertools.product(variants, gains, scenarios, seeds)
+        for variant, gain, scenario, seed in itertools.product(variants, gains, paths, seeds)
     ]
     _check_values(built)
     return built

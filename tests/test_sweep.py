@@ -85,6 +85,10 @@ def test_episodes_are_the_cartesian_product_seeds_innermost() -> None:
         ("none", "report", 3),
     ]
     assert grid[0].describe() == "none, gains default, seed 3, original, 2 s, noise 0"
+    # a worker may run elsewhere: scenario paths are made absolute
+    (one,) = episodes(["none"], seeds=[0], scenarios=["sim/scenarios/within-reach.toml"])
+    assert one.scenario is not None and Path(one.scenario).is_absolute()
+    assert one.scenario_name == "within-reach"
 
 
 @pytest.mark.parametrize(
@@ -126,6 +130,19 @@ def test_a_failed_episode_is_named(monkeypatch: pytest.MonkeyPatch) -> None:
     ]
     with pytest.raises(EpisodeError, match=r"episode 1 of 2 \(none, gains default, seed 0.*fire"):
         run_sweep(grid, scheduler=SERIAL)
+
+
+def test_a_failed_episode_is_exit_status_one_naming_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def broken(*args: object, **kwargs: object) -> None:
+        raise RuntimeError("the servos caught fire")
+
+    monkeypatch.setattr("ivr_pin.sweep.run_tracking", broken)
+    argv = ["sweep", "--out", str(tmp_path), "--variants", "qp-weighted", "--seeds", "1"]
+    assert main([*argv, "--scheduler", "serial"]) == 1  # the run failed: not bad input
+    error = capsys.readouterr().err
+    assert "episode 1 of 1 (qp-weighted, gains default, seed 0" in error and "fire" in error
 
 
 def test_the_table_and_summary_aggregate_over_seeds(serial_rows: list[EpisodeResult]) -> None:
