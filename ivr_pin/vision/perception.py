@@ -220,8 +220,8 @@ class Perception:
                 :meth:`JointStateEstimator.update`).
 
         Raises:
-            InputError: an image is missing for a camera, or is not an H×W×3 uint8 array; a
-                ``q_command`` that is not a finite (4,) array.
+            InputError: an image is missing for a camera, or is not an H×W×3 uint8 array of
+                the camera's size; a ``q_command`` that is not a finite (4,) array.
         """
         missing = [name for name in self.cameras if name not in images]
         if missing:
@@ -247,6 +247,19 @@ class Perception:
                 hidden += [(name, s) for s in JOINT_SPHERE_COLOURS]
                 hidden += [(name, "sphere"), (name, "box")]
                 continue
+            # pixels are read with the camera's intrinsics: another size would be misread (a
+            # wrong type, dtype or number of dimensions is find_blobs's to name)
+            camera = self.cameras[name]
+            if (
+                isinstance(image, np.ndarray)
+                and image.dtype == np.uint8
+                and image.ndim == 3
+                and image.shape[:2] != (camera.height, camera.width)
+            ):
+                raise InputError(
+                    f"the image from {name!r} has shape {image.shape}; the camera's image is "
+                    f"({camera.height}, {camera.width}, 3)"
+                )
             kept: frozenset[str] = frozenset()
             if not refresh and before is not None and self._still_there(image, before):
                 kept = self._static
@@ -436,7 +449,13 @@ class Perception:
         pairs = [(camera, pixel) for camera, pixel in seen if pixel is not None]
         if len(pairs) < 2:
             return None
-        return triangulate([c for c, _ in pairs], [pixel for _, pixel in pairs]).point
+        try:
+            return triangulate([c for c, _ in pairs], [pixel for _, pixel in pairs]).point
+        except InputError:
+            # The pixels are finite and the cameras valid: the views' rays meet behind a
+            # camera, or are parallel. They are not views of one target (a misclassified blob,
+            # a stray orange thing): the target counts as unseen this frame.
+            return None
 
     def _baselines(
         self,
