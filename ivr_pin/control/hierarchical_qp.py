@@ -93,7 +93,7 @@ import numpy.typing as npt
 import qpsolvers
 import scipy.sparse as sp  # type: ignore[import-untyped]
 
-from ivr_pin.control.inputs import float_array, jacobian_array, require_finite, time_step
+from ivr_pin.control.inputs import float_array, refuse_unusable, time_step
 from ivr_pin.control.nullspace import DEFAULT_RANK_TOLERANCE
 from ivr_pin.control.nullspace_kernels import finish, hierarchy_qp, polish, primary_qp
 from ivr_pin.control.osqp_problem import OSQPResult, OSQPSettings, PersistentOSQP, dense_csc
@@ -297,7 +297,7 @@ class _BoundedQP:
         dt: float,
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float]:
         return (
-            jacobian_array(jacobian, self._j_shape),
+            float_array(jacobian, self._j_shape, "jacobian"),
             float_array(task_velocity, (3,), "task_velocity"),
             float_array(secondary_velocity, self._q_shape, "secondary_velocity"),
             float_array(q, self._q_shape, "q"),
@@ -321,9 +321,7 @@ class _BoundedQP:
             j, v, dq0, qs, self._limits, dt, w1, w2, self.weights.regularisation,
             damping.threshold, damping.max_damping, out,
         ):  # fmt: skip
-            for value, name in ((j, "jacobian"), (v, "task_velocity"), (dq0, "secondary_velocity")):
-                require_finite(value, name)
-            require_finite(qs, "q")
+            refuse_unusable(j, v, dq0, qs)
         return out
 
     def _dense_p(self, packed: FloatArray) -> FloatArray:

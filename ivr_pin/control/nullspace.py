@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from ivr_pin.control.inputs import float_array, jacobian_array, require_finite, time_step
+from ivr_pin.control.inputs import float_array, refuse_unusable, require_finite, time_step
 from ivr_pin.control.nullspace_kernels import (
     OUT_ALPHA,
     OUT_LAMBDA2,
@@ -169,7 +169,7 @@ class NullSpaceProjector:
             InputError: a wrong shape or type, a NaN or an infinity, a ``dt`` that is not a
                 finite number > 0.
         """
-        j = jacobian_array(jacobian, self._j_shape)
+        j = float_array(jacobian, self._j_shape, "jacobian")
         v = float_array(task_velocity, (self._m,), "task_velocity")
         dq0 = float_array(secondary_velocity, self._q_shape, "secondary_velocity")
         qs = float_array(q, self._q_shape, "q")
@@ -181,9 +181,7 @@ class NullSpaceProjector:
             self.rank_tolerance, out,
         )  # fmt: skip
         if status == STEP_NOT_FINITE:
-            for value, name in ((j, "jacobian"), (v, "task_velocity"), (dq0, "secondary_velocity")):
-                require_finite(value, name)
-            require_finite(qs, "q")
+            refuse_unusable(j, v, dq0, qs)
         scalars = out[4 * n :].tolist()
         step = object.__new__(NullSpaceStep)
         if status == STEP_PRIMARY_OUTSIDE:

@@ -31,6 +31,7 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
+from ivr_pin.control.inputs import MAX_JACOBIAN_ENTRY
 from ivr_pin.control.rate_kernels import damping_squared
 from ivr_pin.joint_vectors import FloatArray
 
@@ -68,9 +69,11 @@ def _finite_1d_py(x: FloatArray) -> bool:
 
 
 def _finite_2d_py(x: FloatArray) -> bool:
+    # also refuses entries whose squares overflow (inputs.MAX_JACOBIAN_ENTRY): the caller's
+    # checks then say which it was, and the hot path pays for one loop instead of three calls
     for i in range(x.shape[0]):
         for j in range(x.shape[1]):
-            if not math.isfinite(x[i, j]):
+            if not abs(x[i, j]) <= MAX_JACOBIAN_ENTRY:
                 return False
     return True
 
