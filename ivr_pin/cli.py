@@ -271,6 +271,29 @@ def _track(args: argparse.Namespace) -> int:
     return 0
 
 
+def _soak(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from ivr_pin.soak_run import run_soak, soak_summary, write_soak_outputs
+    from ivr_pin.tracking_run import CAMERA_RATE
+
+    out = None if args.out is None else _output_dir(args.out)
+    frames = max(1, round(args.minutes * 60.0 * CAMERA_RATE))
+    with tqdm(total=frames, desc="soak", unit="frame", file=sys.stderr) as bar:
+        report = run_soak(
+            args.minutes,
+            seed=args.seed,
+            variant=args.variant,
+            progress=lambda done, total: bar.update(done - bar.n),
+        )
+    print(soak_summary(report))
+    if out is not None:
+        write_soak_outputs(report, out)
+        print(out / "soak.json")
+        print(out / "soak.png")
+    return 0 if not report.failures else 1
+
+
 def _tracking_summary(metrics: dict[str, object], gains: str, state_feedback: bool) -> str:
     """The headline figures of a tracking run."""
     source = "true joint angles (comparison only)" if state_feedback else "the cameras alone"
@@ -647,6 +670,30 @@ def build_parser() -> argparse.ArgumentParser:
     )
     track.add_argument("--seed", type=int, default=0, help="the faults' noise seed (default 0)")
     track.set_defaults(run=_track)
+
+    soak = commands.add_parser(
+        "soak",
+        help="run the closed loop for minutes on random targets: no NaN, no divergence, "
+        "memory flat (run by hand)",
+        description=(
+            "The closed loop of `ivr-pin track` for --minutes of simulated time, the sphere "
+            "hopping between random points within reach (a 1 s move, a 4 s hold) and the box "
+            "near it. Checks that no command is ever non-finite, that the arm is on the sphere "
+            "by the second half of every hold (95 % of those frames within 5 cm, none beyond "
+            "30 cm), that no joint leaves its limits, and that the process's memory stays flat "
+            "(RSS sampled every 10 s). Exit status 1 if any check fails; with --out, "
+            "DIR/soak.json and DIR/soak.png."
+        ),
+    )
+    soak.add_argument(
+        "--minutes", type=_positive_float, default=10.0, help="simulated minutes (default 10)"
+    )
+    soak.add_argument("--seed", type=int, default=0, help="the random targets' seed")
+    soak.add_argument(
+        "--variant", choices=VARIANTS, default="none", help="the null-space controller"
+    )
+    soak.add_argument("--out", metavar="DIR", default=None, help="write soak.json and soak.png")
+    soak.set_defaults(run=_soak)
 
     compare = commands.add_parser(
         "compare",
