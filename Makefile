@@ -27,11 +27,7 @@ unit: install
 	$(BIN)/pytest
 
 bench: install
-	$(BIN)/python benchmarks/kinematics.py
-	$(BIN)/python benchmarks/control.py
-	$(BIN)/python benchmarks/nullspace.py
-	$(BIN)/python benchmarks/world.py
-	$(BIN)/python benchmarks/vision.py
+	$(BIN)/ivr-pin bench --json out/bench/bench.json
 
 # The README's pictures, from the command line's own runs (about 4 minutes).
 pictures: install

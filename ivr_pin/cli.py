@@ -271,6 +271,21 @@ def _track(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench(args: argparse.Namespace) -> int:
+    from ivr_pin.benchmarks.suite import bench_table, run_benchmarks, write_bench_json
+
+    def announce(name: str) -> None:
+        print(f"ivr-pin bench: {name} ...", file=sys.stderr, flush=True)
+
+    rows = run_benchmarks(args.only, quick=args.quick, progress=announce)
+    print(bench_table(rows))
+    if args.json is not None:
+        path = Path(args.json)
+        write_bench_json(rows, path)
+        print(path)
+    return 0
+
+
 def _soak(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -670,6 +685,31 @@ def build_parser() -> argparse.ArgumentParser:
     )
     track.add_argument("--seed", type=int, default=0, help="the faults' noise seed (default 0)")
     track.set_defaults(run=_track)
+
+    bench = commands.add_parser(
+        "bench",
+        help="run every benchmark and print one table of medians and ratios to the baselines",
+        description=(
+            "Every speed benchmark in this one process: kinematics (ArmModel against raw "
+            "Pinocchio and the hand-written numpy K(q), J(q)), control (the controller's step "
+            "on Pinocchio against the same on numpy), nullspace (the projector and the "
+            "persistent-OSQP QPs against pink with daqp and OSQP and qpsolvers' OSQP and daqp "
+            "on the same problems), world (rendering, physics, real-time factor) and vision "
+            "(perception per frame pair). One table of medians, each against its baseline "
+            "measured in the same run, and the goals met or missed; --json writes it. A full "
+            "run takes several minutes; --quick about one, noisier."
+        ),
+    )
+    bench.add_argument(
+        "--only",
+        nargs="+",
+        metavar="NAME",
+        default=["kinematics", "control", "nullspace", "world", "vision"],
+        help="which benchmarks (default all: kinematics control nullspace world vision)",
+    )
+    bench.add_argument("--quick", action="store_true", help="fewer repeats and frames")
+    bench.add_argument("--json", metavar="FILE", default=None, help="also write the table as JSON")
+    bench.set_defaults(run=_bench)
 
     soak = commands.add_parser(
         "soak",

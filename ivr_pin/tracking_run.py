@@ -13,7 +13,7 @@ from the cameras), only to compare. Ground truth is read for scoring.
 
 Timing. ``step_median_us`` is the controller's step as the loop runs it: once every 33 ms,
 after rendering and vision have taken the caches, it measures 80–120 µs here, where the same
-step in a tight loop (``benchmarks/control.py``) takes 6 µs. Setting OpenCV's, OpenMP's or
+step in a tight loop (``ivr-pin bench``, control) takes 6 µs. Setting OpenCV's, OpenMP's or
 llvmpipe's threads to one changes that little (measured): it is the cold start of every step
 (called again at once, the same step takes 25 µs; on a copy of the tracker, cold, 100 µs).
 

@@ -1,19 +1,14 @@
 """The benchmarks compare like with like: the same p(q), J(q), the same control commands."""
 
-import sys
-from pathlib import Path
-
 import numpy as np
 
 from conftest import random_configurations
 from ivr_pin import ArmModel
+from ivr_pin.benchmarks import control as control_benchmark
+from ivr_pin.benchmarks import kinematics
+from ivr_pin.benchmarks import nullspace as nullspace_benchmark
 from ivr_pin.control import Clearance, Damping, JointLimits, QPWeights, step_bounds
 from ivr_pin.joint_vectors import FloatArray
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-import control as control_benchmark
-import kinematics
-import nullspace as nullspace_benchmark
 
 
 def test_every_benchmarked_method_gives_the_same_answer(

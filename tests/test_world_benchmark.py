@@ -11,11 +11,9 @@ import numpy as np
 import numpy.typing as npt
 import pytest
 
+from ivr_pin.benchmarks import world as world_benchmark
 from ivr_pin.sim import World
 from ivr_pin.trajectories import original_joint_motion
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-import world as world_benchmark
 
 SMALL = (120, 120)
 

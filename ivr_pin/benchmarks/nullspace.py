@@ -1,8 +1,8 @@
 """Speed of one null-space control step, ours against pink's differential IK on the same problem.
 
-Run: ``make bench`` (or ``python benchmarks/nullspace.py [--repeats N] [--steps N]
-[--variant NAME]``). Replays the states of a kinematic closed loop (the arm follows each command
-exactly) that tracks the original sphere with the green joint kept from the original box
+Run: ``ivr-pin bench`` (all of them), or ``python -m ivr_pin.benchmarks.nullspace [--repeats N]
+[--steps N] [--variant NAME]``. Replays the states of a kinematic closed loop (the arm follows
+each command exactly) that tracks the original sphere with the green joint kept from the box
 (:class:`TargetTracker` with ``null_space=null_space_controller(variant, ...)``, from q = 0,
 recorded after a 5 s approach, one state every 1/30 s). Each state is the estimated joints
 :math:`q` (rad), the PID's task velocity :math:`v` (m/s) and the box's centre (m, base frame).

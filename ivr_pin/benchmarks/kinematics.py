@@ -1,6 +1,7 @@
 """Speed of the arm's kinematics: ArmModel against raw Pinocchio and the hand-written numpy K, J.
 
-Run: ``make bench`` (or ``python benchmarks/kinematics.py [--repeats N]``). Prints the median
+Run: ``ivr-pin bench`` (all of them), or ``python -m ivr_pin.benchmarks.kinematics
+[--repeats N]``. Prints the median
 time per configuration of frame position + Jacobian of the end effector, for one q and for a
 batch of 10 000, and each one's ratio to the raw Pinocchio calls measured in the same run.
 Goal: ArmModel's one-q position + Jacobian within 3x of the raw Pinocchio calls.

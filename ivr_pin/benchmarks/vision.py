@@ -1,6 +1,6 @@
 """Speed of the vision pipeline: ``Perception.perceive`` on one frame pair, stage by stage.
 
-Run: ``python benchmarks/vision.py [--frames N] [--warmup N]`` with ``MUJOCO_GL=egl`` on a
+Run: ``python -m ivr_pin.benchmarks.vision [--frames N] [--warmup N]`` with ``MUJOCO_GL=egl`` on a
 machine without a display. Renders the standard run (the original joint motion, both cameras at
 30 Hz; by default all of its 30 s), then times ``perceive`` over the same frame pairs two ways
 in one run:

@@ -1,6 +1,7 @@
 """Speed of the simulated world: camera renders, physics steps, the closed loop's real-time factor.
 
-Run: ``python benchmarks/world.py [--repeats N] [--seconds S] [--resolution W H] [--json PATH]``
+Run: ``ivr-pin bench`` (all of them), or ``python -m ivr_pin.benchmarks.world [--repeats N]
+[--seconds S] [--resolution W H] [--json PATH]``
 with ``MUJOCO_GL=egl`` on a machine without a display (``make`` exports it). Prints medians over
 the repeats, in one run:
 
@@ -23,9 +24,9 @@ from dataclasses import asdict, dataclass
 from functools import partial
 from pathlib import Path
 
-import kinematics
 import mujoco
 
+from ivr_pin.benchmarks import kinematics
 from ivr_pin.sim import World
 from ivr_pin.trajectories import JointMotion, original_joint_motion
 

@@ -1,6 +1,7 @@
 """Speed of one control step: Pinocchio's Jacobian + damped least squares, and the same on numpy.
 
-Run: ``make bench`` (or ``python benchmarks/control.py [--repeats N] [--steps N]``). Replays the
+Run: ``ivr-pin bench`` (all of them), or ``python -m ivr_pin.benchmarks.control [--repeats N]
+[--steps N]``. Replays the
 states of a kinematic closed loop on the original sphere (estimated joints, target and its
 velocity, one every 1/30 s) through :meth:`TargetTracker.step`, once with the end effector's
 position and Jacobian from Pinocchio (the default) and once from the report's hand-written
