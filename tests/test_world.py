@@ -51,8 +51,10 @@ def test_the_arm_comes_from_the_urdf_not_from_a_copy(world: World) -> None:
 
 
 def test_only_the_sim_package_imports_mujoco() -> None:
+    # and the world's benchmark, whose baseline is a bare mujoco.mj_step
+    allowed = {REPO / "ivr_pin" / "benchmarks" / "world.py"}
     for source in (REPO / "ivr_pin").rglob("*.py"):
-        if "sim" in source.relative_to(REPO / "ivr_pin").parts[:1]:
+        if "sim" in source.relative_to(REPO / "ivr_pin").parts[:1] or source in allowed:
             continue
         assert not re.search(r"^\s*(import|from)\s+mujoco", source.read_text(), re.M), source
 
