@@ -718,11 +718,12 @@ def build_parser() -> argparse.ArgumentParser:
         description=(
             "The closed loop of `ivr-pin track` for --minutes of simulated time, the sphere "
             "hopping between random points within reach (a 1 s move, a 4 s hold) and the box "
-            "near it. Checks that no command is ever non-finite, that the arm is on the sphere "
-            "by the second half of every hold (95 % of those frames within 5 cm, none beyond "
-            "30 cm), that no joint leaves its limits, and that the process's memory stays flat "
-            "(RSS sampled every 10 s). Exit status 1 if any check fails; with --out, "
-            "DIR/soak.json and DIR/soak.png."
+            "near it. Fails (exit status 1) if a command is ever non-finite, if the loop "
+            "diverges (misses 3 holds in a row: a hold is reached when the end effector is "
+            "within 5 cm of the sphere over its second half), or if the process's memory grows "
+            "(RSS sampled every 10 s, 50 MB or more after a 20 s warm-up). Reports the holds "
+            "missed, the settled error and joint-limit overshoots. With --out, DIR/soak.json "
+            "and DIR/soak.png."
         ),
     )
     soak.add_argument(

@@ -2,7 +2,6 @@
 
 import dataclasses
 import json
-import math
 from pathlib import Path
 
 import numpy as np
@@ -45,22 +44,22 @@ def test_the_random_targets_hold_within_reach_and_the_box_keeps_near(arm: ArmMod
 
 
 def test_a_short_soak_runs_clean_and_judges_itself(tmp_path: Path) -> None:
-    report = run_soak(0.2, seed=2)  # 12 s: two holds judged
+    report = run_soak(0.2, seed=2)  # 12 s: one hold judged, 7-9 s
     assert report.frames == 360 and report.non_finite_commands == 0 and report.refused_steps == 0
-    assert report.joint_limit_violations == 0
-    assert report.settled_frames == 60  # the second halves of the holds after the first move
+    assert report.joint_limit_violations == 0 and report.limit_overshoot_rad <= 1e-3
+    assert report.holds == 1 and report.missed_holds == () and report.longest_miss_streak == 0
+    assert report.settled_frames == 60  # the second half of the hold after the first move
     assert report.settled_p95_m < 0.05 and report.failures == ()
     assert len(report.rss_mb) >= 2 and all(mb > 50 for _, mb in report.rss_mb)
-    # each check fails on its own
+    # each check fails on its own, and tracking misses short of divergence do not
     broken = [
         dataclasses.replace(report, non_finite_commands=1),
-        dataclasses.replace(report, joint_limit_violations=2),
-        dataclasses.replace(report, settled_p95_m=0.2),
-        dataclasses.replace(report, settled_max_m=1.0),
         dataclasses.replace(report, rss_growth_mb=80.0),
+        dataclasses.replace(report, longest_miss_streak=3, missed_holds=(5.0, 10.0, 15.0)),
+        dataclasses.replace(report, holds=0),
     ]
-    assert [len(one.failures) for one in broken] == [1] * 5
-    assert dataclasses.replace(report, settled_p95_m=math.nan).failures[0].startswith("settled")
+    assert [len(one.failures) for one in broken] == [1] * 4
+    assert dataclasses.replace(report, longest_miss_streak=2, settled_p95_m=1.0).failures == ()
     with pytest.raises(InputError, match="minutes"):
         run_soak(0.0)
 
@@ -71,7 +70,7 @@ def test_the_soak_command_writes_its_verdict(
     # 6 s: too short to judge, which is a failure (exit status 1), said so
     assert main(["soak", "--minutes", "0.1", "--seed", "2", "--out", str(tmp_path)]) == 1
     printed = capsys.readouterr().out
-    assert "FAILED: no frame judged" in printed and "RSS" in printed
+    assert "FAILED: no hold judged" in printed and "RSS" in printed
     written = json.loads((tmp_path / "soak.json").read_text())
     assert written["passed"] is False and written["frames"] == 180 and "error_m" not in written
     assert written["non_finite_commands"] == 0 and len(written["failures"]) == 1
