@@ -54,6 +54,33 @@ def test_a_hidden_target_coasts_on_the_prediction_and_is_flagged() -> None:
     assert not seen.coasting and seen.seconds_since_seen == 0
 
 
+def test_one_view_corrects_across_its_ray_and_coasts_along_it() -> None:
+    """Seen by one camera for 2 s of the original orbit: the estimate stays on the ray (what the
+    view shows) and is better than coasting; along the ray it is the prediction."""
+    sphere = original_sphere()
+    camera = np.array([0.0, -18.0, 5.5])  # camera2, base frame: it looks along +y
+    rayed, coasted = ConstantVelocityFilter(), ConstantVelocityFilter()
+    for k in range(300):  # 10 s of two-view fixes at 30 Hz
+        t = k / 30
+        for track in (rayed, coasted):
+            track.update(t, sphere(t))
+    across, along, coast = [], [], []
+    for k in range(300, 360):
+        t = k / 30
+        direction = sphere(t) - camera
+        direction /= np.linalg.norm(direction)
+        estimate = rayed.update(t, None, ray=(camera, direction))
+        assert estimate.coasting  # partly a prediction
+        offset = estimate.position - sphere(t)
+        along.append(abs(offset @ direction))
+        across.append(float(np.linalg.norm(offset - (offset @ direction) * direction)))
+        coast.append(float(np.linalg.norm(coasted.update(t, None).position - sphere(t))))
+    assert max(across) < 0.01  # on the ray, to a centimetre
+    # never worse than coasting: along the ray (here most of the orbit's acceleration) it is one
+    assert np.all(np.hypot(across, along) <= np.array(coast) + 1e-9)
+    assert rayed.update(12.1, sphere(12.1)).coasting is False  # two views again: a fix
+
+
 def test_before_any_fix_the_position_is_unknown() -> None:
     track = ConstantVelocityFilter()
     estimate = track.update(0.0, None)

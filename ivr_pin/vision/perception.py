@@ -311,8 +311,8 @@ class Perception:
             q_command=q_command,
         )
         self._q = fit.q
-        sphere = self.sphere_track.update(t, self._triangulate(views, "sphere"))
-        box = self.box_track.update(t, self._triangulate(views, "box"))
+        sphere = self.sphere_track.update(t, *self._target_measurement(views, "sphere"))
+        box = self.box_track.update(t, *self._target_measurement(views, "box"))
         return Estimate(
             t=t,
             q=fit.q,
@@ -444,9 +444,20 @@ class Perception:
             regions.append((x0, y0, int(2 * half) + 1, int(2 * half) + 1))
         return regions
 
-    def _triangulate(self, views: Mapping[str, TargetObservation], obj: str) -> FloatArray | None:
+    def _target_measurement(
+        self, views: Mapping[str, TargetObservation], obj: str
+    ) -> tuple[FloatArray | None, tuple[FloatArray, FloatArray] | None]:
+        """The target's triangulated position, or, seen by one camera only, that camera's ray
+        through it (origin, unit direction; for the filter's one-view correction)."""
         seen = [(self.cameras[name], _centre(view, obj)) for name, view in views.items()]
         pairs = [(camera, pixel) for camera, pixel in seen if pixel is not None]
+        if len(pairs) == 1:
+            camera, pixel = pairs[0]
+            direction = camera.R.T @ np.linalg.solve(camera.K, np.array([pixel[0], pixel[1], 1.0]))
+            return None, (camera.position, direction / np.linalg.norm(direction))
+        return self._triangulate(pairs), None
+
+    def _triangulate(self, pairs: list[tuple[CameraModel, FloatArray]]) -> FloatArray | None:
         if len(pairs) < 2:
             return None
         try:

@@ -9,7 +9,14 @@ density :math:`q` (m²/s³) and observed through :math:`z = p + w`, :math:`w \si
         \end{bmatrix}, \qquad H = [I \;\; 0].
 
 A frame without a measurement (the target hidden in a view) coasts on the prediction and is
-flagged; the first measurement initialises the position with an unknown velocity.
+flagged; the first measurement initialises the position with an unknown velocity. A frame in
+which one camera alone sees the target gives its ray, :math:`o + s\,d`: the filter is then
+corrected with the point of that ray nearest the prediction, a pseudo-measurement whose
+innovation is the prediction's offset across the ray (what one view shows) and nothing along
+it (what it cannot), with :data:`RAY_NOISE_FACTOR` times the noise; the frame still counts as
+coasting (the position along the ray is a prediction). With the filter's isotropic covariance
+the update shrinks the variance along the ray too, which makes it a little overconfident there
+for the frames the ray lasts; the next two-view fix corrects that.
 
 F, Q, H, the measurement noise and the first fix's covariance are all Kronecker products of a
 2 × 2 (or 1 × 2) matrix with :math:`I_3`, so the 6 × 6 covariance stays :math:`P_2 \otimes I_3`:
@@ -26,6 +33,10 @@ import numpy.typing as npt
 
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
+
+RAY_NOISE_FACTOR = 2.0
+"""A one-view ray's pseudo-measurement has this many times a triangulated position's noise
+(one view's pixel error, at the target's depth, against two views')."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -109,8 +120,19 @@ class ConstantVelocityFilter:
         dt = t - self._t
         return np.array([p + dt * v for p, v in zip(self._position, self._velocity, strict=True)])
 
-    def update(self, t: float, measurement: npt.ArrayLike | None) -> TrackedTarget:
+    def update(
+        self,
+        t: float,
+        measurement: npt.ArrayLike | None,
+        ray: tuple[FloatArray, FloatArray] | None = None,
+    ) -> TrackedTarget:
         """Advance to time ``t`` (s) and fuse ``measurement`` ((3,) m), or coast if it is None.
+
+        Args:
+            t: s.
+            measurement: the triangulated position, (3,) m; None if there is none.
+            ray: without a measurement, one camera's ray through the target: (origin (3,) m,
+                unit direction (3,)); see the module docstring. Ignored before the first fix.
 
         Raises:
             InputError: ``t`` goes backwards, or the measurement is not 3 finite numbers.
@@ -130,8 +152,15 @@ class ConstantVelocityFilter:
         self._propagate(t - self._t)
         self._t = t
         if z is not None:
-            self._correct(z.tolist())
+            self._correct(z.tolist(), self.measurement_noise)
             self._last_seen = t
+        elif ray is not None:
+            origin, direction = ray
+            along = sum(
+                (p - o) * d for p, o, d in zip(self._position, origin, direction, strict=True)
+            )
+            nearest = [o + along * d for o, d in zip(origin, direction, strict=True)]
+            self._correct(nearest, RAY_NOISE_FACTOR * self.measurement_noise)
         return self._estimate(t, coasting=z is None)
 
     def _propagate(self, dt: float) -> None:
@@ -143,9 +172,10 @@ class ConstantVelocityFilter:
         self._p01 = p01 + dt * p11 + q * dt**2 / 2
         self._p11 = p11 + q * dt
 
-    def _correct(self, z: list[float]) -> None:
-        """The Kalman update with H = [1, 0] per axis; Joseph form for the covariance."""
-        r = self.measurement_noise**2
+    def _correct(self, z: list[float], noise: float) -> None:
+        """The Kalman update with H = [1, 0] per axis and noise ``noise`` (m); Joseph form for
+        the covariance."""
+        r = noise**2
         p00, p01, p11 = self._p00, self._p01, self._p11
         innovation = p00 + r
         k1, k2 = p00 / innovation, p01 / innovation  # the gain P Hᵀ S⁻¹
