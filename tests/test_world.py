@@ -256,3 +256,27 @@ def test_bad_world_settings_get_clear_errors(tmp_path: Path) -> None:
     broken.write_text("<mujoco><worldbody>")
     with pytest.raises(SimulationError, match="could not read"):
         World(world_xml=broken)
+
+
+def test_importing_ivr_pin_chooses_egl_where_there_is_no_display() -> None:
+    """Whatever imports mujoco first (a benchmark does, before ivr_pin.sim) finds the headless
+    backend chosen; a choice already made is kept."""
+    import os
+    import subprocess
+    import sys
+
+    script = "import ivr_pin, os; print(os.environ.get('MUJOCO_GL'))"
+    bare = {
+        k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY", "WAYLAND_DISPLAY")
+    }
+    chosen = subprocess.run(
+        [sys.executable, "-c", script], env=bare, capture_output=True, text=True
+    )
+    assert chosen.stdout.strip() == "egl", chosen.stderr
+    kept = subprocess.run(
+        [sys.executable, "-c", script],
+        env={**bare, "MUJOCO_GL": "osmesa"},
+        capture_output=True,
+        text=True,
+    )
+    assert kept.stdout.strip() == "osmesa", kept.stderr
