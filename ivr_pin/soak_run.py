@@ -47,14 +47,11 @@ import psutil
 # Figure without pyplot: no global backend or display
 from matplotlib.figure import Figure
 
-from ivr_pin.control import JointLimits, TargetTracker
-from ivr_pin.control.variants import null_space_controller
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.sim import World
-from ivr_pin.tracking_run import CAMERA_RATE, LIMIT_TOLERANCE, closed_loop
+from ivr_pin.tracking_run import CAMERA_RATE, LIMIT_TOLERANCE, closed_loop, start_loop
 from ivr_pin.trajectories import Scenario, WaypointTrajectory
-from ivr_pin.vision.perception import Perception
 
 MOVE_S = 1.0
 """s: how long the sphere takes to move from one random point to the next."""
@@ -224,13 +221,7 @@ def run_soak(
     rss: list[tuple[float, float]] = []
     next_sample = 0.0
     with World(scenario=random_targets(duration, seed)) as world:
-        limits = JointLimits.from_arm(world.arm)
-        tracker = TargetTracker(world.arm, null_space=null_space_controller(variant, limits))
-        perception = Perception(world.camera_models(), world.arm)
-        start = np.zeros(world.arm.nq)
-        world.reset(start)
-        perception.reset(start)
-        tracker.reset(start)
+        perception, tracker = start_loop(world, variant=variant)
         lower, upper = world.arm.lower - LIMIT_TOLERANCE, world.arm.upper + LIMIT_TOLERANCE
         for index, frame in enumerate(closed_loop(world, perception, tracker, frames)):
             truth, command = frame.truth, frame.command

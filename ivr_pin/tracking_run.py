@@ -189,6 +189,28 @@ def closed_loop(
         q_command = command.q
 
 
+def start_loop(
+    world: World,
+    q0: FloatArray | None = None,
+    gains: PIDGains | None = None,
+    variant: str = "none",
+) -> tuple[Perception, TargetTracker]:
+    """Put the arm at ``q0`` (default q = 0) and make the loop's perception and controller,
+    both told that pose, ready for :func:`closed_loop`.
+
+    Raises:
+        InputError: an unknown ``variant``.
+    """
+    null_space = null_space_controller(variant, JointLimits.from_arm(world.arm))
+    start = np.zeros(world.arm.nq) if q0 is None else np.asarray(q0, dtype=np.float64)
+    world.reset(start)
+    perception = Perception(world.camera_models(), world.arm)
+    perception.reset(start)
+    tracker = TargetTracker(world.arm, gains, null_space=null_space)
+    tracker.reset(start)
+    return perception, tracker
+
+
 def run_tracking(
     duration: float = 30.0,
     gains: PIDGains | None = None,
@@ -227,14 +249,8 @@ def run_tracking(
     frames = max(1, round(duration * CAMERA_RATE))
     rows: list[dict[str, object]] = []
     with World(scenario=scenario, image_noise_std=image_noise_std, seed=seed) as world:
-        null_space = null_space_controller(variant, JointLimits.from_arm(world.arm))
-        start = np.zeros(world.arm.nq) if q0 is None else np.asarray(q0, dtype=np.float64)
-        world.reset(start)
-        cameras = world.camera_models()
-        perception = Perception(cameras, world.arm)
-        perception.reset(start)
-        tracker = TargetTracker(world.arm, gains, null_space=null_space)
-        tracker.reset(start)
+        perception, tracker = start_loop(world, q0, gains, variant)
+        cameras = perception.cameras
         writer = _video(video, world)
         try:
             for index, frame in enumerate(

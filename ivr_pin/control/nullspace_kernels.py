@@ -68,7 +68,7 @@ def _finite_1d_py(x: FloatArray) -> bool:
     return True
 
 
-def _finite_2d_py(x: FloatArray) -> bool:
+def _usable_2d_py(x: FloatArray) -> bool:
     # also refuses entries whose squares overflow (inputs.MAX_JACOBIAN_ENTRY): the caller's
     # checks then say which it was, and the hot path pays for one loop instead of three calls
     for i in range(x.shape[0]):
@@ -81,8 +81,8 @@ def _finite_2d_py(x: FloatArray) -> bool:
 _finite_1d = numba.njit(numba.boolean(_F8_1D_IN), cache=True, nogil=True, error_model="numpy")(
     _finite_1d_py
 )
-_finite_2d = numba.njit(numba.boolean(_F8_2D_IN), cache=True, nogil=True, error_model="numpy")(
-    _finite_2d_py
+_usable_2d = numba.njit(numba.boolean(_F8_2D_IN), cache=True, nogil=True, error_model="numpy")(
+    _usable_2d_py
 )
 
 
@@ -288,7 +288,7 @@ def _projector_step_py(
     primary); :data:`STEP_NOT_FINITE` when an input holds a NaN or an infinity.
     """
     m, n = jacobian.shape
-    if not (_finite_2d(jacobian) and _finite_1d(v) and _finite_1d(dq0) and _finite_1d(q)):
+    if not (_usable_2d(jacobian) and _finite_1d(v) and _finite_1d(dq0) and _finite_1d(q)):
         return STEP_NOT_FINITE
     b = np.empty((n, m))
     w = np.empty((m, m))
@@ -396,7 +396,7 @@ def _primary_qp_py(
     σ_min, λ²]``. Returns False (and writes nothing) if an input is not finite.
     """
     m, n = jacobian.shape
-    if not (_finite_2d(jacobian) and _finite_1d(v) and _finite_1d(dq0) and _finite_1d(q)):
+    if not (_usable_2d(jacobian) and _finite_1d(v) and _finite_1d(dq0) and _finite_1d(q)):
         return False
     b = np.empty((n, m))
     w = np.empty((m, m))
