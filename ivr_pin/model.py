@@ -11,7 +11,7 @@ import pinocchio as pin
 from ivr_pin.errors import InputError, UnknownFrameError, UrdfError
 from ivr_pin.joint_vectors import FloatArray, as_joint_vector
 from ivr_pin.resources import arm_urdf_path
-from ivr_pin.urdf import load_pinocchio_model
+from ivr_pin.urdf import joints_not_one_dof, load_pinocchio_model
 
 MARKER_FRAMES: tuple[str, ...] = ("yellow", "blue", "green", "red", "end_effector")
 """The arm's marker frames: the centres of the joint spheres, and the tool point (at red)."""
@@ -75,11 +75,7 @@ class ArmModel:
             raise InputError(f"model must be a pinocchio.Model; got {type(model).__name__}")
         if model.nq == 0:
             raise InputError(f"model {model.name!r} has no movable joints")
-        multi = [
-            f"{name} (nq={joint.nq}, nv={joint.nv})"
-            for name, joint in zip(model.names[1:], model.joints[1:], strict=True)
-            if joint.nq != 1 or joint.nv != 1
-        ]
+        multi = joints_not_one_dof(model)
         if multi:
             raise InputError(
                 f"model {model.name!r}: every joint must have one degree of freedom; got {multi}"

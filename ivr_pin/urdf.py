@@ -43,17 +43,23 @@ def load_pinocchio_model(urdf: str | os.PathLike[str]) -> pin.Model:
         ) from None
     if model.nq == 0:
         raise UrdfError(f"URDF {str(path)!r} has no movable joints")
-    multi = [
-        f"{name} (nq={joint.nq}, nv={joint.nv})"
-        for name, joint in zip(model.names[1:], model.joints[1:], strict=True)
-        if joint.nq != 1 or joint.nv != 1
-    ]
+    multi = joints_not_one_dof(model)
     if multi:
         raise UrdfError(
             f"URDF {str(path)!r}: only revolute and prismatic joints are supported; "
             f"these joints have other dimensions: {', '.join(multi)}"
         )
     return model
+
+
+def joints_not_one_dof(model: pin.Model) -> list[str]:
+    """The joints of ``model`` with other than one degree of freedom (``nq == nv == 1``), as
+    ``"name (nq=…, nv=…)"``: the kinematics here need one angle or length per joint."""
+    return [
+        f"{name} (nq={joint.nq}, nv={joint.nv})"
+        for name, joint in zip(model.names[1:], model.joints[1:], strict=True)
+        if joint.nq != 1 or joint.nv != 1
+    ]
 
 
 _JOINT_TYPES = frozenset({"revolute", "continuous", "prismatic", "fixed", "floating", "planar"})
