@@ -64,7 +64,7 @@ from ivr_pin.control import (
     TargetTracker,
 )
 from ivr_pin.control.variants import VARIANTS, null_space_controller
-from ivr_pin.tracking_run import run_tracking, tracking_metrics
+from ivr_pin.runs.track import run_tracking, tracking_metrics
 from ivr_pin.trajectories import original_box, original_sphere
 from ivr_pin.workspace import reach_gap
 
@@ -256,7 +256,7 @@ plt.show()
 # %% [markdown]
 # ## The closed loop: cameras, vision, MuJoCo
 #
-# `ivr_pin.tracking_run.run_tracking` closes the real loop: the world renders both cameras at
+# `ivr_pin.runs.track.run_tracking` closes the real loop: the world renders both cameras at
 # 30 Hz, `Perception` estimates the joints, the sphere and the box from the images alone, the
 # tracker steps on those estimates, and MuJoCo's servos follow the command at 500 Hz. The
 # controller never reads the simulator's truth; the log does, for scoring. 10 s each for the

@@ -1,0 +1,238 @@
+"""``ivr-pin bench``: every benchmark in one process, one table of medians and ratios, as JSON.
+
+Each benchmark measures its methods and its baseline in the same run
+(:mod:`ivr_pin.runs.benchmarks`); here every measurement becomes a :class:`BenchRow`: what was
+timed, its median, the baseline it is compared with, their ratio (median ÷ the baseline's
+median, so < 1 is faster) and the goal, if the issue set one, met or not. The baselines are the
+tools one would otherwise use: raw Pinocchio and the hand-written numpy K(q), J(q) (kinematics,
+control), pink with daqp and qpsolvers' OSQP (null space), a bare ``mj_step`` and a plain render
+(world), whole-frame search (vision).
+
+``quick=True`` runs every benchmark with a fraction of its repeats and frames: the same table
+in about a minute, noisier.
+"""
+
+import json
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from ivr_pin.errors import InputError
+
+
+@dataclass(frozen=True)
+class BenchRow:
+    """One measurement.
+
+    Attributes:
+        benchmark: which benchmark (``kinematics``, ``control``, ``nullspace``, ``world``,
+            ``vision``).
+        case: what was measured, where a benchmark has several kinds (``one q``, ``render
+            800×800``, ...); the method's name otherwise.
+        method: what was timed.
+        median: the median over the benchmark's repeats.
+        unit: ``µs``, ``ms`` or ``RTF`` (the real-time factor, simulated s per wall s).
+        baseline: the method it is compared with, measured in the same run.
+        ratio: median ÷ the baseline's median.
+        goal: the issue's goal for it, in words (empty if none).
+        met: whether the goal is met (``None`` if there is none).
+    """
+
+    benchmark: str
+    case: str
+    method: str
+    median: float
+    unit: str
+    baseline: str
+    ratio: float
+    goal: str = ""
+    met: bool | None = None
+
+
+def kinematics_rows(quick: bool) -> list[BenchRow]:
+    """ArmModel, raw Pinocchio and numpy K(q), J(q), against raw Pinocchio."""
+    from ivr_pin.runs.benchmarks import kinematics
+
+    timings = kinematics.run(repeats=5 if quick else 31, batch=1000 if quick else 10_000)
+    base = {t.case: t for t in timings if t.method.startswith("raw Pinocchio")}
+    rows = []
+    for t in timings:
+        ratio = t.median_us / base[t.case].median_us
+        goal = t.case == "one q" and t.method == "ArmModel"
+        rows.append(
+            BenchRow(
+                "kinematics", t.case, t.method, t.median_us, "µs", base[t.case].method, ratio,
+                f"≤ {kinematics.GOAL_RATIO:g}× raw Pinocchio" if goal else "",
+                ratio <= kinematics.GOAL_RATIO if goal else None,
+            )
+        )  # fmt: skip
+    return rows
+
+
+def control_rows(quick: bool) -> list[BenchRow]:
+    """The controller's step and its parts, on Pinocchio and on the numpy J(q)."""
+    from ivr_pin.runs.benchmarks import control
+
+    timings = control.run(repeats=3 if quick else 31, steps=300 if quick else 900)
+    base = next(t for t in timings if t.method == control.NUMPY)
+    rows = []
+    for t in timings:
+        goal = t.method == control.CORE
+        rows.append(
+            BenchRow(
+                "control", t.method, t.method, t.median_us, "µs", base.method,
+                t.median_us / base.median_us,
+                f"≤ {control.GOAL_US:g} µs" if goal else "",
+                t.median_us <= control.GOAL_US if goal else None,
+            )
+        )  # fmt: skip
+    return rows
+
+
+def nullspace_rows(quick: bool) -> list[BenchRow]:
+    """The projector and the QPs, ours and through qpsolvers, against pink with daqp."""
+    try:
+        from ivr_pin.runs.benchmarks import nullspace
+    except ImportError as error:  # pink is the bench extra
+        raise InputError(
+            f"the null-space benchmark needs pin-pink: pip install 'ivr-pin[bench]' ({error})"
+        ) from None
+    timings = nullspace.run(repeats=1 if quick else 5, steps=300 if quick else 900)
+    base = next(t for t in timings if t.method == nullspace.PINK_DAQP)
+    rows = []
+    for t in timings:
+        goal = nullspace.GOALS_US.get(t.method)
+        rows.append(
+            BenchRow(
+                "nullspace", t.method, t.method, t.median_us, "µs", base.method,
+                t.median_us / base.median_us,
+                "" if goal is None else f"≤ {goal:g} µs",
+                None if goal is None else t.median_us <= goal,
+            )
+        )  # fmt: skip
+    return rows
+
+
+def world_rows(quick: bool) -> list[BenchRow]:
+    """Rendering, physics and the closed loop's real-time factor."""
+    from ivr_pin.runs.benchmarks import world
+
+    timings = world.run(
+        repeats=2 if quick else 5,
+        seconds=1.0 if quick else 5.0,
+        render_calls=3 if quick else 10,
+        step_calls=500 if quick else 2000,
+    )
+    rows = []
+    for t in timings:
+        base = next(b for b in timings if b.case == t.case and b.method in world.BASELINES)
+        goal = t.method == world.PAIR and t.case.endswith(world.GOAL_SIZE)
+        rows.append(
+            BenchRow(
+                "world", t.case, t.method, t.median, t.unit, base.method, t.median / base.median,
+                f"≤ {world.GOAL_PAIR_MS:g} ms" if goal else "",
+                t.median <= world.GOAL_PAIR_MS if goal else None,
+            )
+        )  # fmt: skip
+    return rows
+
+
+def vision_rows(quick: bool) -> list[BenchRow]:
+    """Perception per frame pair, by stage, with regions of interest against whole frames."""
+    from ivr_pin.runs.benchmarks import vision
+
+    timings = vision.run(frames=90 if quick else 890)
+    base = {t.stage: t for t in timings if t.method == "full frame"}
+    rows = []
+    for t in timings:
+        baseline = base[t.stage].median_ms
+        goal = t.method == "regions" and t.stage == vision.TOTAL
+        rows.append(
+            BenchRow(
+                "vision", t.stage, t.method, t.median_ms, "ms", "full frame",
+                t.median_ms / baseline if baseline > 0 else math.nan,
+                f"≤ {vision.GOAL_MS:g} ms" if goal else "",
+                t.median_ms <= vision.GOAL_MS if goal else None,
+            )
+        )  # fmt: skip
+    return rows
+
+
+BENCHMARKS: dict[str, Callable[[bool], list[BenchRow]]] = {
+    "kinematics": kinematics_rows,
+    "control": control_rows,
+    "nullspace": nullspace_rows,
+    "world": world_rows,
+    "vision": vision_rows,
+}
+"""Every benchmark by name, in the order ``ivr-pin bench`` runs them."""
+
+
+def run_benchmarks(
+    names: Sequence[str] = tuple(BENCHMARKS),
+    quick: bool = False,
+    progress: Callable[[str], None] | None = None,
+) -> list[BenchRow]:
+    """Run the named benchmarks in turn, in this process.
+
+    Args:
+        names: from :data:`BENCHMARKS`.
+        quick: fewer repeats and frames (see the module docstring).
+        progress: called with each benchmark's name before it runs.
+
+    Raises:
+        InputError: an unknown name (the message lists them), or pink missing for ``nullspace``.
+    """
+    unknown = [name for name in names if name not in BENCHMARKS]
+    if unknown or not names:
+        raise InputError(
+            f"unknown benchmark(s) {unknown or list(names)}; the benchmarks are "
+            f"{', '.join(BENCHMARKS)}"
+        )
+    rows: list[BenchRow] = []
+    for name in dict.fromkeys(names):
+        if progress is not None:
+            progress(name)
+        rows += BENCHMARKS[name](quick)
+    return rows
+
+
+def bench_table(rows: Sequence[BenchRow]) -> str:
+    """The rows as one text table, grouped by benchmark, with the goals at the end."""
+    header = ("benchmark", "case", "method", "median", "unit", "÷ baseline", "baseline", "goal")
+    cells = [
+        (
+            r.benchmark,
+            "" if r.case == r.method else r.case,
+            r.method,
+            f"{r.median:.3f}" if r.median < 100 else f"{r.median:.1f}",
+            r.unit,
+            f"{r.ratio:.2f}x",
+            r.baseline,
+            "" if r.met is None else f"{r.goal}: {'met' if r.met else 'MISSED'}",
+        )
+        for r in rows
+    ]
+    widths = [max(len(h), *(len(c[i]) for c in cells)) for i, h in enumerate(header)]
+    right = {3, 5}  # the numbers
+    lines = []
+    for row in (header, *cells):
+        lines.append(
+            "  ".join(
+                cell.rjust(w) if i in right else cell.ljust(w)
+                for i, (cell, w) in enumerate(zip(row, widths, strict=True))
+            ).rstrip()
+        )
+    goals = [r for r in rows if r.met is not None]
+    met = sum(bool(r.met) for r in goals)
+    lines.append(f"\ngoals met: {met} of {len(goals)}")
+    return "\n".join(lines)
+
+
+def write_bench_json(rows: Sequence[BenchRow], path: Path) -> None:
+    """Write the rows to ``path`` as JSON: a list of :class:`BenchRow`'s fields."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # utf-8 whatever the locale: the units hold µ and the cases ×
+    text = json.dumps([asdict(r) for r in rows], ensure_ascii=False, indent=2, allow_nan=True)
+    path.write_text(text + "\n", encoding="utf-8")

@@ -1,0 +1,217 @@
+"""The vision experiment: the original joint motion watched by both cameras, scored against truth.
+
+The world runs the original joint motion (optionally with joint 1 moving) with both targets on
+their orbits and the light sweeping; every camera frame goes through :class:`Perception`, and
+every estimate is compared with :meth:`World.truth`. Ground truth is read only for scoring.
+"""
+
+import csv
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ivr_pin.joint_vectors import FloatArray
+from ivr_pin.runs.plots import plot_series_against_truth
+from ivr_pin.sim import World
+from ivr_pin.trajectories import original_joint_motion
+from ivr_pin.vision.perception import Estimate, Perception
+
+JOINTS = ("joint1", "joint2", "joint3", "joint4")
+
+
+@dataclass(frozen=True, eq=False)
+class EstimationLog:
+    """Per-frame arrays of one run (N frames); positions in the base frame.
+
+    Attributes:
+        t: (N,) s.
+        q_true, q_model, q_baseline: (N, 4) rad.
+        sphere_true, sphere_estimated, sphere_baseline, box_true, box_estimated: (N, 3) m.
+        correct_classification: (N,) 1 correct, 0 wrong, NaN where a view did not show both.
+        hidden: (N,) number of (camera, object) pairs hidden in the frame.
+        joint1_observable: (N,) bool.
+        vision_ms: (N,) perception time per frame pair, ms.
+    """
+
+    t: FloatArray
+    q_true: FloatArray
+    q_model: FloatArray
+    q_baseline: FloatArray
+    sphere_true: FloatArray
+    sphere_estimated: FloatArray
+    sphere_baseline: FloatArray
+    box_true: FloatArray
+    box_estimated: FloatArray
+    correct_classification: FloatArray
+    hidden: FloatArray
+    joint1_observable: FloatArray
+    vision_ms: FloatArray
+
+
+def run_estimation(
+    duration: float = 30.0,
+    move_joint1: bool = False,
+    fps: float = 30.0,
+    progress: Callable[[int, int], None] | None = None,
+) -> EstimationLog:
+    """Run the vision experiment for ``duration`` seconds at ``fps`` camera frames per second."""
+    motion = original_joint_motion(move_joint1)
+    rows: list[dict[str, object]] = []
+    frames = max(1, round(duration * fps))
+    with World() as world:
+        world.reset(motion(0.0))
+        perception = Perception(world.camera_models(), world.arm)
+        perception.reset(motion(0.0))
+        for frame in range(frames):
+            if frame:
+                world.step(motion(world.t + 1 / fps), 1 / fps)
+            images = world.render()
+            start = time.perf_counter()
+            estimate = perception.perceive(images, world.t)
+            elapsed = (time.perf_counter() - start) * 1e3
+            rows.append(_score(world, perception, estimate, elapsed))
+            if progress is not None:
+                progress(frame + 1, frames)
+    return EstimationLog(**{k: np.array([r[k] for r in rows], dtype=float) for k in rows[0]})
+
+
+def _score(
+    world: World, perception: Perception, estimate: Estimate, elapsed_ms: float
+) -> dict[str, object]:
+    truth = world.truth()
+    correct = []
+    for name, camera in perception.cameras.items():
+        view = estimate.views[name]
+        if view.sphere_centre is None or view.box_centre is None:
+            continue
+        to_sphere = np.linalg.norm(view.sphere_centre - camera.project(truth.sphere))
+        to_box = np.linalg.norm(view.sphere_centre - camera.project(truth.box))
+        correct.append(float(to_sphere < to_box))
+    return {
+        "t": truth.t,
+        "q_true": truth.q,
+        "q_model": estimate.q,
+        "q_baseline": estimate.q_baseline,
+        "sphere_true": truth.sphere,
+        "sphere_estimated": estimate.sphere.position,
+        "sphere_baseline": estimate.sphere_baseline,
+        "box_true": truth.box,
+        "box_estimated": estimate.box.position,
+        "correct_classification": min(correct) if correct else math.nan,
+        "hidden": len(estimate.hidden),
+        "joint1_observable": estimate.joint1_observable,
+        "vision_ms": elapsed_ms,
+    }
+
+
+def estimation_metrics(log: EstimationLog) -> dict[str, object]:
+    """The run's figures: per-joint RMS and max error per method, target errors, and more."""
+    metrics: dict[str, object] = {}
+    for key, estimate in (("model", log.q_model), ("baseline", log.q_baseline)):
+        error = _wrap(estimate - log.q_true)
+        metrics.setdefault("joint_rms_rad", {})[key] = dict(  # type: ignore[index]
+            zip(JOINTS, _nan_rms(error), strict=True)
+        )
+        metrics.setdefault("joint_max_rad", {})[key] = dict(  # type: ignore[index]
+            zip(JOINTS, _nan_max(error), strict=True)
+        )
+    sphere_error = np.linalg.norm(log.sphere_estimated - log.sphere_true, axis=1)
+    baseline_error = np.linalg.norm(log.sphere_baseline - log.sphere_true, axis=1)
+    box_error = np.linalg.norm(log.box_estimated - log.box_true, axis=1)
+    classified = log.correct_classification[np.isfinite(log.correct_classification)]
+    metrics.update(
+        sphere_err_median_m=_nan_stat(np.median, sphere_error),
+        sphere_err_p95_m=_nan_stat(lambda e: np.percentile(e, 95), sphere_error),
+        sphere_baseline_err_median_m=_nan_stat(np.median, baseline_error),
+        box_err_median_m=_nan_stat(np.median, box_error),
+        classification_accuracy=float(classified.mean()) if classified.size else math.nan,
+        classified_frames=int(classified.size),
+        frames=len(log.t),
+        occluded_frames=int(np.count_nonzero(log.hidden)),
+        joint1_unobservable_frames=int(np.count_nonzero(log.joint1_observable == 0)),
+        vision_ms_median=float(np.median(log.vision_ms)),
+        vision_ms_p95=float(np.percentile(log.vision_ms, 95)),
+    )
+    return metrics
+
+
+def write_estimation_outputs(log: EstimationLog, out: Path) -> dict[str, object]:
+    """Write ``metrics.json``, ``log.csv`` and the PNG plots into ``out``; return the metrics."""
+    out.mkdir(parents=True, exist_ok=True)
+    metrics = estimation_metrics(log)
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2, allow_nan=True) + "\n")
+    with (out / "log.csv").open("w", newline="") as file:
+        writer = csv.writer(file)
+        columns = {
+            "t": log.t[:, None],
+            **_columns("q_true", log.q_true, JOINTS),
+            **_columns("q_model", log.q_model, JOINTS),
+            **_columns("q_baseline", log.q_baseline, JOINTS),
+            **_columns("sphere_true", log.sphere_true, "xyz"),
+            **_columns("sphere_estimated", log.sphere_estimated, "xyz"),
+            **_columns("sphere_baseline", log.sphere_baseline, "xyz"),
+            **_columns("box_true", log.box_true, "xyz"),
+            **_columns("box_estimated", log.box_estimated, "xyz"),
+            "hidden": log.hidden[:, None],
+            "vision_ms": log.vision_ms[:, None],
+        }
+        writer.writerow(list(columns))
+        table = np.hstack([np.atleast_2d(v).reshape(len(log.t), -1) for v in columns.values()])
+        writer.writerows(table.tolist())
+    plot_series_against_truth(
+        out / "joints.png",
+        log.t,
+        log.q_true,
+        {"model fit": log.q_model, "report (arctan2)": log.q_baseline},
+        JOINTS,
+        "rad",
+        "Joint angles from the two cameras against the truth",
+    )
+    plot_series_against_truth(
+        out / "sphere.png",
+        log.t,
+        log.sphere_true,
+        {
+            "calibrated + filtered": log.sphere_estimated,
+            "report (orthographic)": log.sphere_baseline,
+        },
+        ("x", "y", "z"),
+        "m",
+        "The orange sphere from the two cameras against the truth (base frame)",
+    )
+    return metrics
+
+
+def _columns(
+    prefix: str, values: FloatArray, names: tuple[str, ...] | str
+) -> dict[str, FloatArray]:
+    return {f"{prefix}_{name}": values[:, i : i + 1] for i, name in enumerate(names)}
+
+
+def _wrap(angles: FloatArray) -> FloatArray:
+    wrapped: FloatArray = (angles + np.pi) % (2 * np.pi) - np.pi
+    return wrapped
+
+
+def _nan_rms(error: FloatArray) -> list[float]:
+    return [
+        float(np.sqrt(np.nanmean(column**2))) if np.isfinite(column).any() else math.nan
+        for column in error.T
+    ]
+
+
+def _nan_max(error: FloatArray) -> list[float]:
+    return [
+        float(np.nanmax(np.abs(column))) if np.isfinite(column).any() else math.nan
+        for column in error.T
+    ]
+
+
+def _nan_stat(statistic: Callable[[FloatArray], object], values: FloatArray) -> float:
+    finite = values[np.isfinite(values)]
+    return float(statistic(finite)) if finite.size else math.nan  # type: ignore[arg-type]

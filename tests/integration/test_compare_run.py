@@ -1,0 +1,86 @@
+"""`ivr-pin compare`: the variants run on the same scenario and are scored side by side."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from ivr_pin import InputError
+from ivr_pin.runs.cli import main
+from ivr_pin.runs.compare import comparison_goals, run_comparison
+
+ISSUE_KEYS = (
+    "tracking_rms_m",
+    "green_box_min_m",
+    "green_box_mean_m",
+    "joint_limit_violations",
+    "step_median_us",
+    "step_p99_us",
+    "solver_failures",
+)
+
+
+def test_the_compare_command_scores_every_variant_on_the_same_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    variants = ["none", "projector", "qp-strict"]
+    argv = ["compare", "--duration", "2", "--out", str(tmp_path), "--variants", *variants]
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    rows = metrics["variants"]
+    assert list(rows) == variants
+    for name in variants:
+        assert all(key in rows[name] for key in ISSUE_KEYS)
+        assert rows[name]["variant"] == name and rows[name]["frames"] == 60
+        assert (tmp_path / name / "log.csv").is_file() and name in printed
+        assert rows[name]["joint_limit_violations"] == 0
+    assert rows["qp-strict"]["solver_failures"] == 0
+    # the same start and targets: only the spare degree of freedom differs, and it is spent
+    # moving the green joint away from the box (within 6 m, the clearance task is on)
+    for name in ("projector", "qp-strict"):
+        assert rows[name]["green_box_mean_m"] > rows["none"]["green_box_mean_m"] + 0.05
+    assert set(metrics["goals"]) == {"projector", "qp-strict"}
+    assert (tmp_path / "green_box.png").stat().st_size > 10_000
+    assert "green-box min" in printed  # the table, then a line of goals per null-space variant
+    assert "\nprojector: " in printed and "\nqp-strict: " in printed
+
+
+def test_compare_refuses_unknown_or_repeated_variants(tmp_path: Path) -> None:
+    with pytest.raises(SystemExit):
+        main(["compare", "--out", str(tmp_path), "--variants", "pseudo-inverse"])
+    with pytest.raises(InputError, match="distinct"):
+        run_comparison(1.0, ["none", "none"])
+    with pytest.raises(InputError, match="qp-weighted"):
+        run_comparison(1.0, [])
+
+
+def test_the_goals_are_judged_against_none() -> None:
+    def row(rms: float, closest: float, violations: int = 0) -> dict[str, object]:
+        return {
+            "tracking_rms_m": rms,
+            "green_box_min_m": closest,
+            "joint_limit_violations": violations,
+        }
+
+    none = row(0.40, 4.3)
+    goals = comparison_goals(
+        {
+            "none": none,
+            "projector": row(0.43, 4.6),  # within 10 % and farther: met
+            "qp-weighted": row(0.45, 4.6),  # 12.5 % worse tracking: missed
+            "qp-strict": row(0.40, 4.2, violations=3),  # closer, and limits violated
+        }
+    )
+    assert goals["projector"] == {
+        "tracking_within_10_percent_of_none": True,
+        "green_box_min_above_none": True,
+    }
+    assert not goals["qp-weighted"]["tracking_within_10_percent_of_none"]
+    assert goals["qp-weighted"]["no_joint_limit_violations"]
+    assert goals["qp-strict"] == {
+        "tracking_within_10_percent_of_none": True,
+        "green_box_min_above_none": False,
+        "no_joint_limit_violations": False,
+    }
+    assert comparison_goals({"projector": row(0.4, 4.0)}) == {}

@@ -1,0 +1,79 @@
+"""The soak's random targets are what it says, and a short soak judges itself correctly."""
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ivr_pin import ArmModel, InputError
+from ivr_pin.runs.cli import main
+from ivr_pin.runs.soak import (
+    ELEVATION_DEG,
+    HOLD_S,
+    MOVE_S,
+    REACH_M,
+    SHOULDER,
+    random_targets,
+    run_soak,
+)
+from ivr_pin.workspace import reach_gap
+
+
+def test_the_random_targets_hold_within_reach_and_the_box_keeps_near(arm: ArmModel) -> None:
+    scenario = random_targets(60.0, seed=3)
+    period = HOLD_S + MOVE_S
+    holds = np.array([scenario.sphere(k * period + 0.5 * HOLD_S) for k in range(13)])
+    for k, point in enumerate(holds):  # still for the whole hold
+        for t in np.linspace(k * period, k * period + HOLD_S, 5):
+            np.testing.assert_allclose(scenario.sphere(t), point, atol=1e-12)
+    offset = holds - np.array(SHOULDER)
+    distance = np.linalg.norm(offset, axis=1)
+    elevation = np.degrees(np.arcsin(offset[:, 2] / distance))
+    assert np.all((REACH_M[0] <= distance) & (distance <= REACH_M[1]))
+    assert np.all((ELEVATION_DEG[0] <= elevation) & (elevation <= ELEVATION_DEG[1]))
+    assert reach_gap(arm, holds).max() < 1e-6
+    boxes = np.array([scenario.box(k * period + 0.5 * HOLD_S) for k in range(13)])
+    apart = np.linalg.norm(boxes - holds, axis=1)
+    assert np.all(apart <= 3.0 + 1e-9) and np.all(boxes[:, 2] >= 0.5)
+    assert np.all((apart >= 1.5 - 1e-9) | (boxes[:, 2] == 0.5))  # unless lifted off the floor
+    again, other = random_targets(60.0, seed=3), random_targets(60.0, seed=4)
+    assert again.sphere(7.0).tolist() == scenario.sphere(7.0).tolist()
+    assert not np.allclose(other.sphere(7.0), scenario.sphere(7.0))
+
+
+def test_a_short_soak_runs_clean_and_judges_itself(tmp_path: Path) -> None:
+    report = run_soak(0.2, seed=2)  # 12 s: one hold judged, 7-9 s
+    assert report.frames == 360 and report.non_finite_commands == 0 and report.refused_steps == 0
+    assert report.joint_limit_violations == 0 and report.limit_overshoot_rad <= 1e-3
+    assert report.holds == 1 and report.missed_holds == () and report.longest_miss_streak == 0
+    assert report.settled_frames == 60  # the second half of the hold after the first move
+    assert report.settled_p95_m < 0.05 and report.failures == ()
+    assert len(report.rss_mb) >= 2 and all(mb > 50 for _, mb in report.rss_mb)
+    # each check fails on its own, and tracking misses short of divergence do not
+    broken = [
+        dataclasses.replace(report, non_finite_commands=1),
+        dataclasses.replace(report, rss_growth_mb=80.0),
+        dataclasses.replace(report, longest_miss_streak=3, missed_holds=(5.0, 10.0, 15.0)),
+        dataclasses.replace(report, holds=0),
+    ]
+    assert [len(one.failures) for one in broken] == [1] * 4
+    assert dataclasses.replace(report, longest_miss_streak=2, settled_p95_m=1.0).failures == ()
+    with pytest.raises(InputError, match="minutes"):
+        run_soak(0.0)
+
+
+def test_the_soak_command_writes_its_verdict(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # 6 s: too short to judge, which is a failure (exit status 1), said so
+    assert main(["soak", "--minutes", "0.1", "--seed", "2", "--out", str(tmp_path)]) == 1
+    printed = capsys.readouterr().out
+    assert "FAILED: no hold judged" in printed and "RSS" in printed
+    written = json.loads((tmp_path / "soak.json").read_text())
+    assert written["passed"] is False and written["frames"] == 180 and "error_m" not in written
+    assert written["non_finite_commands"] == 0 and len(written["failures"]) == 1
+    assert (tmp_path / "soak.png").stat().st_size > 10_000
+    with pytest.raises(SystemExit):
+        main(["soak", "--minutes", "-1"])
