@@ -1,7 +1,9 @@
 <!--
   The world around the arm, in the floor frame (z up, floor at z = 0). The arm itself comes from
   urdf/ivr_arm.urdf: ivr_pin.sim attaches it at the site "arm_mount" with the prefix "arm/", so
-  its base frame (joint 1) sits 0.5 m above the floor. Numbers: shared/reference/original-world.md.
+  its base frame (joint 1) sits 0.5 m above the floor. The original world's numbers (cameras,
+  targets, arm) and how this one departs from them: docs/original-world.md; the design of the
+  whole: docs/design.md.
 -->
 <mujoco model="ivr_world">
   <!-- implicitfast: the servos' damping is integrated implicitly, stable at 2 ms steps -->
