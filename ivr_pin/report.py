@@ -1,4 +1,4 @@
-"""Numbers printed in the 2020 coursework report (``shared/seed``), kept as data to compare against.
+"""Numbers printed in the 2020 coursework report (its FK table), kept as data to compare against.
 
 The report's forward-kinematics table (section 3.1) lists ten joint configurations with the
 end-effector position from its K(q) and from its vision pipeline, to two decimals. Two things in

@@ -13,7 +13,7 @@
 
   Masses and inertias are those of uniform solids of the drawn geometry at a density of
   10 kg/m^3 (a light composite shell; with it the 1000 N m effort holds the stretched arm
-  horizontal, about 290 N m, even without gravity compensation). tests/test_urdf.py checks them.
+  horizontal, about 290 N m, even without gravity compensation). tests/unit/test_urdf.py checks them.
 -->
 <robot name="ivr_arm">
   <mujoco>
