@@ -6,6 +6,7 @@ simulator's ground truth.
 """
 
 from ivr_pin.control.clearance import Clearance, ClearanceParameters, ClearanceTerm
+from ivr_pin.control.damping import Damping
 from ivr_pin.control.hierarchical_qp import (
     PERSISTENT_OSQP,
     QPStep,
@@ -19,17 +20,11 @@ from ivr_pin.control.kinematics import (
     EndEffectorKinematics,
     PinocchioEndEffector,
 )
+from ivr_pin.control.limits import JointLimits, StepBounds, step_bounds
 from ivr_pin.control.nullspace import NullSpaceProjector, NullSpaceStep, nullspace_projector
 from ivr_pin.control.osqp_problem import OSQPResult, OSQPSettings, PersistentOSQP
 from ivr_pin.control.pid import PIDGains, TaskSpacePID
-from ivr_pin.control.resolved_rate import (
-    Damping,
-    JointLimits,
-    RateStep,
-    ResolvedRate,
-    damped_least_squares,
-)
-from ivr_pin.control.step_bounds import StepBounds, step_bounds
+from ivr_pin.control.resolved_rate import RateStep, ResolvedRate, damped_least_squares
 from ivr_pin.control.tracker import JointCommand, TargetTracker
 
 __all__ = [

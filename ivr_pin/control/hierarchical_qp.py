@@ -3,13 +3,13 @@ r"""The primary task and the secondary one as quadratic programs with hard joint
 Both controllers choose the joint velocities :math:`\dot q` (rad/s) for the primary task velocity
 :math:`v_1` (m/s, Jacobian :math:`J`, ``(3, n)`` m/rad) and the secondary joint velocity
 :math:`\dot q_0` (rad/s) inside the step interval of every joint, a hard constraint
-(:mod:`ivr_pin.control.step_bounds`):
+(:mod:`ivr_pin.control.limits`):
 
 .. math::  \max(-\bar v, (q_{lo} - q)/\Delta t) \le \dot q \le \min(\bar v, (q_{hi} - q)/\Delta t).
 
 The primary's cost is that of damped least squares,
 :math:`\lVert J\dot q - v_1\rVert^2 + \lambda^2\lVert\dot q\rVert^2` with
-:class:`~ivr_pin.control.resolved_rate.Damping`'s :math:`\lambda^2(\sigma_{min})`: zero away
+:class:`~ivr_pin.control.damping.Damping`'s :math:`\lambda^2(\sigma_{min})`: zero away
 from singularities, and there it keeps the step finite as in the projector.
 
 **Weighted** (:class:`WeightedQP`): one QP,
@@ -93,12 +93,13 @@ import numpy.typing as npt
 import qpsolvers
 import scipy.sparse as sp  # type: ignore[import-untyped]
 
+from ivr_pin.control.damping import Damping
 from ivr_pin.control.inputs import float_array, refuse_unusable, time_step
+from ivr_pin.control.limits import JointLimits, limits_array
 from ivr_pin.control.nullspace import DEFAULT_RANK_TOLERANCE
 from ivr_pin.control.nullspace_kernels import finish, hierarchy_qp, polish, primary_qp
 from ivr_pin.control.osqp_problem import OSQPResult, OSQPSettings, PersistentOSQP, dense_csc
-from ivr_pin.control.resolved_rate import Damping, JointLimits, ResolvedRate
-from ivr_pin.control.step_bounds import limits_array
+from ivr_pin.control.resolved_rate import ResolvedRate
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
 

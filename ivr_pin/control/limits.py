@@ -1,4 +1,7 @@
-r"""The joint-velocity interval of a step: position limits over the step and velocity limits.
+r"""Joint limits and the joint-velocity interval of a step within them.
+
+:class:`JointLimits` holds each joint's position limits :math:`[q_{lo}, q_{hi}]` (rad), velocity
+limit :math:`\bar v` (rad/s) and whether it is continuous (a whole turn, no end stops).
 
 For a step of :math:`\Delta t` from :math:`q` to stay within :math:`[q_{lo}, q_{hi}]` without any
 joint moving faster than :math:`\bar v`, joint *j*'s velocity must lie in
@@ -6,17 +9,20 @@ joint moving faster than :math:`\bar v`, joint *j*'s velocity must lie in
 .. math::  \max\bigl(-\bar v_j,\ (q_{lo,j} - q_j)/\Delta t\bigr) \;\le\; \dot q_j \;\le\;
            \min\bigl(\bar v_j,\ (q_{hi,j} - q_j)/\Delta t\bigr)
 
-(rad/s). The interval contains zero while :math:`q` is within its limits. A continuous joint (a
-whole turn, no end stops) has only its velocity bound. If :math:`q` is beyond a limit by more than
-one step's travel :math:`\bar v_j\,\Delta t`, the interval would be empty; the position bound wins,
+(rad/s), :func:`step_bounds`. The interval contains zero while :math:`q` is within its limits. A
+continuous joint has only its velocity bound. If :math:`q` is beyond a limit by more than one
+step's travel :math:`\bar v_j\,\Delta t`, the interval would be empty; the position bound wins,
 as in :class:`~ivr_pin.control.resolved_rate.ResolvedRate`: the interval is the single velocity
 that brings the joint back onto its limit in one step, even though it is faster than
 :math:`\bar v_j`.
 
 Every controller of this package that takes joint limits (the null-space projector, both QPs)
-keeps its joint velocities inside these intervals.
+keeps its joint velocities inside these intervals; the compiled kernels read the limits in the
+layout of :func:`limits_array` (:mod:`ivr_pin.control.limit_kernels`).
 """
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,8 +30,76 @@ import numpy.typing as npt
 
 from ivr_pin.control.inputs import finite_array, time_step
 from ivr_pin.control.nullspace_kernels import step_bounds_kernel
-from ivr_pin.control.resolved_rate import JointLimits
+from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
+from ivr_pin.model import ArmModel
+
+_TAU = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Position and velocity limits of each joint.
+
+    Attributes:
+        lower: lowest position of each joint, rad.
+        upper: highest position, rad.
+        velocity: largest speed, rad/s (> 0).
+        continuous: whether the joint's range is a whole turn with no end stop (the command is
+            wrapped into ``[lower, upper)`` instead of stopped at a limit).
+    """
+
+    lower: tuple[float, ...]
+    upper: tuple[float, ...]
+    velocity: tuple[float, ...]
+    continuous: tuple[bool, ...]
+
+    def __post_init__(self) -> None:
+        n = 0
+        for name in ("lower", "upper", "velocity", "continuous"):
+            values = getattr(self, name)
+            if isinstance(values, str) or not isinstance(values, Sequence | np.ndarray):
+                raise InputError(
+                    f"JointLimits.{name} must be a sequence, one value per joint; got {values!r}"
+                )
+            n = len(values) if name == "lower" else n
+            if len(values) != n:
+                raise InputError(
+                    f"JointLimits.{name} must have one value per joint ({n}); got {values!r}"
+                )
+            kinds = (bool, np.bool_) if name == "continuous" else (int, float, np.number)
+            if not all(isinstance(x, kinds) for x in values) or (
+                name != "continuous" and any(isinstance(x, bool | np.bool_) for x in values)
+            ):
+                what = "booleans" if name == "continuous" else "numbers"
+                raise InputError(f"JointLimits.{name} must be {what}; got {values!r}")
+        for j in range(n):
+            lo, hi, speed = self.lower[j], self.upper[j], self.velocity[j]
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                raise InputError(
+                    f"joint {j + 1}: limits must be finite with lower < upper; got [{lo}, {hi}]"
+                )
+            if not (math.isfinite(speed) and speed > 0):
+                raise InputError(f"joint {j + 1}: velocity limit must be finite > 0; got {speed}")
+            if self.continuous[j] and not hi - lo >= _TAU - 1e-9:
+                raise InputError(
+                    f"joint {j + 1}: a continuous joint needs a range of a whole turn; got "
+                    f"[{lo}, {hi}]"
+                )
+
+    @classmethod
+    def from_arm(cls, arm: ArmModel) -> "JointLimits":
+        """The URDF's limits. Every joint has end stops, joint 1 too: its range is a whole
+        turn, [−π, π], but a revolute joint cannot pass from +π to −π (the simulator stops it
+        there as a real drive would), so commanding it across would swing the arm the long way
+        round. (Estimation may still treat q₁ as an angle on a circle.)"""
+        lower = tuple(float(x) for x in arm.lower)
+        return cls(
+            lower=lower,
+            upper=tuple(float(x) for x in arm.upper),
+            velocity=tuple(float(x) for x in arm.velocity_limit),
+            continuous=(False,) * len(lower),
+        )
 
 
 @dataclass(frozen=True, eq=False)

@@ -7,7 +7,7 @@ effector's ``(3, n)`` position Jacobian here) and a secondary joint velocity :ma
 .. math::  \dot q = J^\#_\lambda\, v_1 + \alpha\,(I - J^+ J)\,\dot q_0 ,
 
 - :math:`J^\#_\lambda = J^\top (J J^\top + \lambda^2 I)^{-1}`, damped least squares with
-  :class:`~ivr_pin.control.resolved_rate.Damping`'s law :math:`\lambda^2(\sigma_{min})`: zero
+  :class:`~ivr_pin.control.damping.Damping`'s law :math:`\lambda^2(\sigma_{min})`: zero
   away from singularities, so there the primary is the pseudo-inverse solution, and finite at one;
 - :math:`N = I - J^+ J` with the *undamped* pseudo-inverse: an exact orthogonal projector onto
   the null space of :math:`J`, so :math:`J N = 0` and the secondary motion leaves the primary
@@ -20,7 +20,7 @@ Both come from one SVD of :math:`J` by one-sided Jacobi (:mod:`ivr_pin.control.n
 compiled), for any number of joints.
 
 Limits: the step must keep every joint in its step interval :math:`[\dot q_{lo}, \dot q_{hi}]`
-(position limits over the step and velocity limits, :mod:`ivr_pin.control.step_bounds`):
+(position limits over the step and velocity limits, :mod:`ivr_pin.control.limits`):
 
 1. If the primary :math:`J^\#_\lambda v_1` is inside every interval, the secondary term is
    scaled down, by the largest :math:`\alpha \in [0, 1]` that keeps
@@ -38,7 +38,9 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from ivr_pin.control.damping import Damping
 from ivr_pin.control.inputs import float_array, refuse_unusable, require_finite, time_step
+from ivr_pin.control.limits import JointLimits, limits_array
 from ivr_pin.control.nullspace_kernels import (
     OUT_ALPHA,
     OUT_LAMBDA2,
@@ -49,8 +51,7 @@ from ivr_pin.control.nullspace_kernels import (
     projector_matrix,
     projector_step,
 )
-from ivr_pin.control.resolved_rate import Damping, JointLimits, ResolvedRate
-from ivr_pin.control.step_bounds import limits_array
+from ivr_pin.control.resolved_rate import ResolvedRate
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
 

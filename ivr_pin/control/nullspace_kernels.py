@@ -1,6 +1,6 @@
 r"""Compiled kernels of null-space control: the SVD of a task Jacobian, the projector, the bounds.
 
-The maths are in :mod:`ivr_pin.control.nullspace`, :mod:`ivr_pin.control.step_bounds` and
+The maths are in :mod:`ivr_pin.control.nullspace`, :mod:`ivr_pin.control.limits` and
 :mod:`ivr_pin.control.hierarchical_qp`; this module only computes them, in machine code through
 numba (compiled once at import from explicit signatures, cached on disk beside the module). In
 numpy each of the few hundred floating-point operations of a step would be a call of about a

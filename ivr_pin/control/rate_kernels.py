@@ -57,7 +57,7 @@ damping_squared = _compiled(
     numba.float64(numba.float64, numba.float64, numba.float64), _damping_squared_py
 )
 """``damping_squared(sigma_min, threshold, max_damping)``: :meth:`Damping.squared
-<ivr_pin.control.resolved_rate.Damping.squared>`'s law, compiled, for other kernels to call."""
+<ivr_pin.control.damping.Damping.squared>`'s law, compiled, for other kernels to call."""
 
 
 def _smallest_eigenvalue_py(

@@ -10,12 +10,7 @@ with :math:`J = \sum_i \sigma_i u_i v_i^\top` the SVD of the ``(3, n)`` position
 and :math:`v` the task velocity (m/s). Undamped (:math:`\lambda = 0`) it is the pseudo-inverse
 solution :math:`J^+ v`, whose gain :math:`1/\sigma_{min}` grows without bound at a singularity;
 damped, no direction gains more than :math:`1/(2\lambda)` rad/m. The damping grows only near a
-singularity (Chiaverini's singular-value filter, also Maciejewski and Klein):
-
-.. math::  \lambda^2 = \begin{cases} 0 & \sigma_{min} \ge \varepsilon \\
-           \lambda_{max}^2 \bigl(1 - (\sigma_{min}/\varepsilon)^2\bigr) & \sigma_{min} < \varepsilon
-           \end{cases}
-
+singularity (:class:`~ivr_pin.control.damping.Damping`'s law :math:`\lambda^2(\sigma_{min})`),
 so away from singularities the step *is* the pseudo-inverse step, and at :math:`q = 0` (the arm
 stretched straight up: joint 1 turns the end effector about its own position, and nothing moves
 it along z, so :math:`\sigma_{min} = 0`) the step is finite, damped by :math:`\lambda_{max}`.
@@ -27,9 +22,9 @@ its task scaling):
    :math:`[q_{lo}, q_{hi}]`, joint *j* may move at :math:`[(q_{lo,j} - q_j)/\Delta t,\;
    (q_{hi,j} - q_j)/\Delta t]`. The joint that overshoots its interval most is fixed at the
    interval's end (it lands exactly on its limit), its contribution is taken off the task
-   velocity, and the others are solved for again; repeated until none overshoots. A joint whose
-   range spans a whole turn (joint 1, :math:`\pm\pi`, no end stops) has no position bound: its
-   command is wrapped into the range instead.
+   velocity, and the others are solved for again; repeated until none overshoots. A continuous
+   joint (``JointLimits.continuous``: a range of a whole turn, no end stops) has no position
+   bound: its command is wrapped into the range instead.
 2. **Velocity limits.** If any :math:`|\dot q_j|` exceeds its URDF limit, the whole
    :math:`\dot q` is scaled down by one factor, so the joint direction, and with it the
    direction of :math:`J\dot q`, is kept. Scaling towards zero cannot leave the position
@@ -46,50 +41,14 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from ivr_pin.control.inputs import MAX_JACOBIAN_ENTRY, jacobian_array
+from ivr_pin.control.damping import Damping
+from ivr_pin.control.inputs import jacobian_array
+from ivr_pin.control.limits import JointLimits
 from ivr_pin.control.rate_kernels import resolved_rate
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray, real_array
-from ivr_pin.model import ArmModel
 
 _TAU = 2.0 * math.pi
-
-
-@dataclass(frozen=True)
-class Damping:
-    r"""The damping law :math:`\lambda^2(\sigma_{min})` of damped least squares.
-
-    Attributes:
-        threshold: :math:`\varepsilon`, m/rad: below this smallest singular value the step is
-            damped. The arm's links are metres long, its singular values metres per radian;
-            1 m/rad leaves the original orbits undamped.
-        max_damping: :math:`\lambda_{max}`, m/rad, the damping at an exact singularity: no
-            direction gains more than :math:`1/(2\lambda_{max})` rad per m of task motion.
-    """
-
-    threshold: float = 1.0
-    max_damping: float = 0.5
-
-    def __post_init__(self) -> None:
-        for name in ("threshold", "max_damping"):
-            value = getattr(self, name)
-            # the law squares both: beyond 1e150 m/rad that overflows, below 1e-150 it
-            # underflows to no damping at all (and singular steps come out NaN)
-            if isinstance(value, bool) or not (
-                isinstance(value, int | float)
-                and 1 / MAX_JACOBIAN_ENTRY <= value <= MAX_JACOBIAN_ENTRY
-            ):
-                raise InputError(
-                    f"Damping.{name} must be a number in [{1 / MAX_JACOBIAN_ENTRY:g}, "
-                    f"{MAX_JACOBIAN_ENTRY:g}] (m/rad); got {value!r}"
-                )
-
-    def squared(self, sigma_min: float) -> float:
-        r""":math:`\lambda^2` (m²/rad²) for the smallest singular value ``sigma_min`` (m/rad)."""
-        if sigma_min >= self.threshold:
-            return 0.0
-        ratio = sigma_min / self.threshold
-        return self.max_damping * self.max_damping * (1.0 - ratio * ratio)
 
 
 def damped_least_squares(
@@ -126,71 +85,6 @@ def damped_least_squares(
         gain[positive] = 1.0 / (sigma[positive] + lam2 / sigma[positive])
     dq: FloatArray = vt.T @ (gain * (u.T @ v))
     return dq
-
-
-@dataclass(frozen=True)
-class JointLimits:
-    """Position and velocity limits of each joint.
-
-    Attributes:
-        lower: lowest position of each joint, rad.
-        upper: highest position, rad.
-        velocity: largest speed, rad/s (> 0).
-        continuous: whether the joint's range is a whole turn with no end stop (the command is
-            wrapped into ``[lower, upper)`` instead of stopped at a limit).
-    """
-
-    lower: tuple[float, ...]
-    upper: tuple[float, ...]
-    velocity: tuple[float, ...]
-    continuous: tuple[bool, ...]
-
-    def __post_init__(self) -> None:
-        n = 0
-        for name in ("lower", "upper", "velocity", "continuous"):
-            values = getattr(self, name)
-            if isinstance(values, str) or not isinstance(values, Sequence | np.ndarray):
-                raise InputError(
-                    f"JointLimits.{name} must be a sequence, one value per joint; got {values!r}"
-                )
-            n = len(values) if name == "lower" else n
-            if len(values) != n:
-                raise InputError(
-                    f"JointLimits.{name} must have one value per joint ({n}); got {values!r}"
-                )
-            kinds = (bool, np.bool_) if name == "continuous" else (int, float, np.number)
-            if not all(isinstance(x, kinds) for x in values) or (
-                name != "continuous" and any(isinstance(x, bool | np.bool_) for x in values)
-            ):
-                what = "booleans" if name == "continuous" else "numbers"
-                raise InputError(f"JointLimits.{name} must be {what}; got {values!r}")
-        for j in range(n):
-            lo, hi, speed = self.lower[j], self.upper[j], self.velocity[j]
-            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-                raise InputError(
-                    f"joint {j + 1}: limits must be finite with lower < upper; got [{lo}, {hi}]"
-                )
-            if not (math.isfinite(speed) and speed > 0):
-                raise InputError(f"joint {j + 1}: velocity limit must be finite > 0; got {speed}")
-            if self.continuous[j] and not hi - lo >= _TAU - 1e-9:
-                raise InputError(
-                    f"joint {j + 1}: a continuous joint needs a range of a whole turn; got "
-                    f"[{lo}, {hi}]"
-                )
-
-    @classmethod
-    def from_arm(cls, arm: ArmModel) -> "JointLimits":
-        """The URDF's limits. Every joint has end stops, joint 1 too: its range is a whole
-        turn, [−π, π], but a revolute joint cannot pass from +π to −π (the simulator stops it
-        there as a real drive would), so commanding it across would swing the arm the long way
-        round. (Estimation may still treat q₁ as an angle on a circle.)"""
-        lower = tuple(float(x) for x in arm.lower)
-        return cls(
-            lower=lower,
-            upper=tuple(float(x) for x in arm.upper),
-            velocity=tuple(float(x) for x in arm.velocity_limit),
-            continuous=(False,) * len(lower),
-        )
 
 
 @dataclass(frozen=True, eq=False)

@@ -33,10 +33,12 @@ import numpy as np
 import numpy.typing as npt
 
 from ivr_pin.control.clearance import Clearance
+from ivr_pin.control.damping import Damping
 from ivr_pin.control.kinematics import EndEffectorKinematics, PinocchioEndEffector
+from ivr_pin.control.limits import JointLimits
 from ivr_pin.control.pid import PIDGains, TaskSpacePID
 from ivr_pin.control.rate_kernels import SHORTFALL, SHORTFALL_FLOOR
-from ivr_pin.control.resolved_rate import Damping, JointLimits, ResolvedRate
+from ivr_pin.control.resolved_rate import ResolvedRate
 from ivr_pin.control.variants import NullSpaceController
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray, real_array

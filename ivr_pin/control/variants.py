@@ -10,9 +10,10 @@ from typing import Protocol
 
 import numpy.typing as npt
 
+from ivr_pin.control.damping import Damping
 from ivr_pin.control.hierarchical_qp import PERSISTENT_OSQP, StrictQP, WeightedQP
+from ivr_pin.control.limits import JointLimits
 from ivr_pin.control.nullspace import NullSpaceProjector
-from ivr_pin.control.resolved_rate import Damping, JointLimits
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
 
