@@ -13,7 +13,10 @@ from ivr_pin.joint_vectors import FloatArray, as_joint_vector
 from ivr_pin.resources import arm_urdf_path
 from ivr_pin.urdf import joints_not_one_dof, load_pinocchio_model
 
-MARKER_FRAMES: tuple[str, ...] = ("yellow", "blue", "green", "red", "end_effector")
+JOINT_SPHERES: tuple[str, ...] = ("yellow", "blue", "green", "red")
+"""The arm's joint spheres, base to tip: their colours, and the robot model's frames at their
+centres."""
+MARKER_FRAMES: tuple[str, ...] = (*JOINT_SPHERES, "end_effector")
 """The arm's marker frames: the centres of the joint spheres, and the tool point (at red)."""
 
 _LOCAL_WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED

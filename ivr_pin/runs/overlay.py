@@ -13,9 +13,9 @@ import cv2
 import numpy as np
 
 from ivr_pin.camera import CameraModel
-from ivr_pin.model import ArmModel
+from ivr_pin.model import JOINT_SPHERES, ArmModel
 from ivr_pin.runs.video import RgbImage
-from ivr_pin.vision.perception import JOINT_SPHERES, Estimate
+from ivr_pin.vision.perception import Estimate
 
 ARM_COLOUR = (255, 255, 255)
 SPHERE_COLOUR = (0, 255, 255)

@@ -7,6 +7,7 @@ Rendering needs an OpenGL context: ``import ivr_pin`` chooses MuJoCo's headless 
 where there is no display (see :mod:`ivr_pin`).
 """
 
-from ivr_pin.sim.world import JOINT_SPHERES, World
+from ivr_pin.model import JOINT_SPHERES
+from ivr_pin.sim.world import World
 
 __all__ = ["JOINT_SPHERES", "World"]
