@@ -39,13 +39,13 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from ivr_pin.control.inputs import finite_array, float_array, require_finite
-from ivr_pin.control.nullspace_kernels import (
+from ivr_pin.control.clearance_kernels import (
     CLEARANCE_ACTIVATION,
     CLEARANCE_DISTANCE,
     clearance_kernel,
 )
-from ivr_pin.control.nullspace_kernels import activation as _activation
+from ivr_pin.control.clearance_kernels import activation as _activation
+from ivr_pin.control.inputs import finite_array, float_array, require_finite
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray, as_joint_vector
 from ivr_pin.model import ArmModel
@@ -84,7 +84,7 @@ class ClearanceParameters:
 
 def activation(distance: float, activation_distance: float) -> float:
     r""":math:`w(d/d_a)`: 1 at the obstacle, 0 from :math:`d_a` on, :math:`C^1` everywhere
-    (compiled: :func:`ivr_pin.control.nullspace_kernels.activation`, which the step uses)."""
+    (compiled: :func:`ivr_pin.control.clearance_kernels.activation`, which the step uses)."""
     return float(_activation(float(distance), float(activation_distance)))
 
 

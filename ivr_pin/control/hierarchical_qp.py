@@ -50,13 +50,13 @@ cost is ill-conditioned (the tiny :math:`\rho` in the null space of :math:`J`, o
 :math:`w_2/w_1 = 10^{-6}`) the answer can be off by :math:`10^{-4}` with every residual below
 1e-10, and a cold start far from the last tick may not converge at all. So each persistent
 stage's answer is *polished*: from it (stage 2: from :math:`\dot q_1^*`, which is feasible) a
-primal active-set method (:func:`~ivr_pin.control.nullspace_kernels.polish`) solves the QP
+primal active-set method (:func:`~ivr_pin.control.qp_kernels.polish`) solves the QP
 exactly, the free joints in closed form from an SVD, and stops when the KKT conditions hold.
 The polished point is then the optimum itself, and is used even if OSQP had not converged
 (status ``"..., polished"``). In a degenerate stage 2 (the free joints' columns spanning fewer
 than the task's rows) the multipliers are not unique; along one missing direction the check
 takes the multipliers that give the held joints their right signs, if any do
-(:func:`~ivr_pin.control.nullspace_kernels._shift_multipliers_py`). When the check fails (two or
+(:func:`~ivr_pin.control.qp_kernels._shift_multipliers_py`). When the check fails (two or
 more missing directions, or too many rounds), OSQP's own answer is used if it is ``solved``.
 ``polish_solution=False`` turns this off. Keep :math:`\rho \ll w_2`: the weighted QP's secondary
 target is :math:`w_2/(w_2 + \rho)\,\dot q_0`.
@@ -95,10 +95,11 @@ import scipy.sparse as sp  # type: ignore[import-untyped]
 
 from ivr_pin.control.damping import Damping
 from ivr_pin.control.inputs import float_array, refuse_unusable, time_step
+from ivr_pin.control.limit_kernels import finish
 from ivr_pin.control.limits import JointLimits, limits_array
 from ivr_pin.control.nullspace import DEFAULT_RANK_TOLERANCE
-from ivr_pin.control.nullspace_kernels import finish, hierarchy_qp, polish, primary_qp
 from ivr_pin.control.osqp_problem import OSQPResult, OSQPSettings, PersistentOSQP, dense_csc
+from ivr_pin.control.qp_kernels import hierarchy_qp, polish, primary_qp
 from ivr_pin.control.resolved_rate import ResolvedRate
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray

@@ -29,7 +29,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ivr_pin.control.inputs import finite_array, time_step
-from ivr_pin.control.nullspace_kernels import step_bounds_kernel
+from ivr_pin.control.limit_kernels import step_bounds_kernel
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.model import ArmModel

@@ -16,7 +16,7 @@ effector's ``(3, n)`` position Jacobian here) and a secondary joint velocity :ma
   values below ``rank_tolerance`` × :math:`\sigma_{max}` count as zero: their directions belong
   to the null space.
 
-Both come from one SVD of :math:`J` by one-sided Jacobi (:mod:`ivr_pin.control.nullspace_kernels`,
+Both come from one SVD of :math:`J` by one-sided Jacobi (:mod:`ivr_pin.control.projector_kernels`,
 compiled), for any number of joints.
 
 Limits: the step must keep every joint in its step interval :math:`[\dot q_{lo}, \dot q_{hi}]`
@@ -41,7 +41,7 @@ import numpy.typing as npt
 from ivr_pin.control.damping import Damping
 from ivr_pin.control.inputs import float_array, refuse_unusable, require_finite, time_step
 from ivr_pin.control.limits import JointLimits, limits_array
-from ivr_pin.control.nullspace_kernels import (
+from ivr_pin.control.projector_kernels import (
     OUT_ALPHA,
     OUT_LAMBDA2,
     OUT_SCALARS,

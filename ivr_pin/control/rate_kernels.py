@@ -1,22 +1,16 @@
 r"""Compiled kernels of the resolved-rate step (:mod:`ivr_pin.control.resolved_rate`).
 
 The maths, and the order in which the limits apply, are in that module's docstring; this one
-only computes them, in machine code through numba (compiled once, cached on disk beside the
-module). A step is about a hundred floating-point operations on a ``(3, n)`` Jacobian: in numpy
-each would be a call of a microsecond, in Python floats the step took 9–25 µs; compiled it takes
-a fraction of one, and the call costs less than a microsecond.
-
-Layouts: ``limits`` is a ``(4, n)`` array whose rows are the lower and upper position limits
-(rad), the velocity limits (rad/s) and 1.0 for a continuous joint (0.0 for one with end stops).
+computes them in closed forms for a ``(3, n)`` Jacobian, in machine code through numba
+(:mod:`ivr_pin.control.kernel_support`). ``limits`` is laid out as there.
 """
 
 import math
-from collections.abc import Callable
-from typing import Any, TypeVar, cast
 
 import numba
 import numpy as np
 
+from ivr_pin.control.kernel_support import B1_1D, F8_1D, F8_1D_IN, F8_2D_IN, compiled
 from ivr_pin.joint_vectors import FloatArray
 
 _TAU = 2.0 * math.pi
@@ -25,25 +19,7 @@ _TAU = 2.0 * math.pi
 SHORTFALL = 0.05
 SHORTFALL_FLOOR = 1e-6  # m/s: below this a task velocity is as good as met
 
-# Explicit signatures compile at import (from the on-disk cache after the first time), so no
-# step of a run pays for a compilation; 'A'-layout arrays accept any strides (a row slice of
-# Pinocchio's 6 × n Jacobian, a C-ordered array).
-# Inputs are typed read-only, which writable arrays convert to (the command a controller holds is
-# read-only, and it is the next step's q).
-_F8_2D_IN = numba.types.Array(numba.float64, 2, "A", readonly=True)
-_F8_1D_IN = numba.types.Array(numba.float64, 1, "A", readonly=True)
-_F8_1D = numba.float64[:]
-_B1_1D = numba.boolean[:]
 _V3 = numba.types.UniTuple(numba.float64, 3)  # type: ignore[no-untyped-call]
-
-_Function = TypeVar("_Function", bound=Callable[..., Any])
-
-
-def _compiled(signature: Any, function: _Function) -> _Function:
-    """``function`` compiled for ``signature``, typed as the Python function it computes."""
-    return cast(
-        _Function, numba.njit(signature, cache=True, nogil=True, error_model="numpy")(function)
-    )
 
 
 def _damping_squared_py(sigma_min: float, threshold: float, max_damping: float) -> float:
@@ -53,7 +29,7 @@ def _damping_squared_py(sigma_min: float, threshold: float, max_damping: float) 
     return max_damping * max_damping * (1.0 - ratio * ratio)
 
 
-damping_squared = _compiled(
+damping_squared = compiled(
     numba.float64(numba.float64, numba.float64, numba.float64), _damping_squared_py
 )
 """``damping_squared(sigma_min, threshold, max_damping)``: :meth:`Damping.squared
@@ -82,7 +58,7 @@ def _smallest_eigenvalue_py(
     return max(smallest, 0.0)
 
 
-smallest_eigenvalue = _compiled(numba.float64(*(numba.float64,) * 6), _smallest_eigenvalue_py)
+smallest_eigenvalue = compiled(numba.float64(*(numba.float64,) * 6), _smallest_eigenvalue_py)
 
 
 def _dls_free_py(
@@ -195,10 +171,10 @@ def _dls_free_py(
     return lam2
 
 
-_dls_free = _compiled(
+_dls_free = compiled(
     numba.float64(
-        _F8_2D_IN, _B1_1D, numba.float64, numba.float64, numba.float64, numba.float64,
-        numba.float64, _F8_1D,
+        F8_2D_IN, B1_1D, numba.float64, numba.float64, numba.float64, numba.float64,
+        numba.float64, F8_1D,
     ),
     _dls_free_py,
 )  # fmt: skip
@@ -299,10 +275,10 @@ def _resolved_rate_py(
 
 
 _RESULT = numba.types.Tuple((numba.float64, numba.float64, numba.boolean))  # type: ignore[no-untyped-call]
-resolved_rate = _compiled(
+resolved_rate = compiled(
     _RESULT(
-        _F8_2D_IN, _V3, _F8_1D_IN, numba.float64, _F8_2D_IN, numba.float64, numba.float64,
-        _F8_1D, _B1_1D,
+        F8_2D_IN, _V3, F8_1D_IN, numba.float64, F8_2D_IN, numba.float64, numba.float64,
+        F8_1D, B1_1D,
     ),
     _resolved_rate_py,
 )  # fmt: skip

@@ -256,8 +256,10 @@ def test_the_tracker_commands_finite_joints_within_limits_or_names_the_argument(
         assert_command(command.q, command.dq, q, dt)
         if command.refused:
             # only for a NaN or an infinity, or estimates so large the task velocity overflows
+            # or passes 1e150 m/s (|v| ≤ |ṗ*| + Kp |p* − p| per axis: some input beyond 1e148)
             given = np.concatenate([np.asarray(x, dtype=np.float64) for x in (q, target, speed)])
-            assert not np.isfinite(given).all() or np.abs(given).max() > 1e10 / float(dt)  # type: ignore[arg-type]
+            huge = min(1e10 / float(dt), 1e148)  # type: ignore[arg-type]
+            assert not np.isfinite(given).all() or np.abs(given).max() > huge
             if before is not None:
                 np.testing.assert_array_equal(command.q, before.q)
             assert (command.dq == 0).all()
