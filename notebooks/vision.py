@@ -39,16 +39,16 @@ import numpy as np
 
 from ivr_pin import analytic
 from ivr_pin.sim import World
-from ivr_pin.vision.blobs import (
+from ivr_pin.vision.perception import Perception
+from ivr_pin.vision.segmentation import (
     BLOB_COLOURS,
     HUE_HALF_WIDTHS,
     HUES,
     MIN_SATURATION,
     MIN_VALUE,
     find_blobs,
-    observe_spheres,
 )
-from ivr_pin.vision.perception import Perception
+from ivr_pin.vision.sphere_observation import observe_spheres
 from ivr_pin.vision.targets import classify_targets
 from ivr_pin.vision.triangulation import (
     REPORT_METRES_PER_PIXEL,
@@ -90,7 +90,7 @@ plt.show()
 # $$ c(H) = \arg\min_c \bigl|\,((H - H_c + 90) \bmod 180) - 90\,\bigr|, $$
 #
 # if within that colour's half-width (red and orange ±8, yellow ±10, green and blue ±20). The
-# constants are `ivr_pin.vision.blobs`'s; the few lines below redo the classification so the
+# constants are `ivr_pin.vision.segmentation`'s; the few lines below redo the classification so the
 # mask can be shown (the module does the same on small regions, and cleans each mask with an
 # opening by reconstruction and a closing before tracing outlines).
 

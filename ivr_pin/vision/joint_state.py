@@ -57,12 +57,9 @@ import numpy.typing as npt
 from ivr_pin.camera import CameraModel
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray, as_joint_vector
-from ivr_pin.model import ArmModel
+from ivr_pin.model import JOINT_SPHERES, ArmModel
 from ivr_pin.vision.angle_filter import DampedRateFilter
 from ivr_pin.vision.triangulation import triangulate_dlt
-
-JOINT_SPHERES: tuple[str, ...] = ("yellow", "blue", "green", "red")
-"""The arm's joint spheres, base to tip (the frames of the same names in the robot model)."""
 
 COLD_START_RMS_PX = 0.2
 """After a reset without a pose, a first fit that leaves more than this RMS (px) is tried again

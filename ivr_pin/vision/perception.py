@@ -1,9 +1,10 @@
 """Perception: two camera images in, the arm's joint angles and both targets out.
 
-One frame pair goes through: colour blobs per view (:mod:`~ivr_pin.vision.blobs`) → the four
-joint spheres and the two orange targets told apart (:mod:`~ivr_pin.vision.targets`) → the
-joint angles fitted to every visible sphere with the robot model
-(:class:`~ivr_pin.vision.joint_state.JointStateEstimator`) → the targets triangulated
+One frame pair goes through: colour blobs per view (:mod:`~ivr_pin.vision.segmentation`) → the
+four joint spheres' centres (:mod:`~ivr_pin.vision.sphere_observation`) and the two orange
+targets told apart (:mod:`~ivr_pin.vision.targets`) → the joint angles fitted to every visible
+sphere with the robot model (:class:`~ivr_pin.vision.joint_state.JointStateEstimator`) → the
+targets triangulated
 (:mod:`~ivr_pin.vision.triangulation`) and filtered over time
 (:class:`~ivr_pin.vision.tracking.ConstantVelocityFilter`). Beside it runs the 2020 report's
 pipeline as the baseline: orthographic fusion of the two views and arctan2 joint angles.
@@ -22,22 +23,16 @@ import numpy.typing as npt
 from ivr_pin.camera import CameraModel
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
-from ivr_pin.model import ArmModel
-from ivr_pin.vision.blobs import (
-    JOINT_SPHERE_COLOURS,
-    BlobMemory,
-    SphereObservation,
-    find_blobs,
-    observe_spheres,
-    shows_colour,
-)
+from ivr_pin.model import JOINT_SPHERES, ArmModel
+from ivr_pin.vision.blob_memory import BlobMemory
 from ivr_pin.vision.joint_state import JointStateEstimator, joint_angles_arctan2
+from ivr_pin.vision.segmentation import find_blobs, shows_colour
 from ivr_pin.vision.silhouette import SphereSilhouette, sphere_silhouettes
+from ivr_pin.vision.sphere_observation import SphereObservation, observe_spheres
 from ivr_pin.vision.targets import TargetObservation, classify_targets
 from ivr_pin.vision.tracking import ConstantVelocityFilter, TrackedTarget
 from ivr_pin.vision.triangulation import orthographic_fusion, triangulate
 
-JOINT_SPHERES = ("yellow", "blue", "green", "red")
 SPHERE_RADII = {"yellow": 0.7, "blue": 0.6, "green": 0.4, "red": 0.3}
 """Radii of the arm's joint spheres, m (urdf/ivr_arm.urdf)."""
 TARGET_RADIUS = 0.4
@@ -143,9 +138,9 @@ class Perception:
 
     That state: the last joint estimate and the targets' filters (for the predictions, the
     regions of interest and the expected radii), and, per camera, the last frame's coloured
-    regions (:class:`~ivr_pin.vision.blobs.BlobMemory`) and joint-sphere observations, so that
-    what repeats (the still yellow sphere, most of the time) is not segmented or fitted again;
-    they change no estimate, only its cost.
+    regions (:class:`~ivr_pin.vision.blob_memory.BlobMemory`) and joint-sphere observations, so
+    that what repeats (the still yellow sphere, most of the time) is not segmented or fitted
+    again; they change no estimate, only its cost.
 
     Args:
         cameras: the calibrated cameras by name (two or more), as the world exports them.
@@ -242,9 +237,9 @@ class Perception:
             image = images[name]
             if image is None:
                 # a dropped frame shows nothing; the last frame's spheres stay for the next one
-                sphere_pixels[name] = dict.fromkeys(JOINT_SPHERE_COLOURS)
+                sphere_pixels[name] = dict.fromkeys(JOINT_SPHERES)
                 views[name] = classify_targets([], frame.target_pixels, frame.target_radii)
-                hidden += [(name, s) for s in JOINT_SPHERE_COLOURS]
+                hidden += [(name, s) for s in JOINT_SPHERES]
                 hidden += [(name, "sphere"), (name, "box")]
                 continue
             # pixels are read with the camera's intrinsics: another size would be misread (a

@@ -6,13 +6,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from ivr_pin.sim import JOINT_SPHERES, World
-from ivr_pin.vision.blobs import (
-    Blob,
-    find_blobs,
-    observe_spheres,
-    sphere_centre,
-)
+from ivr_pin.model import JOINT_SPHERES
+from ivr_pin.sim import World
+from ivr_pin.vision.blob import Blob
+from ivr_pin.vision.segmentation import find_blobs
+from ivr_pin.vision.sphere_observation import observe_spheres, sphere_centre
 from segmentation import geom_ids, object_geoms
 
 

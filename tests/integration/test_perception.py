@@ -8,7 +8,7 @@ import pytest
 from ivr_pin import InputError
 from ivr_pin.sim import World
 from ivr_pin.trajectories import Scenario, WaypointTrajectory, original_joint_motion
-from ivr_pin.vision.blobs import BlobMemory
+from ivr_pin.vision.blob_memory import BlobMemory
 from ivr_pin.vision.perception import Perception
 
 

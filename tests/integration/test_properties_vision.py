@@ -15,8 +15,9 @@ from hypothesis.extra import numpy as hnp
 from ivr_pin import ArmModel, InputError
 from ivr_pin.camera import CameraModel
 from ivr_pin.sim import World
-from ivr_pin.vision.blobs import BLOB_COLOURS, find_blobs, observe_spheres
 from ivr_pin.vision.perception import Perception
+from ivr_pin.vision.segmentation import BLOB_COLOURS, find_blobs
+from ivr_pin.vision.sphere_observation import observe_spheres
 from ivr_pin.vision.targets import classify_targets
 
 SIZE = 96

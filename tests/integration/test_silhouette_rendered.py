@@ -19,7 +19,8 @@ def test_a_rendered_sphere_sunk_in_the_floor() -> None:
     # fitted as its perspective silhouette, by about 0.1 px
     from ivr_pin.sim import World
     from ivr_pin.trajectories import original_joint_motion
-    from ivr_pin.vision.blobs import find_blobs, sphere_centre
+    from ivr_pin.vision.segmentation import find_blobs
+    from ivr_pin.vision.sphere_observation import sphere_centre
 
     with World() as world:
         world.reset(original_joint_motion()(7.4))

@@ -11,7 +11,8 @@ import pytest
 
 from ivr_pin.sim import World
 from ivr_pin.trajectories import original_joint_motion
-from ivr_pin.vision.blobs import Blob, find_blobs
+from ivr_pin.vision.blob import Blob
+from ivr_pin.vision.segmentation import find_blobs
 from ivr_pin.vision.targets import (
     TargetObservation,
     classify_targets,

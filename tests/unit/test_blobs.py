@@ -11,31 +11,29 @@ import numpy.typing as npt
 import pytest
 
 from ivr_pin.errors import InputError
-from ivr_pin.sim import JOINT_SPHERES
-from ivr_pin.vision.blobs import (
+from ivr_pin.model import JOINT_SPHERES
+from ivr_pin.vision.blob import Blob, blob_edges, edge_points
+from ivr_pin.vision.blob_memory import BlobMemory
+from ivr_pin.vision.circle_fit import (
+    ARC_BINS,
+    FINAL_ROUNDS,
+    MIN_ARC_POINTS,
+    TRIM_PX,
+    Circle,
+    fit_arc,
+)
+from ivr_pin.vision.segmentation import (
     _COLOUR_CLASS,
     _HUE_CLASS,
     _RECONSTRUCT,
-    ARC_BINS,
     BLOB_COLOURS,
-    FINAL_ROUNDS,
-    MIN_ARC_POINTS,
     MIN_SATURATION,
     MIN_VALUE,
-    TRIM_PX,
-    Blob,
-    BlobMemory,
-    Circle,
     _hsv,
-    blob_edges,
-    edge_points,
     find_blobs,
-    fit_arc,
-    fit_sphere_circle,
-    observe_spheres,
     shows_colour,
-    sphere_centre,
 )
+from ivr_pin.vision.sphere_observation import fit_sphere_circle, observe_spheres, sphere_centre
 from shapes import box_mask, disc_mask
 
 Image = npt.NDArray[np.uint8]

@@ -10,8 +10,8 @@ from ivr_pin import ArmModel
 from ivr_pin.camera import CameraModel
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
+from ivr_pin.model import JOINT_SPHERES
 from ivr_pin.vision.joint_state import (
-    JOINT_SPHERES,
     JointStateEstimate,
     JointStateEstimator,
     joint_angles_arctan2,

@@ -5,7 +5,7 @@ import math
 import numpy as np
 
 from ivr_pin.camera import CameraModel
-from ivr_pin.vision.blobs import fit_arc
+from ivr_pin.vision.circle_fit import fit_arc
 from ivr_pin.vision.silhouette import SphereSilhouette, sphere_image_centre, sphere_silhouette
 
 CAMERA = CameraModel.from_vertical_fov(

@@ -7,16 +7,12 @@ import numpy.typing as npt
 import pytest
 
 from ivr_pin.errors import InputError
-from ivr_pin.vision.blobs import Blob, Circle, find_blobs
-from ivr_pin.vision.targets import (
-    TargetObservation,
-    _outside_circle,
-    _pixels,
-    classify_targets,
-    find_arc,
-    split_merged,
-    target_shape,
-)
+from ivr_pin.vision.blob import Blob, blob_pixels
+from ivr_pin.vision.circle_fit import Circle
+from ivr_pin.vision.merged_targets import find_arc, split_merged
+from ivr_pin.vision.segmentation import find_blobs
+from ivr_pin.vision.target_shape import target_shape
+from ivr_pin.vision.targets import TargetObservation, _outside_circle, classify_targets
 from shapes import box_mask, disc_mask
 
 Image = npt.NDArray[np.uint8]
@@ -229,7 +225,7 @@ def test_the_box_centre_skips_the_pixels_only_where_the_circle_cannot_reach(
         if not blobs:
             continue
         circle = Circle(rng.uniform((40, 20), (120, 100)), rng.uniform(3, 30), 0, 0, 1, 1)
-        u, v = _pixels(blobs[0])
+        u, v = blob_pixels(blobs[0])
         distance = np.hypot(u - circle.centre[0], v - circle.centre[1])
         counted = blobs[0].centroid
         if np.count_nonzero(distance < circle.radius - 1.0) >= 0.05 * len(u):
