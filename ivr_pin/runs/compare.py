@@ -22,12 +22,10 @@ from ivr_pin.control import PIDGains
 from ivr_pin.control.variants import VARIANTS
 from ivr_pin.errors import InputError
 from ivr_pin.runs.plots import plot_distances
-from ivr_pin.runs.track import (
-    SETTLE_S,
-    TrackingLog,
-    run_tracking,
-    write_tracking_outputs,
-)
+from ivr_pin.runs.track import run_tracking
+from ivr_pin.runs.tracking_log import TrackingLog
+from ivr_pin.runs.tracking_metrics import SETTLE_S
+from ivr_pin.runs.tracking_outputs import write_tracking_outputs
 from ivr_pin.trajectories import Scenario
 
 TABLE_COLUMNS: tuple[tuple[str, str, str], ...] = (

@@ -187,6 +187,33 @@ def write_estimation_outputs(log: EstimationLog, out: Path) -> dict[str, object]
     return metrics
 
 
+def estimation_summary(metrics: dict[str, object]) -> str:
+    """The headline figures of an estimation run (:func:`estimation_metrics`), as a short table."""
+    rms = metrics["joint_rms_rad"]
+    peak = metrics["joint_max_rad"]
+    assert isinstance(rms, dict) and isinstance(peak, dict)
+    lines = [f"{'joint':<8}{'model RMS':>12}{'model max':>12}{'report RMS':>12}{'report max':>12}"]
+    for joint in rms["model"]:
+        lines.append(
+            f"{joint:<8}{rms['model'][joint]:12.4f}{peak['model'][joint]:12.4f}"
+            f"{rms['baseline'][joint]:12.4f}{peak['baseline'][joint]:12.4f}"
+        )
+    lines.append("(rad; the report's method assumes joint 1 = 0)")
+    lines.append(
+        f"sphere: median {metrics['sphere_err_median_m']:.3f} m, p95 "
+        f"{metrics['sphere_err_p95_m']:.3f} m (report's orthographic fusion: median "
+        f"{metrics['sphere_baseline_err_median_m']:.3f} m); box median "
+        f"{metrics['box_err_median_m']:.3f} m"
+    )
+    lines.append(
+        f"sphere/box told apart in {100 * float(metrics['classification_accuracy']):.1f} % of "  # type: ignore[arg-type]
+        f"{metrics['classified_frames']} frames; {metrics['frames']} frames, "
+        f"{metrics['occluded_frames']} with something hidden; vision "
+        f"{metrics['vision_ms_median']:.2f} ms median per frame pair"
+    )
+    return "\n".join(lines)
+
+
 def _columns(
     prefix: str, values: FloatArray, names: tuple[str, ...] | str
 ) -> dict[str, FloatArray]:

@@ -3,7 +3,7 @@
 A soak shows what a short run cannot: that nothing drifts, leaks or blows up over thousands of
 frames. The sphere hops between random points within the arm's reach (a 1 s move, then a hold;
 :func:`random_targets`), the box between random points away from them, and the loop of
-:func:`~ivr_pin.runs.track.closed_loop` runs through it all, streamed, in constant memory.
+:func:`~ivr_pin.runs.loop.closed_loop` runs through it all, streamed, in constant memory.
 
 The run fails (:attr:`SoakReport.failures`) on what the soak is for:
 
@@ -17,21 +17,10 @@ The run fails (:attr:`SoakReport.failures`) on what the soak is for:
 It also reports, without failing on them, how well the arm tracks: the holds reached and the
 times of those missed, the error over the holds' second halves, refused estimates, and frames
 with a true joint past its limit (MuJoCo's end stops are soft: a joint driven into one sinks in)
-with the deepest overshoot. A missed hold is a local failure a soak exists to find (see below).
-
-What soaks found (10 simulated minutes, seed 0, no null space: 0 non-finite commands, RSS
-+1.7 MB; most holds reached to millimetres, a few missed):
-
-- joint 1 has end stops at ±π; a target behind the arm can leave it pressed on one, the other
-  joints fixed on theirs, while the way round is the other way: damped least squares is local,
-  and stays there until the target moves (t = 79 s of seed 0: 3.4 m off);
-- where the box hides the sphere from a camera, or a link does, the sphere's estimate coasts
-  and the arm settles next to it (0.2–0.3 m);
-- with a null-space task (``variant``), the clearance pushes the green joint away from a box
-  that here is never far, and can drive joint 2 to ±π/2, where the cameras cannot tell joint 1
-  from joint 3 (the gimbal lock of :mod:`ivr_pin.vision.joint_state`): the estimate slides
-  along that manifold and the end effector loses the sphere for a few seconds (seed 1, strict
-  QP: 0.74 m off at t = 34 s; the same run on the true joints tracks within 1 cm).
+with the deepest overshoot. A missed hold is a local failure, not a failed run: a joint held on
+an end stop by a target behind the arm (damped least squares is local), a sphere hidden from a
+camera and coasting on its filter, or joint 2 at ±π/2, where the cameras cannot tell joint 1
+from joint 3 (the gimbal lock of :mod:`ivr_pin.vision.joint_state`).
 """
 
 import json
@@ -49,7 +38,8 @@ from matplotlib.figure import Figure
 
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
-from ivr_pin.runs.track import CAMERA_RATE, LIMIT_TOLERANCE, closed_loop, start_loop
+from ivr_pin.runs.loop import CAMERA_RATE, closed_loop, start_loop
+from ivr_pin.runs.tracking_log import LIMIT_TOLERANCE
 from ivr_pin.sim import World
 from ivr_pin.trajectories import Scenario, WaypointTrajectory
 
@@ -65,8 +55,8 @@ can reach, with a margin."""
 ELEVATION_DEG = (30.0, 75.0)
 """The elevations above the shoulder the sphere's points are drawn from, degrees. Lower or far
 to the side, reaching them takes joint 2 to ±π/2, where the cameras cannot tell joint 1 from
-joint 3 (a gimbal lock): the estimate then slides along that manifold and the loop with it (a
-soak with elevations down to −15° found this; ``ivr_pin.vision.joint_state``)."""
+joint 3 (a gimbal lock, ``ivr_pin.vision.joint_state``): the estimate then slides along that
+manifold and the loop with it."""
 SETTLED_TOLERANCE_M = 0.05
 """m: a hold is reached when the median error over its second half is at most this."""
 DIVERGED_AFTER = 3

@@ -3,7 +3,8 @@
 import numpy as np
 
 from ivr_pin.faults import Fault, FaultInjector
-from ivr_pin.runs.track import run_tracking, tracking_metrics
+from ivr_pin.runs.track import run_tracking
+from ivr_pin.runs.tracking_metrics import tracking_metrics
 
 DT = 1.0 / 30.0
 

@@ -23,9 +23,8 @@ from ivr_pin.runs.sweep import (
     episodes,
     run_sweep,
     start_pose,
-    sweep_summary,
-    sweep_table,
 )
+from ivr_pin.runs.sweep_outputs import sweep_summary, sweep_table
 
 VARIANTS = ("none", "qp-strict")
 

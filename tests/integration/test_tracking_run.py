@@ -1,13 +1,20 @@
 """The closed loop, briefly: from the upright (singular) pose to tracking the sphere by camera."""
 
 import json
+import re
+import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from ivr_pin.runs.cli import main
-from ivr_pin.runs.track import TrackingLog, run_tracking, tracking_metrics, write_tracking_outputs
+from ivr_pin.runs.track import run_tracking
+from ivr_pin.runs.tracking_log import TrackingLog
+from ivr_pin.runs.tracking_metrics import tracking_metrics
+from ivr_pin.runs.tracking_outputs import write_tracking_outputs
 
 
 @pytest.fixture(scope="module")
@@ -52,6 +59,24 @@ def test_the_track_command_with_a_video(tmp_path: Path, capsys: pytest.CaptureFi
     videos = sorted(tmp_path.glob("video.*"))
     assert len(videos) == 1 and videos[0].stat().st_size > 10_000
     assert str(videos[0]) in printed
+
+
+def test_off_a_terminal_the_track_command_writes_a_progress_line_not_a_bar(
+    tmp_path: Path,
+) -> None:
+    # `ivr-pin track ... 2> log`: stderr is a file, not a terminal
+    script = shutil.which("ivr-pin", path=str(Path(sys.executable).parent))
+    assert script is not None, "the ivr-pin console script is not installed"
+    argv = [script, "track", "--duration", "2", "--out", str(tmp_path / "run")]
+    with (tmp_path / "log").open("w") as log:
+        result = subprocess.run(argv, stdout=subprocess.PIPE, stderr=log, timeout=300)
+    written = (tmp_path / "log").read_text()
+    assert result.returncode == 0, written
+    assert "\r" not in written  # no bar redrawn in place
+    progress = [line for line in written.splitlines() if line.startswith("track:")]
+    # one line at the end, and one every 10 s of wall time before it (a slow machine)
+    assert 1 <= len(progress) <= 3, written
+    assert re.fullmatch(r"track: 60/60 frames in \d+\.\d s", progress[-1]), written
 
 
 def test_track_refuses_a_bad_scenario_and_unknown_gains(

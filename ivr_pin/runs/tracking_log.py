@@ -1,0 +1,69 @@
+"""The log of a closed-loop run: per-frame arrays of what was true, estimated and commanded."""
+
+from dataclasses import dataclass, field
+
+from ivr_pin.joint_vectors import FloatArray
+
+LIMIT_TOLERANCE = 1e-3
+"""How far past a joint limit (rad) a true joint angle may be before it counts as a violation:
+MuJoCo's limits are soft, and a joint driven into one fast sinks in a little."""
+
+
+@dataclass(frozen=True, eq=False)
+class TrackingLog:
+    """Per-frame arrays of one closed-loop run (N frames); positions in the base frame.
+
+    Attributes:
+        t: (N,) s, when the frame was taken.
+        end_effector: (N, 3) the true end effector, m.
+        sphere_true, sphere_estimated: (N, 3) m.
+        green: (N, 3) the true green joint (joint 4), m.
+        box_true: (N, 3) the true box centre, m.
+        q_true, q_estimated, q_command: (N, 4) rad.
+        reach_gap: (N,) how far the true sphere is outside the arm's reach, m.
+        step_us: (N,) the controller's step, µs.
+        vision_ms: (N,) perception per frame pair, ms.
+        hidden: (N,) how many (camera, sphere or target) pairs perception did not see.
+        dropped: (N,) how many cameras delivered no frame.
+        faults: (N,) how many kinds of fault spoilt the frame pair (a FaultInjector's).
+        red_hidden: (N,) in how many views the red sphere (the end effector) was not seen:
+            tracking well puts it inside the orange sphere, which is larger.
+        reprojection_rms_px: (N,) how well the fitted arm explains the sphere blobs, px.
+        sphere_coasting: (N,) 1 where no camera pair saw the sphere and its filter predicted it.
+        refused: (N,) 1 where the controller refused a non-finite estimate.
+        saturated: (N,) 1 where the joints could not deliver the task velocity.
+        joint_limit_violations: frames where a true joint angle was outside its limits (by
+            more than :data:`LIMIT_TOLERANCE`).
+        clipped_commands: commands the World clipped to the joint limits, over the run.
+        velocity_limit_exceeded_steps: physics steps with a joint over its velocity limit.
+        solver_failures: steps whose QP failed and sent the safe command (0 without a QP).
+        variant: how the spare degree of freedom was spent (``none``: it was not).
+        fault_frames_by_kind: frame pairs each kind of injected fault touched.
+    """
+
+    t: FloatArray
+    end_effector: FloatArray
+    sphere_true: FloatArray
+    sphere_estimated: FloatArray
+    green: FloatArray
+    box_true: FloatArray
+    q_true: FloatArray
+    q_estimated: FloatArray
+    q_command: FloatArray
+    reach_gap: FloatArray
+    step_us: FloatArray
+    vision_ms: FloatArray
+    hidden: FloatArray
+    dropped: FloatArray
+    faults: FloatArray
+    red_hidden: FloatArray
+    reprojection_rms_px: FloatArray
+    sphere_coasting: FloatArray
+    refused: FloatArray
+    saturated: FloatArray
+    joint_limit_violations: int
+    clipped_commands: int
+    velocity_limit_exceeded_steps: int
+    solver_failures: int = 0
+    variant: str = "none"
+    fault_frames_by_kind: dict[str, int] = field(default_factory=dict)

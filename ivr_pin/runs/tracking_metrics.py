@@ -1,0 +1,98 @@
+"""The figures of a closed-loop run, from its :class:`~ivr_pin.runs.tracking_log.TrackingLog`.
+
+The tracking error is the distance from the true end effector to the true sphere. Part of it no
+controller can remove: the original sphere leaves the arm's reach for part of its orbit
+(:mod:`ivr_pin.workspace`), so every run also reports that floor and the error above it. With a
+null-space variant the true green-to-box distance is scored too; with injected faults, the error
+during each fault and the :data:`RECOVERY_S` after it, against the rest.
+"""
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+from ivr_pin.joint_vectors import FloatArray
+from ivr_pin.runs.tracking_log import TrackingLog
+
+SETTLE_S = 5.0
+"""Seconds at the start that the tracking metrics leave out (the approach from the start pose)."""
+RECOVERY_S = 1.0
+"""Seconds after a fault that still count as its frames in the degradation figures."""
+
+
+def tracking_metrics(log: TrackingLog, settle_s: float = SETTLE_S) -> dict[str, object]:
+    """The run's figures, after the first ``settle_s`` seconds where it says so.
+
+    ``tracking_rms_m`` and ``tracking_max_m`` are the true end effector's distance to the true
+    sphere; ``reach_floor_rms_m`` is what no controller can do better than (the sphere's
+    distance from the reachable workspace), ``tracking_excess_rms_m`` the error above it, and
+    ``tracking_reachable_rms_m`` the error over the frames where the sphere is within reach.
+    ``green_box_min_m`` and ``green_box_mean_m`` are the true green joint's distance from the
+    true box centre. A run no longer than ``settle_s`` is scored over every frame.
+    """
+    error = np.linalg.norm(log.end_effector - log.sphere_true, axis=1)
+    settled = log.t >= log.t[0] + settle_s
+    if not settled.any():
+        settled = np.ones_like(settled)
+    reachable = settled & (log.reach_gap < 1e-3)
+    excess = np.maximum(error - log.reach_gap, 0.0)
+    green_box = np.linalg.norm(log.green - log.box_true, axis=1)[settled]
+    return {
+        "variant": log.variant,
+        "tracking_rms_m": _rms(error[settled]),
+        "tracking_max_m": float(error[settled].max()),
+        "reach_floor_rms_m": _rms(log.reach_gap[settled]),
+        "tracking_excess_rms_m": _rms(excess[settled]),
+        "tracking_excess_max_m": float(excess[settled].max()),
+        "tracking_reachable_rms_m": _rms(error[reachable]) if reachable.any() else math.nan,
+        "reachable_fraction": float(reachable.sum() / settled.sum()),
+        "green_box_min_m": float(green_box.min()),
+        "green_box_mean_m": float(green_box.mean()),
+        "joint_limit_violations": log.joint_limit_violations,
+        "solver_failures": log.solver_failures,
+        "clipped_commands": log.clipped_commands,
+        "velocity_limit_exceeded_steps": log.velocity_limit_exceeded_steps,
+        "refused_steps": int(log.refused.sum()),
+        "red_hidden_frames": int(np.count_nonzero(log.red_hidden[settled] == 2)),
+        "saturated_steps": int(log.saturated.sum()),
+        **_fault_metrics(log, settled, excess),
+        "step_median_us": float(np.median(log.step_us)),
+        "step_p99_us": float(np.percentile(log.step_us, 99)),
+        "vision_ms_median": float(np.median(log.vision_ms)),
+        "frames": len(log.t),
+        "settle_s": settle_s,
+    }
+
+
+def _fault_metrics(
+    log: TrackingLog, settled: npt.NDArray[np.bool_], excess: FloatArray
+) -> dict[str, object]:
+    """What the faults touched, and the tracking error above the reach floor during each
+    fault and the :data:`RECOVERY_S` after it, against the rest of the scored frames.
+
+    Args:
+        log: the run.
+        settled: (N,) the frames scored.
+        excess: (N,) the tracking error above the reach floor, m.
+    """
+    faulted = log.faults > 0
+    times = log.t[faulted]
+    last = np.searchsorted(times, log.t, side="right") - 1
+    recent = (
+        (last >= 0) & (log.t - times[np.maximum(last, 0)] <= RECOVERY_S) if times.size else faulted
+    )
+    during, clean = settled & recent, settled & ~recent
+    return {
+        "fault_frames": int(faulted.sum()),
+        "fault_frames_by_kind": dict(log.fault_frames_by_kind),
+        "fault_recovery_s": RECOVERY_S,
+        "dropped_views": int(log.dropped.sum()),
+        "hidden_views": int(log.hidden.sum()),
+        "tracking_excess_rms_during_faults_m": _rms(excess[during]) if during.any() else math.nan,
+        "tracking_excess_rms_without_faults_m": _rms(excess[clean]) if clean.any() else math.nan,
+    }
+
+
+def _rms(values: FloatArray) -> float:
+    return float(np.sqrt(np.mean(np.square(values))))
