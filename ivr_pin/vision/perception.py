@@ -6,7 +6,7 @@ targets told apart (:mod:`~ivr_pin.vision.targets`) → the joint angles fitted 
 sphere with the robot model (:class:`~ivr_pin.vision.joint_state.JointStateEstimator`) → the
 targets triangulated
 (:mod:`~ivr_pin.vision.triangulation`) and filtered over time
-(:class:`~ivr_pin.vision.tracking.ConstantVelocityFilter`). Beside it runs the 2020 report's
+(:class:`~ivr_pin.vision.target_filter.ConstantVelocityFilter`). Beside it runs the 2020 report's
 pipeline as the baseline: orthographic fusion of the two views and arctan2 joint angles.
 
 Positions are in the base frame (joint 1), metres; angles in radians; pixels in OpenCV's
@@ -29,8 +29,8 @@ from ivr_pin.vision.joint_state import JointStateEstimator, joint_angles_arctan2
 from ivr_pin.vision.segmentation import find_blobs, shows_colour
 from ivr_pin.vision.silhouette import SphereSilhouette, sphere_silhouettes
 from ivr_pin.vision.sphere_observation import SphereObservation, observe_spheres
+from ivr_pin.vision.target_filter import ConstantVelocityFilter, FilteredTarget
 from ivr_pin.vision.targets import TargetObservation, classify_targets
-from ivr_pin.vision.tracking import ConstantVelocityFilter, TrackedTarget
 from ivr_pin.vision.triangulation import orthographic_fusion, triangulate
 
 SPHERE_RADII = {"yellow": 0.7, "blue": 0.6, "green": 0.4, "red": 0.3}
@@ -82,8 +82,8 @@ class Estimate:
     q: FloatArray
     joint1_observable: bool
     reprojection_rms_px: float
-    sphere: TrackedTarget
-    box: TrackedTarget
+    sphere: FilteredTarget
+    box: FilteredTarget
     hidden: tuple[tuple[str, str], ...]
     views: Mapping[str, TargetObservation] = field(repr=False)
     report: Callable[[], tuple[FloatArray, FloatArray]] = field(repr=False)
@@ -122,8 +122,8 @@ class _FrameGeometry:
             (an ellipse, see :mod:`~ivr_pin.vision.silhouette`), or NaN where unknown.
         sphere_pixels: (4, 2) the joint spheres' centres, px, in :data:`JOINT_SPHERES` order.
         target_radii: the image radius of the target sphere and of the box's enclosing circle
-            for each target with a track, px, or None for neither.
-        target_pixels: each tracked target's predicted centre, px.
+            for each target with a filter, px, or None for neither.
+        target_pixels: each filtered target's predicted centre, px.
     """
 
     sphere_radii: dict[str, float]
@@ -153,8 +153,8 @@ class Perception:
         self.cameras = dict(cameras)
         self.arm = ArmModel() if arm is None else arm
         self.joint_state = JointStateEstimator(self.arm, self.cameras)
-        self.sphere_track = ConstantVelocityFilter()
-        self.box_track = ConstantVelocityFilter()
+        self.sphere_filter = ConstantVelocityFilter()
+        self.box_filter = ConstantVelocityFilter()
         self._q = np.zeros(self.arm.nq)
         self._frames_since_full: dict[str, int] = {}
         self._spheres: dict[str, dict[str, SphereObservation]] = {}  # last frame's, per camera
@@ -179,8 +179,8 @@ class Perception:
         """Forget everything: the next frame starts from ``q`` (default: the stretched pose)."""
         self._q = np.zeros(self.arm.nq) if q is None else np.array(q, dtype=np.float64)
         self.joint_state.reset(None if q is None else self._q)  # None: no idea of the pose
-        self.sphere_track.reset()
-        self.box_track.reset()
+        self.sphere_filter.reset()
+        self.box_filter.reset()
         self._frames_since_full = {}
         self._spheres = {}
         self._memories = {name: BlobMemory() for name in self.cameras}
@@ -306,8 +306,8 @@ class Perception:
             q_command=q_command,
         )
         self._q = fit.q
-        sphere = self.sphere_track.update(t, *self._target_measurement(views, "sphere"))
-        box = self.box_track.update(t, *self._target_measurement(views, "box"))
+        sphere = self.sphere_filter.update(t, *self._target_measurement(views, "sphere"))
+        box = self.box_filter.update(t, *self._target_measurement(views, "box"))
         return Estimate(
             t=t,
             q=fit.q,
@@ -334,7 +334,7 @@ class Perception:
 
     def _frame_geometry(self, t: float) -> dict[str, _FrameGeometry]:
         """What each camera should see at ``t``: the joint spheres at the last estimate, the
-        targets at their tracks' predictions.
+        targets at their filters' predictions.
 
         One kinematics pass and one projection (of every point into every camera) for
         everything a frame needs (the regions of interest, the expected radii, the targets'
@@ -343,20 +343,20 @@ class Perception:
         positions = self.arm.frame_positions(self._q)
         points = [positions[name] for name in SPHERE_RADII]
         radii = list(SPHERE_RADII.values())
-        sized: list[str] = []  # targets with a track: their radius at the last update's position
-        predicted: list[str] = []  # targets with a track: their position predicted for t
-        tracks = (
-            ("sphere", self.sphere_track, TARGET_RADIUS),
-            ("box", self.box_track, BOX_HALF_DIAGONAL),
+        sized: list[str] = []  # targets with a filter: their radius at the last update's position
+        predicted: list[str] = []  # targets with a filter: their position predicted for t
+        filters = (
+            ("sphere", self.sphere_filter, TARGET_RADIUS),
+            ("box", self.box_filter, BOX_HALF_DIAGONAL),
         )
-        for obj, track, radius in tracks:
-            if track.t is not None:
-                points.append(track.predict(track.t))
+        for obj, target_filter, radius in filters:
+            if target_filter.t is not None:
+                points.append(target_filter.predict(target_filter.t))
                 radii.append(radius)
                 sized.append(obj)
-        for obj, track, _ in tracks:
-            if track.initialised:
-                points.append(track.predict(t))
+        for obj, target_filter, _ in filters:
+            if target_filter.initialised:
+                points.append(target_filter.predict(t))
                 radii.append(math.nan)  # a position only: no radius wanted
                 predicted.append(obj)
         xyz, sizes = np.array(points), np.array(radii)
@@ -415,7 +415,8 @@ class Perception:
         """Rectangles around every predicted blob but the joint spheres in ``skip``, or None
         for the whole frame.
 
-        The whole frame is searched until both targets have a track (the first frames).
+        The whole frame is searched until both targets' filters have seen them (the first
+        frames).
         """
         target_pixels = frame.target_pixels
         if name not in self._frames_since_full or len(target_pixels) < 2:

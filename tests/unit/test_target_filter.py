@@ -5,7 +5,7 @@ import pytest
 
 from ivr_pin import InputError
 from ivr_pin.trajectories import original_sphere
-from ivr_pin.vision.tracking import ConstantVelocityFilter
+from ivr_pin.vision.target_filter import ConstantVelocityFilter
 
 
 def test_a_constant_velocity_track_is_recovered_from_noisy_fixes() -> None:

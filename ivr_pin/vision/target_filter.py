@@ -1,4 +1,4 @@
-r"""Targets over time: a constant-velocity Kalman filter per target.
+r"""The targets' Kalman filter: each target's position and velocity under constant velocity.
 
 State :math:`x = [p, v]` (base frame, m and m/s), driven by white acceleration noise of spectral
 density :math:`q` (m²/s³) and observed through :math:`z = p + w`, :math:`w \sim N(0, \sigma^2 I)`:
@@ -22,7 +22,7 @@ F, Q, H, the measurement noise and the first fix's covariance are all Kronecker 
 2 × 2 (or 1 × 2) matrix with :math:`I_3`, so the 6 × 6 covariance stays :math:`P_2 \otimes I_3`:
 the filter is three identical filters of (position, velocity), one per axis, sharing one 2 × 2
 covariance. It is run that way, in Python floats (three numbers for the covariance): the same
-numbers as the 6 × 6 matrices, without the dozen numpy calls on tiny arrays per frame.
+numbers as the 6 × 6 matrices.
 """
 
 import math
@@ -40,7 +40,7 @@ RAY_NOISE_FACTOR = 2.0
 
 
 @dataclass(frozen=True, eq=False)
-class TrackedTarget:
+class FilteredTarget:
     """A target's filtered state at time ``t``.
 
     Attributes:
@@ -88,7 +88,7 @@ class ConstantVelocityFilter:
         self.reset()
 
     def reset(self) -> None:
-        """Forget the target: the next measurement starts the track again."""
+        """Forget the target: the next measurement starts the filter again."""
         self._position = [math.nan] * 3
         self._velocity = [math.nan] * 3
         # the per-axis covariance of (position, velocity): [[p00, p01], [p01, p11]]
@@ -125,7 +125,7 @@ class ConstantVelocityFilter:
         t: float,
         measurement: npt.ArrayLike | None,
         ray: tuple[FloatArray, FloatArray] | None = None,
-    ) -> TrackedTarget:
+    ) -> FilteredTarget:
         """Advance to time ``t`` (s) and fuse ``measurement`` ((3,) m), or coast if it is None.
 
         Args:
@@ -189,8 +189,8 @@ class ConstantVelocityFilter:
         self._p01 = a01 - a00 * k2 + r * k1 * k2
         self._p11 = a11 - a10 * k2 + r * k2 * k2
 
-    def _estimate(self, t: float, coasting: bool) -> TrackedTarget:
-        return TrackedTarget(
+    def _estimate(self, t: float, coasting: bool) -> FilteredTarget:
+        return FilteredTarget(
             t=t,
             position=self.predict(t) if coasting else np.array(self._position),
             velocity=np.array(self._velocity),
