@@ -26,5 +26,5 @@ def test_the_loop_runs_through_a_dropped_blacked_out_and_noisy_second() -> None:
     assert metrics["fault_frames"] == 45 and metrics["dropped_views"] == 15
     assert metrics["fault_frames_by_kind"] == injector.frames_by_kind
     error = np.linalg.norm(log.end_effector - log.sphere_true, axis=1)
-    # measured: 0.12 m at worst; one camera cannot place the sphere, which coasts meanwhile
+    # one camera cannot place the sphere, which coasts meanwhile: the bound allows for that
     assert error[log.t > 2.3].max() < 0.2

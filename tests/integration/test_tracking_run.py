@@ -25,7 +25,7 @@ def log() -> TrackingLog:
 def test_from_upright_the_end_effector_reaches_the_sphere_by_camera(log: TrackingLog) -> None:
     error = np.linalg.norm(log.end_effector - log.sphere_true, axis=1)
     assert error[0] > 2.0  # it starts 2.5 m away, stretched upright
-    # measured: below 0.05 m from about 1.3 s on (vision alone errs by about 1 cm)
+    # from 2 s on within 0.1 m: the approach is over, what is left is vision's error
     assert np.all(error[log.t > 2.0] < 0.1)
     assert log.refused.sum() == 0 and log.joint_limit_violations == 0
     assert np.all(np.isfinite(log.q_command))
@@ -120,7 +120,7 @@ def test_the_sphere_hidden_for_a_second_is_coasted_through() -> None:
     hidden = (log.t >= 3.0) & (log.t < 4.0)
     assert log.sphere_coasting[hidden].mean() > 0.9 and not log.sphere_coasting[log.t < 3.0].any()
     # the orbit moves about 0.5 m in that second and curves away from the filter's straight
-    # line: measured 0.09 m at worst (0.01 m before and after)
+    # line, which the coasting estimate follows
     assert error[hidden].max() < 0.15
     assert np.all(error[log.t > 5.0] < 0.05)
     assert log.refused.sum() == 0

@@ -8,8 +8,8 @@ tools one would otherwise use: raw Pinocchio and the hand-written numpy K(q), J(
 control), pink with daqp and qpsolvers' OSQP (null space), a bare ``mj_step`` and a plain render
 (world), whole-frame search (vision).
 
-``quick=True`` runs every benchmark with a fraction of its repeats and frames: the same table
-in about a minute, noisier.
+``quick=True`` runs every benchmark with a fraction of its repeats and frames: the same table,
+noisier.
 """
 
 import json
