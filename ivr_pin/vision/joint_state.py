@@ -1,4 +1,4 @@
-r"""Joint angles from the joint spheres: the model fit on every visible blob, and the baseline.
+r"""Joint angles from the joint spheres: the robot model fitted to every visible sphere's pixel.
 
 :class:`JointStateEstimator` fits all four joint angles to the sphere pixels of every camera at
 once. With :math:`p_s(q)` the centre of sphere :math:`s` (``ArmModel.frame_positions``) and
@@ -35,13 +35,14 @@ Two properties of the arm's geometry shape the fit (positions in the base frame,
   :math:`R_x(\pm\pi/2) R_y(q_3) = R_z(\pm q_3) R_x(\pm\pi/2)`, so only q₁ ± q₃ shows, and with
   red hidden q₁ is lost too. In all of these the part of the Jacobian's q₁ column that the other
   columns cannot explain, σ₁ (px/rad; 1/σ₁ is how far one pixel of error moves q₁), falls
-  towards zero; for this world's cameras it is tens of px/rad in typical poses. There the
-  estimator leans on its motion model: each joint's Kalman filter predicts it from its rate,
-  and below a threshold q₁ is held at that prediction (it keeps moving, at a decaying rate)
-  and ``joint1_observable=False`` says so, instead of letting pixel noise swing it, unless
-  holding it leaves the pixels clearly worse explained (then the data did move joint 1).
+  towards zero. There the estimator leans on its motion model: each joint's Kalman filter
+  predicts it from its rate, and below a threshold q₁ is held at that prediction (it keeps
+  moving, at a decaying rate) and ``joint1_observable=False`` says so, instead of letting pixel
+  noise swing it, unless holding it leaves the pixels clearly worse explained (then the data
+  did move joint 1).
 
-:func:`joint_angles_arctan2` is the 2020 report's geometric method, kept as the baseline.
+The 2020 report's geometric method, kept as the baseline, is
+:func:`~ivr_pin.vision.link_angles.joint_angles_arctan2`.
 """
 
 import copy
@@ -49,7 +50,6 @@ import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -59,6 +59,9 @@ from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray, as_joint_vector
 from ivr_pin.model import JOINT_SPHERES, ArmModel
 from ivr_pin.vision.angle_filter import DampedRateFilter
+from ivr_pin.vision.levenberg_marquardt import projected_levenberg_marquardt
+from ivr_pin.vision.link_angles import pose_from_links
+from ivr_pin.vision.sphere_pixels import Observations, PixelStacker, StackedPixels
 from ivr_pin.vision.triangulation import triangulate_dlt
 
 COLD_START_RMS_PX = 0.2
@@ -70,130 +73,6 @@ hardly pull (0.03 px/rad at σ_px = 0.3 px)."""
 FRAME_INTERVAL = 1 / 30
 """Seconds between frames that :meth:`JointStateEstimator.update` assumes when given no time
 (the World's camera rate)."""
-
-
-# -- the report's baseline -----------------------------------------------------------------------
-
-
-def joint_angles_arctan2(
-    spheres: Mapping[str, npt.ArrayLike], *, joint4: Literal["report", "exact"] = "report"
-) -> FloatArray:
-    r"""The 2020 report's joint angles (section 2.1) from 3-D sphere centres, joint 1 taken as 0.
-
-    With q₁ = 0 the chain gives the blue→green vector :math:`v` and green→red vector :math:`w`
-
-    .. math::
-        v &= 3.5\,[\sin q_3,\; -\sin q_2 \cos q_3,\; \cos q_2 \cos q_3], \\
-        w &= R_x(q_2) R_y(q_3)\, 3\,[0,\; -\sin q_4,\; \cos q_4],
-
-    so (a positive q₂ tilts the link towards −y, a positive q₃ towards +x, a positive q₄ turns
-    red towards −y in the frame of link 3):
-
-    .. math::
-        q_2 = \operatorname{atan2}(-v_y, v_z), \qquad
-        q_3 = \operatorname{atan2}(v'_x, v'_z) \text{ with } v' = R_x(-q_2)\,v, \qquad
-        q_4 = \operatorname{atan2}(-w_y, w_z) - q_2 \quad (\text{the report}).
-
-    The report's q₄ treats joints 2 and 4 as one plane rotation about x, which holds only for
-    q₃ = 0: it returns :math:`\operatorname{atan2}(\sin q_4, \cos q_4 \cos q_3)`, off by
-    0.06 rad at q₃ = 0.5, q₄ = 1 and by 0.24 rad at q₃ = 1, q₄ = 1 (whatever q₂). With
-    ``joint4="exact"``, w is taken into the frame of link 3 first,
-    :math:`w'' = R_y(-q_3) R_x(-q_2)\,w = 3\,[0, -\sin q_4, \cos q_4]`, and
-    :math:`q_4 = \operatorname{atan2}(-w''_y, w''_z)`, exact for every q with q₁ = 0.
-
-    Validity: q₂ and q₃ are exact for q₁ = 0 and :math:`|q_3| < \pi/2` (:math:`\cos q_3 > 0`).
-    As :math:`|q_3| \to \pi/2` the blue→green link lies along ±x, :math:`v_y, v_z \to 0` and q₂
-    is lost (pixel noise in q₂ grows as :math:`1/\cos q_3`). Any q₁ ≠ 0 is read as a mixture of
-    q₂ and q₃ (the method cannot see joint 1).
-
-    Args:
-        spheres: the centres of at least ``"blue"``, ``"green"`` and ``"red"``, (3,) each, m, in
-            the base frame (e.g. from :func:`~ivr_pin.vision.triangulation.orthographic_fusion`);
-            ``"yellow"`` and other keys are ignored.
-        joint4: ``"report"`` for the report's q₄, ``"exact"`` for the link-frame one.
-
-    Returns:
-        (4,) ``[0, q2, q3, q4]``, rad; q₄ wrapped into [−π, π).
-
-    Raises:
-        InputError: a sphere missing, a centre not a finite (3,) array, blue and green (or green
-            and red) at the same point, or an unknown ``joint4``.
-    """
-    if joint4 not in ("report", "exact"):
-        raise InputError(f"joint4 must be 'report' or 'exact'; got {joint4!r}")
-    blue, green, red = (_centre(spheres, name) for name in ("blue", "green", "red"))
-    v = green - blue
-    w = red - green
-    for name, vector in (("blue→green", v), ("green→red", w)):
-        if not float(np.linalg.norm(vector)) > 1e-9:
-            raise InputError(
-                f"the {name} link has no direction: its spheres are at the same point "
-                f"{vector.tolist()}"
-            )
-    q2, q3, q4 = _link_angles(v, w, exact=joint4 == "exact")
-    return np.array([0.0, q2, q3, q4])
-
-
-def _link_angles(v: FloatArray, w: FloatArray, exact: bool) -> tuple[float, float, float]:
-    """(q2, q3, q4) from the blue→green and green→red vectors in the frame after joint 1."""
-    q2 = math.atan2(-v[1], v[2])
-    c2, s2 = math.cos(q2), math.sin(q2)
-    q3 = math.atan2(v[0], -s2 * v[1] + c2 * v[2])  # (R_x(−q2) v)_z = −s2 v_y + c2 v_z
-    if exact:
-        c3, s3 = math.cos(q3), math.sin(q3)
-        wy = c2 * w[1] + s2 * w[2]  # R_x(−q2) w
-        wz = -s2 * w[1] + c2 * w[2]
-        q4 = math.atan2(-wy, s3 * w[0] + c3 * wz)  # then R_y(−q3): z'' = s3 x' + c3 z'
-    else:
-        q4 = math.atan2(-w[1], w[2]) - q2
-    return q2, q3, (q4 + math.pi) % (2 * math.pi) - math.pi
-
-
-def _pose_from_links(v: FloatArray, w: FloatArray, q1_hint: float) -> FloatArray | None:
-    r"""All four joints from the blue→green (v) and green→red (w) vectors, base frame.
-
-    The frame after joint 3, :math:`R_3 = R_z(q_1) R_x(q_2) R_y(q_3)`, has z along v, and
-    :math:`w \propto -\sin q_4\, R_3 e_y + \cos q_4\, R_3 e_z`: so :math:`R_3 e_y = \pm n`,
-    n the unit part of w normal to v, and since :math:`R_3 e_y = R_z(q_1)[0, \cos q_2,
-    \sin q_2]`, :math:`q_1 = \operatorname{atan2}(-n_x, n_y)` or that + π (the mirror
-    twin); the one nearer ``q1_hint`` is taken. With w along v (q₄ = 0) q₁ is free and
-    ``q1_hint`` is kept. The rest is :func:`joint_angles_arctan2`'s exact method after undoing
-    joint 1. None if either vector is zero.
-    """
-    length_v = float(np.linalg.norm(v))
-    length_w = float(np.linalg.norm(w))
-    if not (length_v > 1e-9 and length_w > 1e-9):
-        return None
-    d = v / length_v
-    normal = w / length_w - float(d @ w / length_w) * d
-    q1 = q1_hint
-    if float(np.linalg.norm(normal)) > 1e-6:
-        q1 = math.atan2(-normal[0], normal[1])
-        twin = q1 - math.copysign(math.pi, q1)
-        if abs(twin - q1_hint) < abs(q1 - q1_hint):  # not round the seam: joint 1 stops there
-            q1 = twin
-    c1, s1 = math.cos(q1), math.sin(q1)
-    undo = np.array([[c1, s1, 0.0], [-s1, c1, 0.0], [0.0, 0.0, 1.0]])  # R_z(−q1)
-    q2, q3, q4 = _link_angles(undo @ v, undo @ w, exact=True)
-    return np.array([q1, q2, q3, q4])
-
-
-def _centre(spheres: Mapping[str, npt.ArrayLike], name: str) -> FloatArray:
-    if name not in spheres:
-        raise InputError(
-            f"spheres must hold the centre of {name!r} (blue, green and red are needed); "
-            f"got {sorted(spheres)}"
-        )
-    try:
-        centre = np.asarray(spheres[name], dtype=np.float64)
-    except (TypeError, ValueError):
-        centre = np.empty(0)
-    if centre.shape != (3,) or not np.all(np.isfinite(centre)):
-        raise InputError(f"spheres[{name!r}] must be a finite (3,) point, m; got {spheres[name]!r}")
-    return centre
-
-
-# -- the model fit -------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True, eq=False)
@@ -221,41 +100,6 @@ class JointStateEstimate:
     observations: int
     joint1_observable: bool
     converged: bool
-
-
-@dataclass(frozen=True, eq=False)
-class _Observed:
-    """One frame's visible pixels, stacked: observation i is sphere ``spheres[sphere[i]]``.
-
-    Each observation's camera matrix P is split for the projection: ``rotation`` = P[:, :3]
-    ``(m, 3, 3)``, ``translation`` = P[:, 3] ``(m, 3)``; ``pixels`` is ``(m, 2)``.
-    """
-
-    spheres: tuple[str, ...]
-    sphere: npt.NDArray[np.intp]
-    cameras: tuple[str, ...]
-    rotation: FloatArray
-    translation: FloatArray
-    pixels: FloatArray
-
-    @classmethod
-    def stack(
-        cls,
-        spheres: tuple[str, ...],
-        sphere: list[int],
-        cameras: tuple[str, ...],
-        projections: list[FloatArray],
-        pixels: FloatArray,
-    ) -> "_Observed":
-        stacked = np.array(projections).reshape(-1, 3, 4)
-        return cls(
-            spheres,
-            np.array(sphere, dtype=np.intp),
-            cameras,
-            np.ascontiguousarray(stacked[:, :, :3]),
-            np.ascontiguousarray(stacked[:, :, 3]),
-            pixels,
-        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -322,7 +166,7 @@ class JointStateEstimator:
         spheres: the sphere (frame) names an observation may hold; default the four joint
             spheres.
         initial: the first warm start (default zeros, the upright arm).
-        max_iterations: Levenberg–Marquardt steps per pass (a warm start needs 3–5).
+        max_iterations: Levenberg–Marquardt steps per pass.
         step_tolerance: converged once the largest joint step is below this, rad.
         joint1_min_sensitivity: σ₁ below which joint 1 is held at its prediction and flagged
             unobservable, px/rad (at 1 px/rad, 0.3 px of pixel noise or bias would move q₁ by
@@ -401,9 +245,11 @@ class JointStateEstimator:
             for q1 in (-2.4, -0.8, 0.8, 2.4)
             for q4 in (-0.9, 0.9)
         ]
-        self._last_observed: tuple[object, _Observed] | None = None
+
         self.restart_rms_px = float(restart_rms_px)
-        self._projections = {name: camera.P for name, camera in self.cameras.items()}
+        self._stacker = PixelStacker(
+            {name: camera.P for name, camera in self.cameras.items()}, self.spheres
+        )
         self._lower = np.array(arm.lower, dtype=np.float64)
         self._upper = np.array(arm.upper, dtype=np.float64)
         types = [arm.model.joints[i].shortname() for i in range(1, arm.model.njoints)]
@@ -444,7 +290,7 @@ class JointStateEstimator:
 
     def update(
         self,
-        observations: Mapping[str, Mapping[str, npt.ArrayLike | None]],
+        observations: Observations,
         t: float | None = None,
         q_command: npt.ArrayLike | None = None,
     ) -> JointStateEstimate:
@@ -475,7 +321,7 @@ class JointStateEstimator:
         command = (
             None if q_command is None else as_joint_vector(q_command, self.arm.nq, "q_command")
         )
-        observed = self._observed(observations)
+        observed = self._stacker.stack(observations)
         count = len(observed.sphere)
         previous = self._q
         if count == 0 or not self._moves_anything(observed):
@@ -536,7 +382,7 @@ class JointStateEstimator:
         )
 
     def residual_and_jacobian(
-        self, q: npt.ArrayLike, observations: Mapping[str, Mapping[str, npt.ArrayLike | None]]
+        self, q: npt.ArrayLike, observations: Observations
     ) -> tuple[FloatArray, FloatArray]:
         r"""The stacked residuals :math:`r(q)` (2m,) px and their Jacobian (2m, 4) px/rad.
 
@@ -547,11 +393,11 @@ class JointStateEstimator:
             InputError: a bad ``q`` or bad observations (as :meth:`update`).
         """
         q_checked = as_joint_vector(q, self.arm.nq)
-        return self._evaluate(q_checked, self._observed(observations), with_prior=False)
+        return self._evaluate(q_checked, self._stacker.stack(observations), with_prior=False)
 
     # -- internals ------------------------------------------------------------------------
 
-    def _fit(self, start: FloatArray, observed: _Observed) -> _Fit:
+    def _fit(self, start: FloatArray, observed: StackedPixels) -> _Fit:
         """The MAP fit from ``start`` (the predictions); joint 1 held there where it is weak.
 
         Weak means σ₁ below ``joint1_min_sensitivity`` at either end of the free fit: a free
@@ -577,16 +423,16 @@ class JointStateEstimator:
             return dataclasses.replace(fit, iterations=iterations)
         return dataclasses.replace(held, iterations=iterations, held=True)
 
-    def _reprojection_rms(self, q: FloatArray, observed: _Observed) -> float:
+    def _reprojection_rms(self, q: FloatArray, observed: StackedPixels) -> float:
         """RMS over the observations of the pixel distance to the spheres' images at q, px."""
         pixels = self._evaluate(q, observed, with_prior=False)[0]
         return math.sqrt(float(pixels @ pixels) / len(observed.sphere))
 
-    def _moves_anything(self, observed: _Observed) -> bool:
+    def _moves_anything(self, observed: StackedPixels) -> bool:
         """Whether some observed sphere moves with the joints (not only yellow or blue)."""
         return any(name not in self.fixed_spheres for name in observed.spheres)
 
-    def _closed_form(self, observed: _Observed, start: FloatArray) -> FloatArray | None:
+    def _closed_form(self, observed: StackedPixels, start: FloatArray) -> FloatArray | None:
         """The pose of the triangulated green and red spheres (the twin nearer ``start``).
 
         None unless this is the bundled arm's chain (joint axes z, x, y, x) and green and red
@@ -607,7 +453,7 @@ class JointStateEstimator:
             except InputError:
                 return None  # the views do not meet in front of the cameras
         blue = self.arm.frame_positions(start)["blue"]
-        q = _pose_from_links(points["green"] - blue, points["red"] - points["green"], start[0])
+        q = pose_from_links(points["green"] - blue, points["red"] - points["green"], start[0])
         return None if q is None else self._project(q)
 
     def _checked_q(self, q: npt.ArrayLike, name: str) -> FloatArray:
@@ -619,83 +465,8 @@ class JointStateEstimator:
             )
         return vector
 
-    def _observed(
-        self, observations: Mapping[str, Mapping[str, npt.ArrayLike | None]]
-    ) -> _Observed:
-        if not isinstance(observations, Mapping):
-            raise InputError(
-                "observations must map camera names to {sphere: pixel or None}; "
-                f"got {type(observations).__name__}"
-            )
-        spheres: list[str] = []
-        index: dict[str, int] = {}
-        sphere_of: list[int] = []
-        projections: list[FloatArray] = []
-        cameras: list[str] = []
-        pixels: list[npt.ArrayLike] = []
-        for camera, seen in observations.items():
-            projection = self._projections.get(camera)
-            if projection is None:
-                raise InputError(
-                    f"observations name camera {camera!r}; the cameras are {list(self.cameras)}"
-                )
-            if not isinstance(seen, Mapping):
-                raise InputError(
-                    f"observations[{camera!r}] must map sphere names to a pixel or None; "
-                    f"got {type(seen).__name__}"
-                )
-            for sphere, pixel in seen.items():
-                if sphere not in self.spheres:
-                    raise InputError(
-                        f"observations[{camera!r}] names sphere {sphere!r}; the spheres are "
-                        f"{list(self.spheres)}"
-                    )
-                if pixel is None:
-                    continue
-                if sphere not in index:
-                    index[sphere] = len(spheres)
-                    spheres.append(sphere)
-                sphere_of.append(index[sphere])
-                projections.append(projection)
-                cameras.append(camera)
-                pixels.append(pixel)
-        if not pixels:
-            return _Observed.stack((), [], (), [], np.empty((0, 2)))
-        try:
-            stacked = np.asarray(pixels, dtype=np.float64)
-        except (TypeError, ValueError):
-            stacked = np.empty(0)  # ragged or not numbers: say which below
-        if stacked.shape != (len(pixels), 2) or not np.isfinite(stacked).all():
-            self._explain_bad_pixel(observations)
-        # the same cameras seeing the same spheres as last frame (the usual case) stack the
-        # same matrices: keep them, and take only the new pixels
-        pattern = (tuple(cameras), tuple(sphere_of), tuple(spheres))
-        last = self._last_observed
-        if last is not None and last[0] == pattern:
-            return dataclasses.replace(last[1], pixels=stacked)
-        observed = _Observed.stack(tuple(spheres), sphere_of, tuple(cameras), projections, stacked)
-        self._last_observed = (pattern, observed)
-        return observed
-
-    @staticmethod
-    def _explain_bad_pixel(observations: Mapping[str, Mapping[str, npt.ArrayLike | None]]) -> None:
-        for camera, seen in observations.items():
-            for sphere, pixel in seen.items():
-                if pixel is None:
-                    continue
-                try:
-                    array = np.asarray(pixel, dtype=np.float64)
-                except (TypeError, ValueError):
-                    array = np.empty(0)
-                if array.shape != (2,) or not np.all(np.isfinite(array)):
-                    raise InputError(
-                        f"observations[{camera!r}][{sphere!r}] must be a finite pixel (u, v) or "
-                        f"None; got {pixel!r}"
-                    )
-        raise AssertionError("unreachable: some pixel was bad")  # pragma: no cover
-
     def _evaluate(
-        self, q: FloatArray, observed: _Observed, with_prior: bool = True
+        self, q: FloatArray, observed: StackedPixels, with_prior: bool = True
     ) -> tuple[FloatArray, FloatArray]:
         """Residuals (2m,) px (inf where a sphere is behind a camera) and Jacobian (2m, nq),
         followed by the prior's nq rows (:meth:`_prior`) when ``with_prior``."""
@@ -739,103 +510,26 @@ class JointStateEstimator:
     def _solve(
         self,
         start: FloatArray,
-        observed: _Observed,
+        observed: StackedPixels,
         residual: FloatArray,
         jacobian: FloatArray,
         free: npt.NDArray[np.bool_],
     ) -> _Fit:
-        r"""Projected Levenberg–Marquardt over the ``free`` joints from ``start``.
-
-        Each step solves :math:`(J^T J + \lambda I)\,\delta = -J^T r` and is accepted if it
-        lowers the cost; λ follows Nielsen's rule (shrunk by the gain ratio after a success,
-        doubled, then quadrupled, ... after a failure). It starts tiny, since a warm start is
-        normally within the Gauss–Newton basin.
-        """
-        lower, upper = self._lower, self._upper
-        q = start.copy()
-        cost = float(residual @ residual)
-        normal = jacobian.T @ jacobian
-        scale = max(float(normal.diagonal().max()), 1e-12)
-        damping = 1e-6 * scale
-        growth = 2.0
-        converged = False
-        iterations = 0
-        while iterations < self.max_iterations:
-            iterations += 1
-            step = self._step(q, normal, jacobian.T @ residual, damping, free)
-            # clipping at a limit shortens the step: predict the gain of the step actually taken
-            moved = q + step
-            clipped = np.minimum(np.maximum(moved, lower), upper)
-            taken = clipped - q
-            linear = residual + jacobian @ taken
-            predicted = cost - float(linear @ linear)
-            # done when the step is negligible in q, or (a free, undamped step) in what it could
-            # still gain: with pixel noise the cost stops at its minimum while the steps shrink
-            # only linearly
-            if float(np.abs(taken).max()) <= self.step_tolerance or (
-                predicted <= 1e-10 * cost
-                and damping <= 1e-3 * scale
-                and bool(np.all(clipped == moved))
-            ):
-                converged = True
-                break
-            trial = clipped
-            trial_residual, trial_jacobian = self._evaluate(trial, observed)
-            trial_cost = float(trial_residual @ trial_residual)
-            if trial_cost <= cost and predicted > 0:
-                gain = (cost - trial_cost) / predicted
-                q, cost = trial, trial_cost
-                residual, jacobian = trial_residual, trial_jacobian
-                normal = jacobian.T @ jacobian
-                damping *= max(1 / 3, 1 - (2 * gain - 1) ** 3)
-                growth = 2.0
-            else:
-                damping *= growth
-                growth *= 2.0
-            if cost == 0.0:
-                converged = True
-                break
-        return _Fit(q, cost, residual, jacobian, iterations, converged)
-
-    def _step(
-        self,
-        q: FloatArray,
-        normal: FloatArray,
-        gradient: FloatArray,
-        damping: float,
-        free: npt.NDArray[np.bool_],
-    ) -> FloatArray:
-        """The damped step over the free joints; joints pushing past a limit are held too."""
-        at_limit = (q <= self._lower) | (q >= self._upper)
-        if free.all():
-            step = np.asarray(np.linalg.solve(normal + damping * self._eye, -gradient), np.float64)
-            if not at_limit.any():  # the usual case: one solve
-                return step
-        else:
-            step = self._block_step(normal, gradient, damping, free)
-        active = free.copy()
-        while True:
-            blocked = (
-                active
-                & at_limit
-                & (((q <= self._lower) & (step < 0)) | ((q >= self._upper) & (step > 0)))
-            )
-            if not blocked.any():
-                return step
-            active &= ~blocked
-            step = self._block_step(normal, gradient, damping, active)
-
-    @staticmethod
-    def _block_step(
-        normal: FloatArray, gradient: FloatArray, damping: float, active: npt.NDArray[np.bool_]
-    ) -> FloatArray:
-        """The damped step over the ``active`` joints only (zero for the others)."""
-        step = np.zeros_like(gradient)
-        if active.any():
-            index = np.flatnonzero(active)
-            block = normal[index[:, None], index] + damping * np.eye(index.size)
-            step[index] = np.linalg.solve(block, -gradient[index])
-        return step
+        """Projected Levenberg–Marquardt over the ``free`` joints from ``start``, within the
+        joint limits (:func:`~ivr_pin.vision.levenberg_marquardt.projected_levenberg_marquardt`
+        on :meth:`_evaluate`'s residuals)."""
+        fit = projected_levenberg_marquardt(
+            lambda q: self._evaluate(q, observed),
+            start,
+            residual,
+            jacobian,
+            free,
+            self._lower,
+            self._upper,
+            max_iterations=self.max_iterations,
+            step_tolerance=self.step_tolerance,
+        )
+        return _Fit(fit.x, fit.cost, fit.residual, fit.jacobian, fit.iterations, fit.converged)
 
     def _sensitivities(self, jacobian: FloatArray) -> FloatArray:
         r"""σᵢ, px/rad, per joint: the part of joint i's column the others can't explain.

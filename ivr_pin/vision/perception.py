@@ -25,7 +25,8 @@ from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.model import JOINT_SPHERES, ArmModel
 from ivr_pin.vision.blob_memory import BlobMemory
-from ivr_pin.vision.joint_state import JointStateEstimator, joint_angles_arctan2
+from ivr_pin.vision.joint_state import JointStateEstimator
+from ivr_pin.vision.link_angles import joint_angles_arctan2
 from ivr_pin.vision.segmentation import find_blobs, shows_colour
 from ivr_pin.vision.silhouette import SphereSilhouette, sphere_silhouettes
 from ivr_pin.vision.sphere_observation import SphereObservation, observe_spheres

@@ -11,11 +11,8 @@ from ivr_pin.camera import CameraModel
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.model import JOINT_SPHERES
-from ivr_pin.vision.joint_state import (
-    JointStateEstimate,
-    JointStateEstimator,
-    joint_angles_arctan2,
-)
+from ivr_pin.vision.joint_state import JointStateEstimate, JointStateEstimator
+from ivr_pin.vision.link_angles import joint_angles_arctan2
 
 FOVY = math.radians(80)
 Observations = dict[str, dict[str, FloatArray | None]]
