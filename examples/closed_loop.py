@@ -1,7 +1,7 @@
 """The closed loop on a scenario file: cameras, vision, control, MuJoCo, scored against truth.
 
 The arm starts upright (q = 0, a singular pose) and tracks the orange sphere of the scenario
-(a TOML file; the format is in the docstring of ``ivr_pin/trajectories.py``) from the two camera
+(a TOML file; the format is in the docstring of ``ivr_pin/scenario.py``) from the two camera
 images alone; the simulator's truth is read only to score the run. Prints the tracking error
 after the approach and exits non-zero if the end effector did not reach the sphere. Write your
 own scenario by copying ``sim/scenarios/within-reach.toml``; keep the sphere within the arm's
@@ -14,7 +14,7 @@ Run from the repository root (MUJOCO_GL=egl where there is no display):
 import argparse
 
 from ivr_pin.runs.track import run_tracking, tracking_metrics
-from ivr_pin.trajectories import load_scenario
+from ivr_pin.scenario import load_scenario
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("scenario", nargs="?", default="sim/scenarios/within-reach.toml")

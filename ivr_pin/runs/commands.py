@@ -46,8 +46,8 @@ def fk_table_command(args: argparse.Namespace) -> int:
 
 def _world_for(args: argparse.Namespace) -> "World":
     """The world the ``render`` options describe (scenario, light, noise, seed, resolution)."""
+    from ivr_pin.scenario import load_scenario
     from ivr_pin.sim import World
-    from ivr_pin.trajectories import load_scenario
 
     # Read the scenario before building the world: a bad file then fails in milliseconds.
     scenario = None if args.scenario is None else load_scenario(args.scenario)
@@ -208,7 +208,7 @@ def track_command(args: argparse.Namespace) -> int:
     from ivr_pin.runs.loop import CAMERA_RATE
     from ivr_pin.runs.track import GAINS, run_tracking
     from ivr_pin.runs.tracking_outputs import tracking_summary, write_tracking_outputs
-    from ivr_pin.trajectories import load_scenario
+    from ivr_pin.scenario import load_scenario
 
     scenario = None if args.scenario is None else load_scenario(args.scenario)
     injector = None
@@ -279,7 +279,7 @@ def compare_command(args: argparse.Namespace) -> int:
     from ivr_pin.runs.compare import comparison_table, run_comparison, write_comparison_outputs
     from ivr_pin.runs.loop import CAMERA_RATE
     from ivr_pin.runs.track import GAINS
-    from ivr_pin.trajectories import load_scenario
+    from ivr_pin.scenario import load_scenario
 
     scenario = None if args.scenario is None else load_scenario(args.scenario)
     out = _output_dir(args.out)

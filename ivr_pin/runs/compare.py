@@ -26,7 +26,7 @@ from ivr_pin.runs.track import run_tracking
 from ivr_pin.runs.tracking_log import TrackingLog
 from ivr_pin.runs.tracking_metrics import SETTLE_S
 from ivr_pin.runs.tracking_outputs import write_tracking_outputs
-from ivr_pin.trajectories import Scenario
+from ivr_pin.scenario import Scenario
 
 TABLE_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("tracking_rms_m", "tracking RMS m", ".4f"),

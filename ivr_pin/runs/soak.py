@@ -40,8 +40,9 @@ from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.runs.loop import CAMERA_RATE, closed_loop, start_loop
 from ivr_pin.runs.tracking_log import LIMIT_TOLERANCE
+from ivr_pin.scenario import Scenario
 from ivr_pin.sim import World
-from ivr_pin.trajectories import Scenario, WaypointTrajectory
+from ivr_pin.trajectories import WaypointTrajectory
 
 MOVE_S = 1.0
 """s: how long the sphere takes to move from one random point to the next."""

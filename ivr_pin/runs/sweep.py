@@ -48,7 +48,7 @@ from ivr_pin.errors import InputError, IvrPinError
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.runs.track import GAINS, run_tracking
 from ivr_pin.runs.tracking_metrics import tracking_metrics
-from ivr_pin.trajectories import load_scenario
+from ivr_pin.scenario import load_scenario
 
 if TYPE_CHECKING:
     # imported where a sweep runs on Dask: the serial path and the CLI's start stay light

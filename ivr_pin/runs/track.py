@@ -19,8 +19,8 @@ from ivr_pin.runs.loop import CAMERA_RATE, FrameFault, closed_loop, start_loop
 from ivr_pin.runs.tracking_log import LIMIT_TOLERANCE, TrackingLog
 from ivr_pin.runs.tracking_metrics import tracking_metrics
 from ivr_pin.runs.tracking_outputs import open_tracking_video, tracking_video_frame
+from ivr_pin.scenario import Scenario
 from ivr_pin.sim import World
-from ivr_pin.trajectories import Scenario
 from ivr_pin.workspace import reach_gap
 
 __all__ = ["GAINS", "TrackingLog", "run_tracking", "tracking_metrics"]

@@ -16,10 +16,10 @@ from ivr_pin.ground_truth import GroundTruth
 from ivr_pin.joint_vectors import FloatArray, as_joint_vector
 from ivr_pin.model import JOINT_SPHERES, ArmModel
 from ivr_pin.resources import data_dir
+from ivr_pin.scenario import Scenario
 from ivr_pin.sim.build import ARM_PREFIX, VELOCITY_MARGIN, build_world_model
 from ivr_pin.sim.lighting import AmbientSweep
 from ivr_pin.sim.reference import JointReference
-from ivr_pin.trajectories import Scenario
 
 # MuJoCo's camera looks along its -z with y up; OpenCV's along +z with y down.
 _MUJOCO_TO_OPENCV = np.diag([1.0, -1.0, -1.0])

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from ivr_pin import InputError
+from ivr_pin.scenario import Scenario
 from ivr_pin.sim import World
-from ivr_pin.trajectories import Scenario, WaypointTrajectory, original_joint_motion
+from ivr_pin.trajectories import WaypointTrajectory, original_joint_motion
 from ivr_pin.vision.blob_memory import BlobMemory
 from ivr_pin.vision.perception import Perception
 

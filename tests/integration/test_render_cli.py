@@ -17,8 +17,9 @@ from ivr_pin.errors import InputError
 from ivr_pin.runs import video
 from ivr_pin.runs.cli import main
 from ivr_pin.runs.video import SEPARATOR_WIDTH, VideoWriter, label, side_by_side
+from ivr_pin.scenario import load_scenario
 from ivr_pin.sim import World
-from ivr_pin.trajectories import load_scenario, original_joint_motion
+from ivr_pin.trajectories import original_joint_motion
 
 SMALL = ("--resolution", "200", "150")
 

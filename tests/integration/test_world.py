@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from ivr_pin import ArmModel, InputError, SimulationError
+from ivr_pin.scenario import Scenario
 from ivr_pin.sim import JOINT_SPHERES, World
 from ivr_pin.sim.lighting import AmbientSweep
-from ivr_pin.trajectories import Scenario, WaypointTrajectory
+from ivr_pin.trajectories import WaypointTrajectory
 
 REPO = Path(__file__).resolve().parents[2]
 STRETCHED = np.zeros(4)

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from ivr_pin import ArmModel, InputError, TrajectoryError, UrdfError, arm_urdf_path
 from ivr_pin.faults import KINDS, Fault, load_faults
-from ivr_pin.trajectories import Scenario, load_scenario
+from ivr_pin.scenario import Scenario, load_scenario
 
 URDF_TEXT = arm_urdf_path().read_text()
 
