@@ -143,8 +143,8 @@ def triangulate(
     """One point from two or more views: :func:`triangulate_dlt`, then :func:`refine_point`.
 
     Two views (the pipeline's case) are solved in Python floats by :func:`_two_views`, the
-    same point to 1e-7 m at a seventh of the cost (about 28 µs instead of 200 µs here); it
-    hands anything unusual (input to check, degenerate rays) to the general path.
+    same point to 1e-7 m; it hands anything unusual (input to check, degenerate rays) to the
+    general path.
 
     Args:
         cameras: two or more calibrated cameras.
@@ -243,13 +243,12 @@ def _two_views(
     general path (anything unusual: input to check, rays nearly parallel, a point behind a
     camera, no convergence).
 
-    For two views numpy's per-call cost is most of the general path's (about 0.15 ms a point
-    here); in scalars it is a sixth of that. The start is the linear least-squares point of
-    the four DLT rows :math:`(u P_3 - P_1) [X; 1] = 0`, :math:`(v P_3 - P_2) [X; 1] = 0`, each
-    scaled to a unit normal (the inhomogeneous form of :func:`triangulate_dlt`'s system: for
-    exact views the same point); then Gauss–Newton on the reprojection error exactly as
-    :func:`refine_point` (same steps, the same halving and stopping rules), so both reach the
-    same minimum, within 1e-7 m (where each stops on the flat bottom).
+    The start is the linear least-squares point of the four DLT rows
+    :math:`(u P_3 - P_1) [X; 1] = 0`, :math:`(v P_3 - P_2) [X; 1] = 0`, each scaled to a unit
+    normal (the inhomogeneous form of :func:`triangulate_dlt`'s system: for exact views the
+    same point); then Gauss–Newton on the reprojection error exactly as :func:`refine_point`
+    (same steps, the same halving and stopping rules), so both reach the same minimum, within
+    1e-7 m (where each stops on the flat bottom).
     """
     first, second = cameras
     if not (isinstance(first, CameraModel) and isinstance(second, CameraModel)):
