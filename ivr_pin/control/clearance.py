@@ -39,12 +39,8 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from ivr_pin.control.clearance_kernels import (
-    CLEARANCE_ACTIVATION,
-    CLEARANCE_DISTANCE,
-    clearance_kernel,
-)
 from ivr_pin.control.clearance_kernels import activation as _activation
+from ivr_pin.control.clearance_kernels import clearance_kernel
 from ivr_pin.control.inputs import finite_array, float_array, require_finite
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray, as_joint_vector
@@ -141,13 +137,13 @@ class Clearance:
         self._gain = float(self.parameters.gain)
         self._reach = float(self.parameters.activation_distance)
         self._q_shape = (arm.nq,)
-        self._out_size = 2 * arm.nq + 5
+        self._out_size = 2 * arm.nq + 3
 
     def evaluate(self, q: npt.ArrayLike, obstacle: npt.ArrayLike) -> ClearanceTerm:
         """The task at ``q`` (``(n,)`` rad) for the ``obstacle`` point (``(3,)`` m, base frame).
 
-        The controllers' hot path: one Pinocchio call and one compiled kernel, about 3 µs (the
-        checks are the kernel's; a bad input is then named by the slow path).
+        One Pinocchio call and one compiled kernel, which checks the inputs are finite; a bad
+        input is then named by the Python checks.
 
         Raises:
             InputError: a wrong shape, a NaN or an infinity.
@@ -160,12 +156,13 @@ class Clearance:
         )
         # computeFrameJacobian has placed the frame: its translation (a view kept) is p(q)
         out = np.empty(self._out_size)
-        if not clearance_kernel(
+        finite, distance, weight = clearance_kernel(
             self._translation, jacobian, p_o, self._gain, self._reach, AT_OBSTACLE, out
-        ):
+        )
+        if not finite:
             as_joint_vector(qs, self.nq)
             finite_array(p_o, (3,), "obstacle")
-        return self._term(out)
+        return self._term(out, distance, weight)
 
     def from_kinematics(
         self, position: npt.ArrayLike, jacobian: npt.ArrayLike, obstacle: npt.ArrayLike
@@ -180,26 +177,25 @@ class Clearance:
         j = float_array(jacobian, (3, self.nq), "jacobian")
         p_o = float_array(obstacle, (3,), "obstacle")
         out = np.empty(self._out_size)
-        if not clearance_kernel(p, j, p_o, self._gain, self._reach, AT_OBSTACLE, out):
+        finite, distance, weight = clearance_kernel(
+            p, j, p_o, self._gain, self._reach, AT_OBSTACLE, out
+        )
+        if not finite:
             for value, name in ((p, "position"), (j, "jacobian"), (p_o, "obstacle")):
                 require_finite(value, name)
-        return self._term(out)
+        return self._term(out, distance, weight)
 
-    def _term(self, out: FloatArray) -> ClearanceTerm:
-        """A ClearanceTerm whose arrays are views of the kernel's ``out``, built without
-        ``__init__``: the frozen dataclass's sets each field through ``object.__setattr__``,
-        a microsecond of a step's few."""
+    def _term(self, out: FloatArray, distance: float, weight: float) -> ClearanceTerm:
+        """The ClearanceTerm whose arrays are views of the kernel's ``out``."""
         n = self.nq
-        term = object.__new__(ClearanceTerm)
-        scalars = out[2 * n + 3 :].tolist()
-        term.__dict__.update(
-            distance=scalars[CLEARANCE_DISTANCE],
-            gradient=out[:n],
-            activation=scalars[CLEARANCE_ACTIVATION],
-            velocity=out[n : 2 * n],
-            position=out[2 * n : 2 * n + 3],
+        # the fields in their order, positionally: the hot path's cheapest call of __init__
+        return ClearanceTerm(
+            distance,
+            out[:n],  # gradient
+            weight,  # activation
+            out[n : 2 * n],  # velocity
+            out[2 * n : 2 * n + 3],  # position
         )
-        return term
 
     def distance(self, q: npt.ArrayLike, obstacle: npt.ArrayLike) -> float:
         """:math:`d(q)`, m: the frame's distance from the ``obstacle`` point."""

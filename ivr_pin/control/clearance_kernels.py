@@ -23,11 +23,6 @@ def _activation_py(distance: float, activation_distance: float) -> float:
 
 activation = compiled(numba.float64(numba.float64, numba.float64), _activation_py)
 
-# Indices of the scalars after the three vectors (gradient, velocity: n; position: 3) in
-# clearance_kernel's output.
-CLEARANCE_DISTANCE = 0
-CLEARANCE_ACTIVATION = 1
-
 
 def _clearance_py(
     position: FloatArray,
@@ -37,20 +32,20 @@ def _clearance_py(
     activation_distance: float,
     at_obstacle: float,
     out: FloatArray,
-) -> bool:
+) -> tuple[bool, float, float]:
     r"""The clearance task (:mod:`ivr_pin.control.clearance`) from the frame's ``position``
     (``(3,)`` m) and the first three rows of ``jacobian`` (``(≥3, n)`` m/rad).
 
-    ``out`` ← ``[∇d (n), q̇₀ = k w ∇d (n), p (3), d, w]``. Returns False (``out`` partly
-    written) if an input is not finite.
+    ``out`` ← ``[∇d (n), q̇₀ = k w ∇d (n), p (3)]``. Returns ``(True, d, w)``, or
+    ``(False, NaN, NaN)`` (nothing written) if an input is not finite.
     """
     n = jacobian.shape[1]
     if not (finite_1d(position) and finite_1d(obstacle)):
-        return False
+        return False, math.nan, math.nan
     for k in range(3):
         for j in range(n):
             if not math.isfinite(jacobian[k, j]):
-                return False
+                return False, math.nan, math.nan
     d0 = position[0] - obstacle[0]
     d1 = position[1] - obstacle[1]
     d2 = position[2] - obstacle[2]
@@ -66,12 +61,13 @@ def _clearance_py(
         out[n + j] = scale * g
     for k in range(3):
         out[2 * n + k] = position[k]
-    out[2 * n + 3 + CLEARANCE_DISTANCE] = distance
-    out[2 * n + 3 + CLEARANCE_ACTIVATION] = weight
-    return True
+    return True, distance, weight
 
 
+_CLEARANCE_RESULT = numba.types.Tuple((numba.boolean, numba.float64, numba.float64))  # type: ignore[no-untyped-call]
 clearance_kernel = compiled(
-    numba.boolean(F8_1D_IN, F8_2D_IN, F8_1D_IN, numba.float64, numba.float64, numba.float64, F8_1D),
+    _CLEARANCE_RESULT(
+        F8_1D_IN, F8_2D_IN, F8_1D_IN, numba.float64, numba.float64, numba.float64, F8_1D
+    ),
     _clearance_py,
 )

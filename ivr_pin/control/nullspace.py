@@ -42,10 +42,6 @@ from ivr_pin.control.damping import Damping
 from ivr_pin.control.inputs import float_array, refuse_unusable, require_finite, time_step
 from ivr_pin.control.limits import JointLimits, limits_array
 from ivr_pin.control.projector_kernels import (
-    OUT_ALPHA,
-    OUT_LAMBDA2,
-    OUT_SCALARS,
-    OUT_SIGMA_MIN,
     STEP_NOT_FINITE,
     STEP_PRIMARY_OUTSIDE,
     projector_matrix,
@@ -145,7 +141,7 @@ class NullSpaceProjector:
         self._j_shape = (task_dimension, self.nq)
         self._m = task_dimension
         self._q_shape = (self.nq,)
-        self._out_size = 4 * self.nq + OUT_SCALARS
+        self._out_size = 4 * self.nq
         self._threshold = self.damping.threshold
         self._max_damping = self.damping.max_damping
 
@@ -177,44 +173,39 @@ class NullSpaceProjector:
         dt = time_step(dt)
         n = self.nq
         out = np.empty(self._out_size)
-        status = projector_step(
+        status, sigma_min, lam2, alpha = projector_step(
             j, v, dq0, qs, self._limits, dt, self._threshold, self._max_damping,
             self.rank_tolerance, out,
         )  # fmt: skip
         if status == STEP_NOT_FINITE:
             refuse_unusable(j, v, dq0, qs)
-        scalars = out[4 * n :].tolist()
-        step = object.__new__(NullSpaceStep)
         if status == STEP_PRIMARY_OUTSIDE:
             self.fallbacks += 1
             # ResolvedRate.step's numbers without its checks and its SVD (the inputs are
             # checked above): the command into out[:n], the velocities into out[n:2n]
             self.rate.solve(j, (float(v[0]), float(v[1]), float(v[2])), qs, dt, out)
             out[3 * n : 4 * n] = 0.0
-            step.__dict__.update(
-                dq=out[n : 2 * n],
-                q=out[:n],
-                primary=out[2 * n : 3 * n],
-                secondary=out[3 * n : 4 * n],
-                secondary_scale=0.0,
-                damping=scalars[OUT_LAMBDA2] ** 0.5,
-                sigma_min=scalars[OUT_SIGMA_MIN],
-                fallback=True,
+            return NullSpaceStep(
+                out[n : 2 * n],  # dq
+                out[:n],  # q
+                out[2 * n : 3 * n],  # primary
+                out[3 * n : 4 * n],  # secondary
+                0.0,  # secondary_scale
+                lam2**0.5,  # damping
+                sigma_min,
+                True,  # fallback
             )
-            return step
-        # the frozen dataclass's __init__ sets each field through object.__setattr__ (about a
-        # microsecond for eight): filling the instance's dictionary gives the same object
-        step.__dict__.update(
-            dq=out[:n],
-            q=out[n : 2 * n],
-            primary=out[2 * n : 3 * n],
-            secondary=out[3 * n : 4 * n],
-            secondary_scale=scalars[OUT_ALPHA],
-            damping=scalars[OUT_LAMBDA2] ** 0.5,
-            sigma_min=scalars[OUT_SIGMA_MIN],
-            fallback=False,
+        # the fields in their order, positionally: the hot path's cheapest call of __init__
+        return NullSpaceStep(
+            out[:n],  # dq
+            out[n : 2 * n],  # q
+            out[2 * n : 3 * n],  # primary
+            out[3 * n : 4 * n],  # secondary
+            alpha,  # secondary_scale
+            lam2**0.5,  # damping
+            sigma_min,
+            False,  # fallback
         )
-        return step
 
 
 def _tolerance(rank_tolerance: float) -> float:

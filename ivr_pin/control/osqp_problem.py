@@ -1,27 +1,23 @@
 r"""One OSQP problem set up once and updated in place each control tick, warm-started.
 
 OSQP solves :math:`\min_x \tfrac12 x^\top P x + q^\top x` subject to :math:`l \le A x \le u`
-by ADMM. A generic wrapper rebuilds the sparse matrices and the solver on every call (about
-0.5 ms here); this problem keeps one solver whose *sparsity pattern* is fixed at setup, and each
-tick replaces only the numbers: ``P``'s and ``A``'s nonzeros (which refactors the KKT matrix),
-``q``, ``l`` and ``u``. The previous tick's primal and dual solution warm-start the next.
+by ADMM. Instead of building the sparse matrices and the solver on every call, this problem
+keeps one solver whose *sparsity pattern* is fixed at setup, and each solve replaces only the
+numbers: ``P``'s and ``A``'s nonzeros (which refactors the KKT matrix), ``q``, ``l`` and ``u``.
+The previous solve's primal and dual solution warm-start the next. Only osqp's public interface
+is used: ``osqp.OSQP().setup``, ``update``, ``solve(raise_error=False)`` and ``warm_start``.
 
-**Accuracy.** OSQP's defaults (``eps_abs = eps_rel = 1e-3``) let a bound be exceeded by about
-1e-4. Here the tolerances are 1e-10 and termination is checked in the unscaled problem, so on
-``solved`` every constraint holds to about 1e-10 (:math:`\lVert Ax - z\rVert_\infty` with
-:math:`z \in [l, u]`). OSQP's own solution polishing is left off: OSQP 1.1 prints a
-line on stdout each time there is nothing to polish, from C, whatever ``verbose`` says; the
-controllers polish silently themselves (:mod:`ivr_pin.control.hierarchical_qp`).
+**Accuracy.** OSQP's defaults (``eps_abs = eps_rel = 1e-3``) bound the residuals loosely. Here
+the tolerances are 1e-10 and termination is checked in the unscaled problem, so on ``solved``
+every constraint holds to about 1e-10 (:math:`\lVert Ax - z\rVert_\infty` with
+:math:`z \in [l, u]`). OSQP's own solution polishing is left off (``polishing=False``: osqp
+1.1 prints a line on stdout from C whenever there is nothing to polish, whatever ``verbose``
+says); the controllers polish the answer themselves with their active-set method
+(:mod:`ivr_pin.control.hierarchical_qp`).
 
 **Status.** Only ``solved`` counts as a solution: ``solved inaccurate``, ``maximum iterations
 reached``, the infeasibility certificates and the rest are reported as failures, for the
 controller to replace by its safe command.
-
-**Speed.** The ``osqp.OSQP`` object's own ``update`` and ``solve`` add about 16 µs of Python a
-tick (a module lookup per bound vector, a namespace of every info field per solve); the solver
-binding they wrap (``OSQP._solver``, with ``update_data_vec``, ``update_data_mat``, ``solve``,
-``info`` and ``solution``) takes the same arguments, so this class calls it directly after setting
-up through the public object, and goes through the public methods if a later osqp lacks it.
 """
 
 from dataclasses import asdict, dataclass
@@ -135,11 +131,6 @@ class PersistentOSQP:
         self.A_nnz = int(A.nnz)
         self.problem = osqp.OSQP()
         self.problem.setup(upper, q, A, l, u, **self.settings.as_osqp())
-        binding = getattr(self.problem, "_solver", None)
-        required = ("update_data_vec", "update_data_mat", "solve", "info", "solution")
-        self._binding = (
-            binding if binding is not None and all(hasattr(binding, a) for a in required) else None
-        )
         self.last_x: FloatArray | None = None
         """The controller's last answer of this problem (its own to keep: the active-set
         method starts there the next tick); ``None`` before the first or after a failure."""
@@ -158,28 +149,19 @@ class PersistentOSQP:
     ) -> OSQPResult:
         """Replace the data given (``Px``/``Ax``: the nonzeros in the setup pattern's order,
         column by column) and solve from the previous solution."""
-        binding = self._binding
-        if binding is None:
-            self.problem.update(q=q, l=l, u=u)
-            if Px is not None or Ax is not None:
-                self.problem.update(Px=Px, Ax=Ax)
-            result = self.problem.solve(raise_error=False)
-            status_val, status, iterations = (
-                result.info.status_val,
-                result.info.status,
-                result.info.iter,
-            )
-            x = np.array(result.x, dtype=np.float64)
-        else:
-            binding.update_data_vec(q=q, l=l, u=u)
-            if Px is not None or Ax is not None:
-                binding.update_data_mat(P_x=Px, P_i=None, A_x=Ax, A_i=None)
-            binding.solve()
-            info = binding.info
-            status_val, status, iterations = info.status_val, info.status, info.iter
-            x = binding.solution.x  # a fresh array each time
+        data = {"q": q, "l": l, "u": u}
+        if Px is not None:
+            data["Px"] = Px
+        if Ax is not None:
+            data["Ax"] = Ax
+        self.problem.update(**data)
+        result = self.problem.solve(raise_error=False)
+        info = result.info
         return OSQPResult(
-            x=x, solved=status_val == _SOLVED, status=str(status), iterations=int(iterations)
+            x=result.x,  # a fresh array each solve
+            solved=info.status_val == _SOLVED,
+            status=str(info.status),
+            iterations=int(info.iter),
         )
 
 

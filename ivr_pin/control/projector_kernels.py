@@ -44,12 +44,6 @@ from ivr_pin.joint_vectors import FloatArray
 _ORTHOGONAL = 1e-15
 _MAX_SWEEPS = 60  # a bound on the sweeps; Jacobi converges quadratically
 
-# Indices of the scalars after the four n-vectors in projector_step's output.
-OUT_SIGMA_MIN = 0
-OUT_LAMBDA2 = 1
-OUT_ALPHA = 2
-OUT_SCALARS = 3
-
 # projector_step's outcomes
 STEP_DONE = 0
 STEP_PRIMARY_OUTSIDE = 1
@@ -176,16 +170,19 @@ def _projector_step_py(
     max_damping: float,
     rank_tolerance: float,
     out: FloatArray,
-) -> int:
-    r"""The projector step into ``out`` = ``[dq, q + dq dt, J#v, αN q̇₀ (n each), σ_min, λ², α]``.
+) -> tuple[int, float, float, float]:
+    r"""The projector step into ``out`` = ``[dq, q + dq dt, J#v, αN q̇₀]`` (``n`` each).
 
-    Returns :data:`STEP_DONE`; :data:`STEP_PRIMARY_OUTSIDE` when the primary :math:`J^\#v`
-    alone leaves the step bounds (``dq`` is then left unset: the caller falls back to the limited
-    primary); :data:`STEP_NOT_FINITE` when an input holds a NaN or an infinity.
+    Returns ``(outcome, σ_min, λ², α)``. The outcome is :data:`STEP_DONE`;
+    :data:`STEP_PRIMARY_OUTSIDE` when the primary :math:`J^\#v` alone leaves the step bounds
+    (``dq`` and ``q + dq dt`` are then left unset and α is 0: the caller falls back to the
+    limited primary); :data:`STEP_NOT_FINITE` when an input holds a NaN or an infinity, or the
+    Jacobian an entry beyond :data:`~ivr_pin.control.inputs.MAX_JACOBIAN_ENTRY` (nothing is
+    written, the scalars are NaN).
     """
     m, n = jacobian.shape
     if not (usable_2d(jacobian) and finite_1d(v) and finite_1d(dq0) and finite_1d(q)):
-        return STEP_NOT_FINITE
+        return STEP_NOT_FINITE, math.nan, math.nan, math.nan
     b = np.empty((n, m))
     w = np.empty((m, m))
     sigma = np.empty(m)
@@ -217,16 +214,13 @@ def _projector_step_py(
             ratio = bx / s2
             for j in range(n):
                 secondary[j] -= ratio * b[j, i]
-    out[4 * n + OUT_SIGMA_MIN] = sigma_min
-    out[4 * n + OUT_LAMBDA2] = lam2
 
     lower = np.empty(n)
     upper = np.empty(n)
     step_bounds_kernel(limits, q, dt, lower, upper)
     for j in range(n):
         if not lower[j] <= primary[j] <= upper[j]:
-            out[4 * n + OUT_ALPHA] = 0.0
-            return STEP_PRIMARY_OUTSIDE
+            return STEP_PRIMARY_OUTSIDE, sigma_min, lam2, 0.0
     # the largest α in [0, 1] that keeps primary + α·secondary in every interval
     alpha = 1.0
     for j in range(n):
@@ -245,12 +239,12 @@ def _projector_step_py(
         # the clamp only removes the rounding of the limiting joint's sum
         out[j] = min(upper[j], max(lower[j], primary[j] + secondary[j]))
     integrate(q, out[:n], limits, dt, out[n : 2 * n])
-    out[4 * n + OUT_ALPHA] = alpha
-    return STEP_DONE
+    return STEP_DONE, sigma_min, lam2, alpha
 
 
+_STEP_RESULT = numba.types.Tuple((numba.int64, numba.float64, numba.float64, numba.float64))  # type: ignore[no-untyped-call]
 projector_step = compiled(
-    numba.int64(
+    _STEP_RESULT(
         F8_2D_IN,
         F8_1D_IN,
         F8_1D_IN,

@@ -211,10 +211,10 @@ class TargetTracker:
             q_array = np.array(q)
         target = _floats(target_position, 3, "target_position")
         target_speed = _floats(target_velocity, 3, "target_velocity")
-        # A NaN or an infinity makes the sum non-finite; so can an overflow of huge finite
-        # values, which the exact check then lets through. One C loop per list, not ten tests.
+        # a NaN or an infinity makes the sum non-finite; so can an overflow of huge finite
+        # values, which the check of each value then lets through
         total = sum(q) + sum(target) + sum(target_speed)
-        if total - total != 0.0 and not all(map(math.isfinite, (*q, *target, *target_speed))):
+        if not math.isfinite(total) and not all(map(math.isfinite, (*q, *target, *target_speed))):
             return self._refuse(q, dt)
 
         position, jacobian = self.kinematics(q_array)
@@ -328,20 +328,14 @@ def _floats(value: npt.ArrayLike, n: int, name: str) -> list[float]:
 
 def _command(values: FloatArray, n: int, saturated: bool, damping: float) -> JointCommand:
     """A JointCommand whose four arrays are views of ``values`` (``q``, ``dq``, the error and the
-    task velocity, end to end), built without ``__init__``.
-
-    The frozen dataclass's ``__init__`` sets each field through ``object.__setattr__`` (1.4 µs,
-    a seventh of the step's budget) and four arrays cost four allocations; filling the instance's
-    dictionary with views of one array gives the same object in half the time.
-    """
-    command = object.__new__(JointCommand)
-    command.__dict__.update(
-        q=values[:n],
-        dq=values[n : 2 * n],
-        error=values[2 * n : 2 * n + 3],
-        task_velocity=values[2 * n + 3 :],
-        saturated=saturated,
-        refused=False,
-        damping=damping,
+    task velocity, end to end): one allocation for the four."""
+    # the fields in their order, positionally: the hot path's cheapest call of __init__
+    return JointCommand(
+        values[:n],  # q
+        values[n : 2 * n],  # dq
+        values[2 * n : 2 * n + 3],  # error
+        values[2 * n + 3 :],  # task_velocity
+        saturated,
+        False,  # refused
+        damping,
     )
-    return command
