@@ -51,7 +51,7 @@ STATIC_EVERY = 10
 fit nothing; only the report's baseline uses them. Outside full-frame searches they are looked
 for every this many frames and keep their last observation in between, as long as their colour
 still shows at their centres (a blank frame or the arm passing in front makes them looked for
-at once): that takes more than half the searched area out of most frames."""
+at once): that takes them out of the searched area of most frames."""
 ROI_MARGIN_PX = 12.0
 """Margin around a predicted blob's circle, px: a frame's motion and the prediction's error."""
 OVERLAP_MARGIN_PX = 1.0
@@ -141,18 +141,35 @@ class Perception:
     regions of interest and the expected radii), and, per camera, the last frame's coloured
     regions (:class:`~ivr_pin.vision.blob_memory.BlobMemory`) and joint-sphere observations, so
     that what repeats (the still yellow sphere, most of the time) is not segmented or fitted
-    again; they change no estimate, only its cost.
+    again; they change no estimate, only its cost (but for the still spheres, which keep their
+    last observation between searches; see :data:`STATIC_EVERY`).
 
     Args:
         cameras: the calibrated cameras by name (two or more), as the world exports them.
         arm: the robot model; ``None`` loads the bundled arm.
+        regions_of_interest: search each frame only in rectangles around the blobs predicted
+            from the last estimates (and the whole frame now and then while something expected
+            is missing, see :data:`REACQUIRE_EVERY`). False searches every frame whole.
+        reuse_last_frame: keep each camera's coloured regions and joint-sphere observations of
+            the last frame, so that a region or a sphere's blob that repeats keeps its blobs
+            or its centre, and the still spheres are looked for only every
+            :data:`STATIC_EVERY` frames. False looks at every frame afresh.
     """
 
-    def __init__(self, cameras: Mapping[str, CameraModel], arm: ArmModel | None = None) -> None:
+    def __init__(
+        self,
+        cameras: Mapping[str, CameraModel],
+        arm: ArmModel | None = None,
+        *,
+        regions_of_interest: bool = True,
+        reuse_last_frame: bool = True,
+    ) -> None:
         if len(cameras) < 2:
             raise InputError(f"perception needs at least two cameras; got {list(cameras)}")
         self.cameras = dict(cameras)
         self.arm = ArmModel() if arm is None else arm
+        self.regions_of_interest = bool(regions_of_interest)
+        self.reuse_last_frame = bool(reuse_last_frame)
         self.joint_state = JointStateEstimator(self.arm, self.cameras)
         self.sphere_filter = ConstantVelocityFilter()
         self.box_filter = ConstantVelocityFilter()
@@ -186,6 +203,12 @@ class Perception:
         self._spheres = {}
         self._memories = {name: BlobMemory() for name in self.cameras}
         self._frame = 0
+
+    @property
+    def sphere_observations(self) -> dict[str, dict[str, SphereObservation]]:
+        """Each camera's joint-sphere observations of the last frame it saw, by camera and
+        sphere (a copy; empty after :meth:`reset`)."""
+        return {name: dict(seen) for name, seen in self._spheres.items()}
 
     def perceive_still(self, images: Mapping[str, Image], t: float = 0.0) -> Estimate:
         """Estimate the arm and the targets from one image per camera with no history: a still.
@@ -234,7 +257,7 @@ class Perception:
         self._frame += 1
         for name, frame in geometry.items():
             expected = frame.sphere_expected
-            before = self._spheres.get(name)
+            before = self._spheres.get(name) if self.reuse_last_frame else None
             image = images[name]
             if image is None:
                 # a dropped frame shows nothing; the last frame's spheres stay for the next one
@@ -260,7 +283,7 @@ class Perception:
             if not refresh and before is not None and self._still_there(image, before):
                 kept = self._static
             regions = self._regions(name, frame, kept)
-            memory = self._memories[name]
+            memory = self._memories[name] if self.reuse_last_frame else None
             blobs = find_blobs(image, regions=regions, memory=memory)
             # a sphere whose blob is the same as last frame's keeps its centre (no new fit)
             spheres = observe_spheres(blobs, expected, before)
@@ -274,7 +297,7 @@ class Perception:
                 since = self._frames_since_full.get(name, 0) + 1
                 if since >= REACQUIRE_EVERY:
                     blobs = find_blobs(image, memory=memory)
-                    spheres = observe_spheres(blobs, expected, self._spheres.get(name))
+                    spheres = observe_spheres(blobs, expected, before)
                     since = 0
                 self._frames_since_full[name] = since
             elif regions is None:
@@ -417,8 +440,10 @@ class Perception:
         for the whole frame.
 
         The whole frame is searched until both targets' filters have seen them (the first
-        frames).
+        frames), and always without :attr:`regions_of_interest`.
         """
+        if not self.regions_of_interest:
+            return None
         target_pixels = frame.target_pixels
         if name not in self._frames_since_full or len(target_pixels) < 2:
             return None

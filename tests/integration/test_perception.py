@@ -1,6 +1,7 @@
 """Perception on rendered frames: occlusions, hidden targets, bad or missing images."""
 
 from collections.abc import Iterator
+from typing import Any
 
 import numpy as np
 import pytest
@@ -9,8 +10,8 @@ from ivr_pin import InputError
 from ivr_pin.scenario import Scenario
 from ivr_pin.sim import World
 from ivr_pin.trajectories import WaypointTrajectory, original_joint_motion
-from ivr_pin.vision.blob_memory import BlobMemory
 from ivr_pin.vision.perception import Perception
+from ivr_pin.vision.segmentation import find_blobs
 
 
 def still(x: float, y: float, z: float) -> WaypointTrajectory:
@@ -159,18 +160,16 @@ def test_what_is_kept_from_frame_to_frame_changes_no_estimate() -> None:
             world.step(motion(world.t + 1 / 30), 1 / 30)
             frames.append((world.t, world.render()))
         keeping = Perception(world.camera_models(), world.arm)
-        forgetting = Perception(world.camera_models(), world.arm)
+        forgetting = Perception(world.camera_models(), world.arm, reuse_last_frame=False)
     for perception in (keeping, forgetting):
         perception.reset(motion(0.0))
     kept = 0
     for t, images in frames:
-        forgetting._memories = {name: BlobMemory() for name in forgetting.cameras}
-        forgetting._spheres = {}
-        before = dict(keeping._spheres)
+        before = keeping.sphere_observations
         a, b = keeping.perceive(images, t), forgetting.perceive(images, t)
         kept += sum(
             observation.centroid is before[name][sphere].centroid
-            for name, seen in keeping._spheres.items()
+            for name, seen in keeping.sphere_observations.items()
             if name in before
             for sphere, observation in seen.items()
             if observation.centroid is not None
@@ -189,3 +188,33 @@ def test_what_is_kept_from_frame_to_frame_changes_no_estimate() -> None:
                 assert (here is None) == (there is None)
                 assert here is None or np.array_equal(here, there)
     assert kept > 20  # the yellow sphere at least, in both cameras: the test is not vacuous
+
+
+def test_without_regions_of_interest_every_frame_is_searched_whole(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """``regions_of_interest=False`` (the vision benchmark's baseline) gives every find_blobs
+    call the whole frame; the default searches rectangles once both targets are found."""
+    searched: list[object] = []
+
+    def recording(image: np.ndarray, *args: Any, **kwargs: Any) -> Any:
+        searched.append(kwargs.get("regions"))
+        return find_blobs(image, *args, **kwargs)
+
+    monkeypatch.setattr("ivr_pin.vision.perception.find_blobs", recording)
+    motion = original_joint_motion()
+    with World() as world:
+        world.reset(motion(0.0))
+        frames = []
+        for _ in range(8):
+            world.step(motion(world.t + 1 / 30), 1 / 30)
+            frames.append((world.t, world.render()))
+        cameras = world.camera_models()
+    for regions_of_interest in (True, False):
+        perception = Perception(cameras, regions_of_interest=regions_of_interest)
+        perception.reset(motion(0.0))
+        searched.clear()
+        for t, images in frames:
+            perception.perceive(images, t)
+        whole = [regions is None for regions in searched]
+        assert all(whole) if not regions_of_interest else not all(whole)

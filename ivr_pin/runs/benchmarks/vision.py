@@ -5,7 +5,8 @@ Run: ``python -m ivr_pin.runs.benchmarks.vision [--frames N] [--warmup N]`` with
 motion, both cameras at 30 Hz; by default all of its 30 s), then times ``perceive`` over the
 same frame pairs two ways in one run:
 
-* ``full frame`` (the baseline): every frame searched whole, no regions of interest;
+* ``full frame`` (the baseline): every frame searched whole, no regions of interest
+  (``Perception(..., regions_of_interest=False)``);
 * ``regions`` (what the standard run does): regions of interest around the predicted blobs,
   the whole frame only to reacquire.
 
@@ -16,11 +17,10 @@ Both ways carry what ``Perception`` keeps from frame to frame: each camera's col
 of the last frame (a region that repeats keeps its blobs) and its joint spheres' centres (a
 blob that repeats keeps its centre). The stage medians need not add up to the total's (each is
 a median on its own), and the rest of ``perceive`` (predictions, regions, the report's
-baseline, the target filters) is not a stage of its own (about 0.15 ms). The total over the
-first 3 s alone is printed too: the arm starts upright and the targets start close in one view,
-which makes those frames the dearest (about 1.3 × the whole run's median).
-Goal: ≤ 3 ms per frame pair with regions, over the standard run. On a shared machine the
-figures move by a factor of two from run to run: compare runs made at the same time.
+baseline, the target filters) is not a stage of its own. The total over the first 3 s alone is
+printed too: the arm starts upright and the targets start close in one view, which makes those
+frames the dearest. Goal: ≤ 3 ms per frame pair with regions, over the standard run. Compare
+runs made on the same machine at the same time.
 """
 
 import argparse
@@ -109,9 +109,7 @@ def run(frames: int = 890, warmup: int = 10) -> list[Timing]:
     world, motion, pairs = render_frames(warmup + frames)
     timings = []
     for method, regions in (("full frame", False), ("regions", True)):
-        vision = Perception(world.camera_models(), world.arm)
-        if not regions:
-            vision._regions = lambda *args: None  # type: ignore[method-assign]
+        vision = Perception(world.camera_models(), world.arm, regions_of_interest=regions)
         vision.reset(motion(0.0))
         samples: dict[str, list[float]] = {stage: [] for stage in ORDER}
         for index, (t, images) in enumerate(pairs):
