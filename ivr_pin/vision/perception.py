@@ -215,7 +215,7 @@ class Perception:
 
         Forgets everything first (no idea of the pose), then looks twice at the same images:
         the second pass fits the spheres' outlines with their silhouettes predicted where the
-        first pass found the arm (a cold start has none), which is worth a few millimetres.
+        first pass found the arm (a cold start has none).
         """
         self.reset()
         self.perceive(images, t)

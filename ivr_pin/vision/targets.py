@@ -371,7 +371,7 @@ def _checked_expected(expected: Mapping[str, FloatArray] | None) -> dict[str, Fl
             continue
         given = expected[name]
         if isinstance(given, np.ndarray) and given.shape == (2,) and given.dtype == np.float64:
-            u, v = given.tolist()  # the usual case, checked in floats: cheaper than numpy's
+            u, v = given.tolist()  # the usual case, checked in floats
             if math.isnan(u) or math.isnan(v):
                 continue  # a prediction behind the camera: unknown
             if math.isfinite(u) and math.isfinite(v):

@@ -14,9 +14,8 @@ CAMERA = CameraModel.from_vertical_fov(
 
 def test_a_rendered_sphere_sunk_in_the_floor() -> None:
     # the original motion at t = 7.4 s folds the arm down until the red sphere dips into the
-    # floor: a third of its outline is the floor's. Fitted as a circle of radius f R / z its
-    # centre is off by about 0.5 px (which, where joint 1 hardly shows, swung it by 0.3 rad);
-    # fitted as its perspective silhouette, by about 0.1 px
+    # floor: a third of its outline is the floor's. Fitted as its perspective silhouette its
+    # centre is much nearer the projected centre than fitted as a circle of radius f R / z
     from ivr_pin.sim import World
     from ivr_pin.trajectories import original_joint_motion
     from ivr_pin.vision.segmentation import find_blobs

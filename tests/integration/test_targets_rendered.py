@@ -29,7 +29,7 @@ def orange(image: Image) -> list[Blob]:
 SECONDS = 30.0
 
 
-RATE = 5.0  # Hz: 302 views in about 10 s; at 10 Hz (602 views) the accuracy is the same
+RATE = 5.0  # Hz: two views each of SECONDS * RATE + 1 frames
 
 
 BOX_HALF_SIZE = np.array([0.2, 0.2, 0.4])
@@ -56,7 +56,7 @@ def run() -> list[View]:
     motion = original_joint_motion()
     rng = np.random.default_rng(5)
     corners = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T * BOX_HALF_SIZE
-    with World() as world:  # no image noise here: it costs 40 ms an image to draw
+    with World() as world:  # no image noise here: drawing it would slow the test down
         renderer = mujoco.Renderer(world.model, *world.resolution[::-1])
         renderer.enable_segmentation_rendering()
         geoms = {name: world.model.geom(name).id for name in ("sphere", "box")}

@@ -178,7 +178,7 @@ def test_residual_jacobian_matches_central_differences(
 # After a reset the fit is the maximum a posteriori pose under a weak prior: σ_px/σ₀ = 0.3 px/rad
 # towards the warm start, against the tens to hundreds of px/rad of a joint that shows well. So
 # exact pixels give q to within about (0.3/σᵢ)² of the warm start's offset: ≤ 1e-3 rad for
-# σᵢ ≥ 5 px/rad and offsets ≤ 0.2 rad (measured ≤ 2e-4).
+# σᵢ ≥ 5 px/rad and offsets ≤ 0.2 rad.
 PRIOR_BIAS = 1e-3
 
 
@@ -223,7 +223,6 @@ def test_well_conditioned_poses_are_always_recovered(
     arm: ArmModel, estimator: JointStateEstimator, rng: np.random.Generator
 ) -> None:
     # away from the weak sets (|q4| small, |q2| near π/2), joint 1 is always fitted, and exactly
-    # (σ₁ ≥ 8 px/rad at every warm start here, over 12 000 draws)
     qs = rng.uniform([-math.pi, -1.0, -1.0, 0.6], [math.pi, 1.0, 1.0, 1.5], size=(200, 4))
     qs[:, 3] *= rng.choice([-1.0, 1.0], size=200)
     for q in qs:
@@ -260,16 +259,13 @@ def test_pixel_noise_gives_small_joint_errors(
     assert unconverged <= 0.01 * len(qs)
     errors_abs = np.abs(errors)
     rms_good = np.sqrt(np.mean(np.square(good), axis=0))
-    # measured over 12 seeds, every pose where joint 1 is fitted: median ≤ [0.0062, 0.0040,
-    # 0.0043, 0.0037] rad, 90th percentile ≤ [0.031, 0.019, 0.024, 0.010] rad (the RMS is
-    # carried by a few poses near the weak sets); poses where every joint shows by ≥ 10 px/rad,
-    # RMS ≤ [0.011, 0.0084, 0.0085, 0.0057] rad
+    # every pose where joint 1 is fitted (the RMS is carried by a few poses near the weak
+    # sets, so median and 90th percentile); poses where every joint shows by ≥ 10 px/rad, RMS
     assert np.all(np.median(errors_abs, axis=0) < 0.01)
     assert np.all(np.percentile(errors_abs, 90, axis=0) < 0.05)
     assert np.all(rms_good < 0.015)
     assert len(good) > 0.5 * len(errors)
     # E[eᵀ JᵀJ e / σ²] = 4 (a χ² with 4 degrees of freedom) for an efficient estimator
-    # (measured 3.8–4.4)
     assert 3.0 < np.mean(efficiency) < 5.5
 
 

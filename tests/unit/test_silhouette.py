@@ -117,6 +117,5 @@ def test_the_centre_comes_back_from_a_cut_outline(rng: np.random.Generator) -> N
         circle = fit(points[keep], CAMERA.K[1, 1] * radius / depth)
         assert circle is not None
         naive.append(float(np.linalg.norm(circle - truth)))
-    # measured (seed 1, 300 draws): median 0.003 px, max 0.03 px; the circle median 0.47 px
     assert np.median(ours) < 0.01 and max(ours) < 0.1
     assert np.median(naive) > 0.2

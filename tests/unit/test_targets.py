@@ -107,8 +107,7 @@ def test_overlapping_sphere_and_box_are_one_merged_blob_with_both_centres(
 
     Tolerances: the sphere's centre within 0.5 px (its circle is found in the outline); the
     box's within 0.3 of the box's height: it is the centroid of what is left outside the
-    circle, pulled away from the sphere by the part the sphere hides (0.1–0.25 of the height
-    here, in proportion to the part hidden).
+    circle, pulled away from the sphere by the part the sphere hides (in proportion to it).
     """
     sphere_errors, box_errors = [], []
     for _ in range(24):

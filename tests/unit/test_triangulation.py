@@ -100,7 +100,7 @@ def test_noisy_pixels_give_small_errors_and_refinement_never_hurts(
         errors.append(np.linalg.norm(refined.point - point))
         dlt_errors.append(np.linalg.norm(dlt.point - point))
     rms = math.sqrt(np.mean(np.square(errors)))
-    # 0.3 px at 18 ± 9 m with f = 477 px is 6–17 mm per axis: measured 19 mm RMS in 3-D
+    # 0.3 px at 18 ± 9 m with f = 477 px is 6–17 mm per axis
     assert rms < 0.03
     assert max(errors) < 0.15
     assert rms <= math.sqrt(np.mean(np.square(dlt_errors))) + 1e-4
