@@ -61,8 +61,8 @@ class ClearanceParameters:
         activation_distance: :math:`d_a`, m, > 0: beyond this the secondary velocity is zero.
     """
 
-    # On the original orbits the green joint stays 4.3-5.8 m from the box: these defaults keep
-    # the task on there (it raises the closest approach from 4.27 to 4.68 m in a kinematic run).
+    # the activation distance covers the green joint's distances from the box on the original
+    # orbits, so the task is active all along them
     gain: float = 3.0
     activation_distance: float = 6.0
 

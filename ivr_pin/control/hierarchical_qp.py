@@ -35,42 +35,51 @@ only the freedom left: the null space of :math:`J` and whatever slack the bounds
 bound active and :math:`\lambda = 0` this is the projector's step
 :math:`J^+v_1 + (I - J^+J)\dot q_0` (to :math:`O(\rho/\sigma_{min}^2)`). Tolerances: stage 2's
 equality holds to rounding when the active-set method solves it (below), to the solver's
-tolerance otherwise (1e-10 for the persistent OSQP problem), so the primary is kept to about
-1e-10 m/s.
+tolerance otherwise (1e-10 for the persistent OSQP problem), so the primary is kept to that
+tolerance, in m/s.
 
-**Solvers.** ``solver="osqp-persistent"`` (the default, :data:`PERSISTENT_OSQP`) keeps one OSQP
-problem per stage, set up once with its sparsity pattern fixed and updated in place each tick
-(:class:`~ivr_pin.control.osqp_problem.PersistentOSQP`); any name in
-``qpsolvers.available_solvers`` solves the same QPs through ``qpsolvers.solve_qp``, rebuilt each
-tick, for comparison (tolerances tightened where the solver has them; ``solver_options`` adds or
-overrides settings).
+**Solvers.** The default, ``solver="osqp-persistent"`` (:data:`PERSISTENT_OSQP`), answers each
+stage by a primal active-set method first and by OSQP only where that fails
+(:mod:`ivr_pin.control.qp_stages`):
 
-**Polishing.** OSQP's tolerances bound the residuals, not the error of the solution: where the
-cost is ill-conditioned (the tiny :math:`\rho` in the null space of :math:`J`, or
-:math:`w_2/w_1 = 10^{-6}`) the answer can be off by :math:`10^{-4}` with every residual below
-1e-10, and a cold start far from the last tick may not converge at all. So each persistent
-stage's answer is *polished*: from it (stage 2: from :math:`\dot q_1^*`, which is feasible) a
-primal active-set method (:func:`~ivr_pin.control.qp_kernels.polish`) solves the QP
-exactly, the free joints in closed form from an SVD, and stops when the KKT conditions hold.
-The polished point is then the optimum itself, and is used even if OSQP had not converged
-(status ``"..., polished"``). In a degenerate stage 2 (the free joints' columns spanning fewer
-than the task's rows) the multipliers are not unique; along one missing direction the check
-takes the multipliers that give the held joints their right signs, if any do
-(:func:`~ivr_pin.control.qp_kernels._shift_multipliers_py`). When the check fails (two or
-more missing directions, or too many rounds), OSQP's own answer is used if it is ``solved``.
-``polish_solution=False`` turns this off. Keep :math:`\rho \ll w_2`: the weighted QP's secondary
-target is :math:`w_2/(w_2 + \rho)\,\dot q_0`.
+- The active-set method (:func:`~ivr_pin.control.qp_kernels.polish`, compiled) solves a stage
+  exactly from a start, the free joints in closed form from an SVD, and checks the KKT
+  conditions at its answer, which for these convex QPs make it the optimum; it reports when they
+  do not hold. Each stage starts it from the previous tick's answer of that stage, whose held
+  joints are the previous tick's active set (stage 2 starts from :math:`\dot q_1^*`, which is
+  feasible). When it ends in the optimum, that is the stage's answer and OSQP does not run:
+  status ``"solved, active set"`` (:data:`WARM_STATUS`) if no stage needed OSQP, and no ADMM
+  iterations. The bounds are then held exactly, since every point the method visits is within
+  them.
+- OSQP solves the stage when there is no previous answer (the first tick, or the tick after a
+  failure) or the active-set method's check fails. Its problem is persistent
+  (:class:`~ivr_pin.control.osqp_problem.PersistentOSQP`: set up once with its sparsity pattern
+  fixed, updated in place each tick) and warm-started from the previous answer (stage 2: from
+  its own last solution). OSQP's
+  tolerances bound the residuals, not the error of the solution: where the cost is
+  ill-conditioned (the tiny :math:`\rho` in the null space of :math:`J`, or a small
+  :math:`w_2/w_1`) its answer can be far from the optimum with every residual within tolerance,
+  and a cold start far from the last tick may not converge. So the weighted QP's and stage 1's
+  OSQP answer is *polished*: the active-set method is started from it, and the point it ends
+  in is the optimum itself, used even if OSQP had not converged (status ``"..., polished"``);
+  when the check fails again, OSQP's answer is used if it is ``solved``. (Stage 2 has already
+  run the active-set method from :math:`\dot q_1^*`; its OSQP answer is used as it is, if
+  ``solved``.)
+- In a degenerate stage 2 (the free joints' columns spanning fewer than the task's rows) the
+  multipliers are not unique; along one missing direction the check takes the multipliers that
+  give the held joints their right signs, if any do
+  (:func:`~ivr_pin.control.qp_kernels._shift_multipliers_py`); with two or more missing
+  directions it fails, and OSQP solves.
 
-**The previous tick's active set.** The active-set method is a solver in its own right: from any
-start (stage 2: any feasible one) it ends at a point that meets the KKT conditions, which for
-these convex QPs make it the optimum, or it reports that it did not. So each persistent stage
-first runs it alone, from the previous tick's answer of that stage (stage 2 from
-:math:`\dot q_1^*`), whose held joints are the previous tick's active set: consecutive ticks
-differ little, and one or two rounds usually end it. Only when its check fails (or on the first
-tick) does OSQP solve the stage, warm-started from that previous answer, and its answer is polished
-as above. The result is the same optimum either way (to rounding); only the time differs
-(status ``"solved, active set"`` and no ADMM iterations when OSQP was not needed), and the
-bounds are held exactly since every point the method visits is within them.
+The answer is the same optimum, to rounding, whichever of the two gave it.
+``polish_solution=False`` turns the active-set method off altogether: OSQP answers every stage
+of every tick, its answer used as it is. Keep :math:`\rho \ll w_2`: the weighted QP's
+secondary target is :math:`w_2/(w_2 + \rho)\,\dot q_0`.
+
+Any name in ``qpsolvers.available_solvers`` instead solves the same QPs through
+``qpsolvers.solve_qp``, the problem rebuilt each tick, without the active-set method
+(:mod:`ivr_pin.control.qp_by_name`; tolerances tightened where the solver has them,
+``solver_options`` adds or overrides settings): the path for comparing solvers.
 
 **Failures.** A solve that does not report success (OSQP's ``solved``; ``qpsolvers`` returning no
 solution or raising), or whose output is not finite, never raises: the step returns the *safe
@@ -83,7 +92,6 @@ output's worst excess as ``violation``.
 """
 
 import math
-import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -91,34 +99,34 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 import qpsolvers
-import scipy.sparse as sp  # type: ignore[import-untyped]
 
+from ivr_pin.control import qp_by_name
 from ivr_pin.control.damping import Damping
 from ivr_pin.control.inputs import float_array, refuse_unusable, time_step
 from ivr_pin.control.limit_kernels import finish
 from ivr_pin.control.limits import JointLimits, limits_array
-from ivr_pin.control.nullspace import DEFAULT_RANK_TOLERANCE
-from ivr_pin.control.osqp_problem import OSQPResult, OSQPSettings, PersistentOSQP, dense_csc
-from ivr_pin.control.qp_kernels import hierarchy_qp, polish, primary_qp
+from ivr_pin.control.osqp_problem import OSQPResult, OSQPSettings, PersistentOSQP
+from ivr_pin.control.qp_kernels import hierarchy_qp, primary_qp
+from ivr_pin.control.qp_stages import (
+    box_problem,
+    equality_problem,
+    exact_optimum,
+    from_previous_answer,
+    polished,
+)
 from ivr_pin.control.resolved_rate import ResolvedRate
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
 
 PERSISTENT_OSQP = "osqp-persistent"
-"""The solver name of the persistent OSQP problems (the fast path)."""
+"""The default solver name: each stage by the active-set method from the previous tick's answer,
+a persistent OSQP problem where that fails (see the module docstring)."""
 
 BOUND_TOLERANCE = 1e-9
 """rad/s: a solver's output may exceed a bound by this much as rounding (clipped silently)."""
 
 WARM_STATUS = "solved, active set"
-"""The status of a step whose persistent stages all came from the active-set method alone."""
-
-# Tight settings for qpsolvers' solvers, so that their outputs meet the bounds to 1e-9 too.
-_SOLVER_DEFAULTS: dict[str, dict[str, Any]] = {
-    "osqp": {"eps_abs": 1e-10, "eps_rel": 1e-10, "max_iter": 20000, "polishing": False},
-    "proxqp": {"eps_abs": 1e-10, "eps_rel": 0.0},
-    "daqp": {"primal_tol": 1e-12},
-}
+"""The status of a default-path step whose every stage the active-set method answered alone."""
 
 
 def available_solvers() -> tuple[str, ...]:
@@ -162,14 +170,20 @@ class QPStep:
         dq: joint velocities :math:`\dot q`, ``(n,)`` rad/s, within every step bound.
         q: the joint position command :math:`q + \dot q\,\Delta t`, ``(n,)`` rad, within the
             position limits.
-        solved: the solver (every stage) reported success; if not, ``dq`` is the safe command.
-        status: the solver's status text of the last stage run (``"solved"``, ...).
+        solved: every stage found its answer (the active-set method's optimum, or a solver's
+            reported success); if not, ``dq`` is the safe command.
+        status: :data:`WARM_STATUS` when the active-set method answered every stage alone;
+            otherwise the status text of the last stage a solver ran on (OSQP's ``"solved"``,
+            ``"maximum iterations reached, polished"``, ...; qpsolvers' ``"solved"`` or why it
+            gave no solution), prefixed ``"stage 1: "`` when the strict hierarchy's first stage
+            failed.
         violation: how far the raw solver output was outside the bounds at worst, rad/s (0 when
             inside; NaN when it was not finite or there was none).
         clipped: the output exceeded a bound by more than ``bound_tolerance`` and was clipped.
         damping: :math:`\lambda`, m/rad (0 away from singularities).
         sigma_min: the smallest singular value of :math:`J`, m/rad.
-        iterations: ADMM iterations over all stages (persistent OSQP; 0 for other solvers).
+        iterations: OSQP's ADMM iterations over the stages it solved on the default path (0
+            when the active-set method answered every stage, and for qpsolvers' solvers).
     """
 
     dq: FloatArray
@@ -209,10 +223,7 @@ class _BoundedQP:
         self.weights = QPWeights() if weights is None else weights
         self.solver = solver
         self.osqp_settings = OSQPSettings() if osqp_settings is None else osqp_settings
-        self.solver_options: dict[str, Any] = {
-            **_SOLVER_DEFAULTS.get(solver, {}),
-            **(solver_options or {}),
-        }
+        self.solver_options: dict[str, Any] = qp_by_name.solver_options(solver, solver_options)
         self.bound_tolerance = float(bound_tolerance)
         self.nq = n = len(limits.lower)
         self.rate = ResolvedRate(limits, self.damping)
@@ -225,30 +236,10 @@ class _BoundedQP:
         self._q_shape = (n,)
         self._triangle = n * (n + 1) // 2
         self._primary_size = self._triangle + 3 * n + 2
-        rows, cols = np.triu_indices(n)
-        # the upper triangle column by column, as the kernel writes it
-        order = np.lexsort((rows, cols))
-        self._upper_rows, self._upper_cols = rows[order], cols[order]
+        self._upper_rows, self._upper_cols = qp_by_name.upper_triangle_order(n)
         self._persistent = solver == PERSISTENT_OSQP
         self.polish = bool(polish_solution)
         self._zeros = np.zeros(n)
-
-    def _active_set(
-        self,
-        j: FloatArray,
-        v: FloatArray,
-        mu: float,
-        c: FloatArray,
-        lower: FloatArray,
-        upper: FloatArray,
-        start: FloatArray,
-    ) -> FloatArray | None:
-        """The stage's exact optimum by the active-set kernel from ``start``, or ``None`` when
-        its KKT check fails (see the module docstring)."""
-        exact = np.empty(self.nq)
-        if polish(j, v, mu, c, lower, upper, start, DEFAULT_RANK_TOLERANCE, exact):
-            return exact
-        return None
 
     def _polished(
         self,
@@ -259,14 +250,10 @@ class _BoundedQP:
         c: FloatArray,
         lower: FloatArray,
         upper: FloatArray,
-        start: FloatArray,
     ) -> tuple[FloatArray | None, str]:
-        """OSQP's answer, polished to the exact optimum by the active-set method from ``start``
-        (see the module docstring)."""
+        """OSQP's answer and status, polished by the active-set method unless that is off."""
         if self.polish:
-            exact = self._active_set(j, v, mu, c, lower, upper, start)
-            if exact is not None:
-                return exact, result.status if result.solved else f"{result.status}, polished"
+            return polished(result, j, v, mu, c, lower, upper)
         return (result.x if result.solved else None), result.status
 
     def _warm(
@@ -279,16 +266,11 @@ class _BoundedQP:
         lower: FloatArray,
         upper: FloatArray,
     ) -> FloatArray | None:
-        """The stage's optimum from the previous tick's (its active set), without OSQP, or
-        ``None`` (no previous tick, polishing off, or the KKT check failed: OSQP solves)."""
-        previous = problem.last_x
-        if previous is None or not self.polish:
+        """The stage's optimum by the active-set method from the previous tick's answer, or
+        ``None`` (no previous answer, the method off, or its check failed: OSQP solves)."""
+        if not self.polish:
             return None
-        exact = self._active_set(j, v, mu, c, lower, upper, previous)
-        if exact is None:
-            # OSQP's own warm start is from the last tick it ran: start it here instead
-            problem.warm_start(previous)
-        return exact
+        return from_previous_answer(problem, j, v, mu, c, lower, upper)
 
     def _inputs(
         self,
@@ -327,11 +309,7 @@ class _BoundedQP:
         return out
 
     def _dense_p(self, packed: FloatArray) -> FloatArray:
-        n = self.nq
-        p = np.zeros((n, n))
-        p[self._upper_rows, self._upper_cols] = packed
-        p[self._upper_cols, self._upper_rows] = packed
-        return p
+        return qp_by_name.symmetric(packed, self._upper_rows, self._upper_cols, self.nq)
 
     def _solve_by_name(
         self,
@@ -342,29 +320,8 @@ class _BoundedQP:
         a: FloatArray | None = None,
         b: FloatArray | None = None,
     ) -> tuple[FloatArray | None, str]:
-        """``qpsolvers.solve_qp`` (P dense or CSC as the solver wants); never raises."""
-        if self.solver in qpsolvers.sparse_solvers and self.solver not in qpsolvers.dense_solvers:
-            p_in: Any = sp.csc_matrix(p)
-            a_in: Any = None if a is None else sp.csc_matrix(a)
-        else:
-            p_in, a_in = p, a
-        try:
-            with warnings.catch_warnings():
-                # qpsolvers' OSQP backend calls OSQP.solve() without raise_error, which osqp 1.1
-                # answers with a PendingDeprecationWarning every time; and a solver that fails
-                # warns as well as returning no solution: the failure is counted and reported in
-                # the step's status instead
-                warnings.simplefilter("ignore", PendingDeprecationWarning)
-                warnings.simplefilter("ignore", UserWarning)
-                x = qpsolvers.solve_qp(
-                    p_in, q, None, None, a_in, b, lower, upper, solver=self.solver,
-                    **self.solver_options,
-                )  # fmt: skip
-        except Exception as error:  # a solver's failure, whatever it raises, must not stop a run
-            return None, f"{type(error).__name__}: {error}"
-        if x is None:
-            return None, "no solution"
-        return np.asarray(x, dtype=np.float64), "solved"
+        """``qpsolvers.solve_qp`` with this controller's solver and options; never raises."""
+        return qp_by_name.solve(self.solver, self.solver_options, p, q, lower, upper, a, b)
 
     def _result(
         self,
@@ -436,11 +393,13 @@ class WeightedQP(_BoundedQP):
         limits: the joints' limits.
         damping: the primary's damping law; ``None`` takes :class:`Damping`'s defaults.
         weights: :math:`w_1, w_2, \rho`; ``None`` takes :class:`QPWeights`'s defaults.
-        solver: :data:`PERSISTENT_OSQP` or a name in ``qpsolvers.available_solvers``.
-        osqp_settings: the persistent OSQP problem's settings.
+        solver: :data:`PERSISTENT_OSQP` (the active-set method, OSQP where it fails) or a name
+            in ``qpsolvers.available_solvers`` (module docstring).
+        osqp_settings: the persistent OSQP problem's settings (the default solver).
         solver_options: extra keyword arguments for ``qpsolvers.solve_qp``.
         bound_tolerance: rad/s, see the module docstring.
-        polish_solution: polish the persistent OSQP problems' answers (module docstring).
+        polish_solution: run the active-set method on the default path, from the previous
+            tick's answer and on OSQP's; ``False``: OSQP alone answers every stage.
 
     Raises:
         InputError: an unknown solver name (the message lists the available ones).
@@ -471,14 +430,7 @@ class WeightedQP(_BoundedQP):
         n = self.nq
         self._problem: PersistentOSQP | None = None
         if self._persistent:
-            self._problem = PersistentOSQP(
-                dense_csc(np.eye(n) * n + np.ones((n, n)), upper=True),
-                np.zeros(n),
-                dense_csc(np.eye(n), pattern=np.eye(n, dtype=bool)),
-                -np.ones(n),
-                np.ones(n),
-                self.osqp_settings,
-            )
+            self._problem = box_problem(n, self.osqp_settings)
 
     def step(
         self,
@@ -518,7 +470,7 @@ class WeightedQP(_BoundedQP):
                 problem.last_x = x
                 return self._result(x, WARM_STATUS, lower, upper, j, v, qs, dt, scalars, 0)
             result = problem.solve(qv, lower, upper, Px=px)
-            x, status = self._polished(result, j, v, mu, c, lower, upper, result.x)
+            x, status = self._polished(result, j, v, mu, c, lower, upper)
             problem.last_x = x
             return self._result(x, status, lower, upper, j, v, qs, dt, scalars, result.iterations)
         x, status = self._solve_by_name(self._dense_p(px), qv, lower, upper)
@@ -559,24 +511,8 @@ class StrictQP(_BoundedQP):
         self._stage1: PersistentOSQP | None = None
         self._stage2: PersistentOSQP | None = None
         if self._persistent:
-            self._stage1 = PersistentOSQP(
-                dense_csc(np.eye(n) * n + np.ones((n, n)), upper=True),
-                np.zeros(n),
-                dense_csc(np.eye(n), pattern=np.eye(n, dtype=bool)),
-                -np.ones(n),
-                np.ones(n),
-                self.osqp_settings,
-            )
-            stacked = np.vstack([np.eye(n), np.ones((3, n))])
-            self._stage2 = PersistentOSQP(
-                dense_csc(np.eye(n), upper=True),
-                np.zeros(n),
-                # [I; J]: I's diagonal and every entry of J, column by column
-                dense_csc(stacked, pattern=stacked != 0),
-                -np.ones(n + 3),
-                np.ones(n + 3),
-                self.osqp_settings,
-            )
+            self._stage1 = box_problem(n, self.osqp_settings)
+            self._stage2 = equality_problem(n, 3, self.osqp_settings)
 
     def step(
         self,
@@ -602,7 +538,7 @@ class StrictQP(_BoundedQP):
             if warm is None:
                 first = stage1.solve(qv, lower, upper, Px=px)
                 iterations = first.iterations
-                warm, status = self._polished(first, j, v, mu, self._zeros, lower, upper, first.x)
+                warm, status = self._polished(first, j, v, mu, self._zeros, lower, upper)
             stage1.last_x = warm
             if warm is None:
                 return self._safe(j, v, qs, dt, f"stage 1: {status}", scalars, iterations)
@@ -625,7 +561,7 @@ class StrictQP(_BoundedQP):
         q2 = data2[a_size + 2 * rows :]
         if stage2 is not None:
             # the active-set method starts from x₁, feasible: OSQP only when its check fails
-            x = self._active_set(j, l2[n:], 0.0, dq0, lower, upper, x1) if self.polish else None
+            x = exact_optimum(j, l2[n:], 0.0, dq0, lower, upper, x1) if self.polish else None
             if x is None:
                 second = stage2.solve(q2, l2, u2, Ax=ax)
                 iterations += second.iterations

@@ -1,9 +1,9 @@
 """Checking a controller's array and time-step arguments at its boundary, cheaply.
 
-The usual inputs (float64 arrays of the right shape, a float time step) pass in well under a
-microsecond; anything else is converted or refused with an :class:`~ivr_pin.errors.InputError`
-naming the argument, what was given and what was expected. Finiteness is checked separately
-(inside the compiled kernels where there is one, so the hot path pays nothing extra).
+The usual inputs (float64 arrays of the right shape, a float time step) pass unconverted, after
+a type, dtype and shape test; anything else is converted or refused with an
+:class:`~ivr_pin.errors.InputError` naming the argument, what was given and what was expected.
+Finiteness is checked separately (inside the compiled kernels where there is one).
 """
 
 import math

@@ -139,8 +139,7 @@ class TaskSpacePID:
         bounds = [self.integral_limit / ki if ki > 0 else 0.0 for ki in self.gains.ki]
         self._integral_bound = (bounds[0], bounds[1], bounds[2])
         self._band_squared = self.integral_band * self.integral_band
-        # with every Kd zero nothing reads the measured velocity: skip its filter (a tenth of
-        # the control step)
+        # with every Kd zero nothing reads the measured velocity: its filter is skipped
         self._derivative = any(kd > 0 for kd in self.gains.kd)
         self.reset()
 

@@ -194,7 +194,7 @@ class ResolvedRate:
         out: FloatArray,
     ) -> tuple[float, float, bool]:
         """:meth:`step` unchecked, in compiled code (:mod:`ivr_pin.control.rate_kernels`): the
-        controller's hot path, about a microsecond.
+        controllers' own path, for inputs they have checked already.
 
         Args:
             jacobian: ``(3, n)`` float64 position Jacobian, m/rad (any strides).

@@ -101,9 +101,9 @@ def trackers(arm: ArmModel) -> dict[str, TargetTracker]:
 def run(repeats: int = 31, steps: int = 900) -> list[Timing]:
     """Time both steps and both kinematics calls over ``steps`` recorded states.
 
-    Every call is timed on its own (``perf_counter_ns`` costs well under 0.1 µs), the methods
-    take turns pass by pass (state by state, the numpy method's allocations would evict the
-    other's caches), and the medians are over all ``repeats × steps`` calls: a machine busy
+    Every call is timed on its own (``perf_counter_ns``, whose own cost is in the figures), the
+    methods take turns pass by pass (state by state, the numpy method's allocations would evict
+    the other's caches), and the medians are over all ``repeats × steps`` calls: a machine busy
     with other work slows some calls, not the median.
     """
     arm = ArmModel()

@@ -9,8 +9,10 @@ recorded after a 5 s approach, one state every 1/30 s). Each state is the estima
 
 Every method times **one controller step from** :math:`(q, v, p_{box})` **to** :math:`\\dot q`:
 
-- ours (the projector; the weighted and the strict QP with the persistent OSQP problems, and the
-  same QPs through ``qpsolvers`` with ``"osqp"``, rebuilt each tick, and ``"daqp"``): Pinocchio's
+- ours (the projector; the weighted and the strict QP with the default solver, which answers a
+  stage by the active-set method from the previous tick's answer and by a persistent OSQP
+  problem where that fails (:mod:`ivr_pin.control.hierarchical_qp`); and the same QPs through
+  ``qpsolvers`` with ``"osqp"`` and ``"daqp"``, rebuilt each tick): Pinocchio's
   position Jacobian of the end effector (frame ``red``), the clearance task at the green frame
   (its own Pinocchio kinematics, the distance, the gradient, the secondary velocity
   :math:`\\dot q_0`), and the controller's ``step`` (bounds, solve, polish, checks, the command);
@@ -31,16 +33,17 @@ near singularities, :math:`\\lambda^2\\lVert\\dot q\\rVert^2` for :math:`\\sigma
 is not in pink's problem; and pink's frame task is the SE(3) logarithm of the pose error, whose
 linear rows' Jacobian (through ``Jlog6``) couples the frame's rotation in by
 :math:`O(\\lVert v\\rVert\\Delta t)`, so pink's :math:`\\dot q` differs from our weighted QP's by
-about 1 % (median; 5.5 % at worst over 900 orbit states, measured), the end effector's
-direction to a cosine above 0.99998. ``qpsolvers``' OSQP runs at pink's (loose) defaults inside pink
-and at 1e-10 in ours.
+that order (the end effector's direction agrees to a cosine above 0.9999, which
+``tests/unit/test_benchmarks.py`` checks). ``qpsolvers``' OSQP runs at pink's (loose) defaults
+inside pink and at 1e-10 in ours.
 
 Every call is timed on its own with ``perf_counter_ns``; the methods take turns pass by pass
 (a pass is one method over every state, in order, so a persistent solver warm-starts from the
 previous tick as in the loop); the first pass is dropped and the medians are over all
 ``repeats × steps`` calls, in this one process. Printed: each method's median, its ratio to
 pink with daqp, and whether the goals hold.
-Goals: the projector within 15 µs, each persistent-OSQP QP within 30 µs (median per step).
+Goals: the projector within 15 µs, each QP with the default solver (the methods labelled
+"persistent OSQP") within 30 µs (median per step).
 """
 
 import argparse
@@ -177,7 +180,7 @@ class PinkStep:
         self.task.set_target(pin.SE3(pose.rotation, pose.translation + state.v * DT))
         self.posture.set_target(q + dq0 * DT)
         with warnings.catch_warnings():
-            # qpsolvers' OSQP backend warns on every call with osqp 1.1 (see hierarchical_qp),
+            # qpsolvers' OSQP backend warns on every call with osqp 1.1 (see qp_by_name),
             # and again for pink's dense matrices, which it converts to sparse ones (timed)
             warnings.simplefilter("ignore", PendingDeprecationWarning)
             warnings.simplefilter("ignore", SparseConversionWarning)
