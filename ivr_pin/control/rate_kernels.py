@@ -40,8 +40,8 @@ def _smallest_eigenvalue_py(
     a00: float, a01: float, a02: float, a11: float, a12: float, a22: float
 ) -> float:
     """Smallest eigenvalue (≥ 0) of a symmetric positive semi-definite 3 × 3 matrix: the
-    trigonometric solution of the characteristic cubic (Smith 1961), accurate to about 1e-16 of
-    the largest eigenvalue, which is all the damping law needs."""
+    trigonometric solution of the characteristic cubic (Smith 1961), accurate to rounding
+    relative to the largest eigenvalue, which is all the damping law needs."""
     off = a01 * a01 + a02 * a02 + a12 * a12
     mean = (a00 + a11 + a22) / 3.0
     d0, d1, d2 = a00 - mean, a11 - mean, a22 - mean
@@ -111,7 +111,7 @@ def _dls_free_py(
             x1 = (c01 * vx + c11 * vy + c12 * vz) * inv_det
             x2 = (c02 * vx + c12 * vy + c22 * vz) * inv_det
         else:
-            # The eigenvalue is accurate to ~1e-16 of the largest only: where J is (nearly)
+            # The eigenvalue is accurate to rounding of the largest only: where J is (nearly)
             # singular with large entries it can come out ≥ ε² and leave a singular step
             # undamped. σ_min² ≤ 3 det / (sum of the principal 2 × 2 minors), as σ₁²σ₂² is the
             # largest of the three products of eigenvalues they sum; det = 0 is then σ_min = 0.
