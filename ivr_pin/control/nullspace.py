@@ -28,9 +28,10 @@ Limits: the step must keep every joint in its step interval :math:`[\dot q_{lo},
    interval first stops on its bound). Scaling keeps the secondary in the null space, so the
    primary is untouched: the secondary gives way, never the primary.
 2. Otherwise the primary alone breaks a bound, and the step falls back to
-   :class:`~ivr_pin.control.resolved_rate.ResolvedRate`'s step (its compiled ``solve``): the damped
-   least-squares primary with the joints at their limits fixed and the velocity scaled, with no
-   secondary term (:math:`\alpha = 0`); the step is flagged ``fallback`` and counted.
+   :class:`~ivr_pin.control.resolved_rate.ResolvedRate`'s step (its compiled kernel, run by the
+   projector's own): the damped least-squares primary with the joints at their limits fixed and
+   the velocity scaled, with no secondary term (:math:`\alpha = 0`); the step is flagged
+   ``fallback`` and counted.
 """
 
 from dataclasses import dataclass
@@ -175,16 +176,14 @@ class NullSpaceProjector:
         out = np.empty(self._out_size)
         status, sigma_min, lam2, alpha = projector_step(
             j, v, dq0, qs, self._limits, dt, self._threshold, self._max_damping,
-            self.rank_tolerance, out,
+            self.rank_tolerance, out, self.rate.fixed,
         )  # fmt: skip
         if status == STEP_NOT_FINITE:
             refuse_unusable(j, v, dq0, qs)
         if status == STEP_PRIMARY_OUTSIDE:
+            # the kernel has taken ResolvedRate's step: the command in out[:n], the velocities
+            # in out[n:2n], the joints it stopped at a limit in self.rate.fixed
             self.fallbacks += 1
-            # ResolvedRate.step's numbers without its checks and its SVD (the inputs are
-            # checked above): the command into out[:n], the velocities into out[n:2n]
-            self.rate.solve(j, (float(v[0]), float(v[1]), float(v[2])), qs, dt, out)
-            out[3 * n : 4 * n] = 0.0
             return NullSpaceStep(
                 out[n : 2 * n],  # dq
                 out[:n],  # q

@@ -26,8 +26,10 @@ import math
 
 import numba
 import numpy as np
+import numpy.typing as npt
 
 from ivr_pin.control.kernel_support import (
+    B1_1D,
     F8_1D,
     F8_1D_IN,
     F8_2D,
@@ -37,7 +39,7 @@ from ivr_pin.control.kernel_support import (
     usable_2d,
 )
 from ivr_pin.control.limit_kernels import integrate, step_bounds_kernel
-from ivr_pin.control.rate_kernels import damping_squared
+from ivr_pin.control.rate_kernels import damping_squared, resolved_rate
 from ivr_pin.joint_vectors import FloatArray
 
 # Jacobi stops rotating a pair whose cosine is below this: orthogonal to rounding.
@@ -170,15 +172,18 @@ def _projector_step_py(
     max_damping: float,
     rank_tolerance: float,
     out: FloatArray,
+    fixed: npt.NDArray[np.bool_],
 ) -> tuple[int, float, float, float]:
     r"""The projector step into ``out`` = ``[dq, q + dq dt, J#v, αN q̇₀]`` (``n`` each).
 
-    Returns ``(outcome, σ_min, λ², α)``. The outcome is :data:`STEP_DONE`;
-    :data:`STEP_PRIMARY_OUTSIDE` when the primary :math:`J^\#v` alone leaves the step bounds
-    (``dq`` and ``q + dq dt`` are then left unset and α is 0: the caller falls back to the
-    limited primary); :data:`STEP_NOT_FINITE` when an input holds a NaN or an infinity, or the
-    Jacobian an entry beyond :data:`~ivr_pin.control.inputs.MAX_JACOBIAN_ENTRY` (nothing is
-    written, the scalars are NaN).
+    Returns ``(outcome, σ_min, λ², α)``, σ_min and λ² those of the projector's SVD. The outcome
+    is :data:`STEP_DONE`; or :data:`STEP_PRIMARY_OUTSIDE` when the primary :math:`J^\#v` alone
+    leaves the step bounds: then the step is the resolved-rate step instead
+    (:func:`~ivr_pin.control.rate_kernels.resolved_rate`, for a ``(3, n)`` Jacobian), ``out`` =
+    ``[q + dq dt, dq, J#v, 0]``, ``fixed`` ← the joints it stopped at a position limit, and α is
+    0; or :data:`STEP_NOT_FINITE` when an input holds a NaN or an infinity, or the Jacobian an
+    entry beyond :data:`~ivr_pin.control.inputs.MAX_JACOBIAN_ENTRY` (nothing is written, the
+    scalars are NaN).
     """
     m, n = jacobian.shape
     if not (usable_2d(jacobian) and finite_1d(v) and finite_1d(dq0) and finite_1d(q)):
@@ -220,6 +225,12 @@ def _projector_step_py(
     step_bounds_kernel(limits, q, dt, lower, upper)
     for j in range(n):
         if not lower[j] <= primary[j] <= upper[j]:
+            # the limited primary, no secondary
+            resolved_rate(
+                jacobian, (v[0], v[1], v[2]), q, dt, limits, threshold, max_damping, out, fixed
+            )
+            for k in range(n):
+                secondary[k] = 0.0
             return STEP_PRIMARY_OUTSIDE, sigma_min, lam2, 0.0
     # the largest α in [0, 1] that keeps primary + α·secondary in every interval
     alpha = 1.0
@@ -255,6 +266,7 @@ projector_step = compiled(
         numba.float64,
         numba.float64,
         F8_1D,
+        B1_1D,
     ),
     _projector_step_py,
 )
