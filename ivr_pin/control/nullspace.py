@@ -140,7 +140,7 @@ class NullSpaceProjector:
         """How many steps fell back to ResolvedRate's limited primary."""
         self._limits = limits_array(limits)
         self._j_shape = (task_dimension, self.nq)
-        self._m = task_dimension
+        self._v_shape = (task_dimension,)
         self._q_shape = (self.nq,)
         self._out_size = 4 * self.nq
         self._threshold = self.damping.threshold
@@ -168,7 +168,7 @@ class NullSpaceProjector:
                 finite number > 0.
         """
         j = float_array(jacobian, self._j_shape, "jacobian")
-        v = float_array(task_velocity, (self._m,), "task_velocity")
+        v = float_array(task_velocity, self._v_shape, "task_velocity")
         dq0 = float_array(secondary_velocity, self._q_shape, "secondary_velocity")
         qs = float_array(q, self._q_shape, "q")
         dt = time_step(dt)
