@@ -114,7 +114,7 @@ def sphere_image_centre(
     its axes and the step from e to the projected centre change slowly with position, so
     they are taken from it, while the centre comes from the points. With
     :math:`S = I - (1 - b/a)\,n n^T`, the points :math:`S p` lie on a circle of radius b;
-    ``fit_circle`` (e.g. the trimmed fit of :mod:`~ivr_pin.vision.blobs`) finds its centre
+    ``fit_circle`` (e.g. the trimmed fit of :mod:`~ivr_pin.vision.circle_fit`) finds its centre
     c′, and the result is :math:`S^{-1} c' + (\text{projected centre} - e)` of ``expected``.
 
     Returns:
