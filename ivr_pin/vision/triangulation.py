@@ -8,14 +8,17 @@ is seen at the pixel
 with OpenCV's conventions (u right, v down, pixel centres at integers, depth :math:`h_3 > 0` in
 front of the camera). :func:`triangulate` is what the pipeline calls: the linear DLT estimate
 refined by Gauss–Newton on the reprojection error, which for Gaussian pixel noise is the
-maximum-likelihood point. :func:`orthographic_fusion` is the 2020 report's method, kept as the
-baseline that the model-based pipeline is compared with.
+maximum-likelihood point. For two views the linear estimate is OpenCV's
+(``cv2.triangulatePoints``); for more, :func:`triangulate_dlt`'s N-view DLT. Either way a point
+behind a camera is refused (the cheirality check). :func:`orthographic_fusion` is the 2020
+report's method, kept as the baseline that the model-based pipeline is compared with.
 """
 
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 import numpy.typing as npt
 
@@ -142,9 +145,9 @@ def triangulate(
 ) -> Triangulation:
     """One point from two or more views: :func:`triangulate_dlt`, then :func:`refine_point`.
 
-    Two views (the pipeline's case) are solved in Python floats by :func:`_two_views`, the
-    same point to 1e-7 m; it hands anything unusual (input to check, degenerate rays) to the
-    general path.
+    Two views (the pipeline's case) take :func:`_two_views` (OpenCV's linear triangulation,
+    then the same Gauss–Newton in Python floats), the same point to 1e-7 m; it hands anything
+    unusual (input to check, degenerate rays) to the general path.
 
     Args:
         cameras: two or more calibrated cameras.
@@ -239,16 +242,19 @@ def orthographic_fusion(
 def _two_views(
     cameras: Sequence[CameraModel], pixels: Sequence[npt.ArrayLike]
 ) -> Triangulation | None:
-    r""":func:`triangulate` of two views in Python floats, or ``None`` to leave it to the
-    general path (anything unusual: input to check, rays nearly parallel, a point behind a
-    camera, no convergence).
+    r""":func:`triangulate` of two views, or ``None`` to leave it to the general path (anything
+    unusual: input to check, rays nearly parallel or coincident, a point behind a camera, no
+    convergence).
 
-    The start is the linear least-squares point of the four DLT rows
-    :math:`(u P_3 - P_1) [X; 1] = 0`, :math:`(v P_3 - P_2) [X; 1] = 0`, each scaled to a unit
-    normal (the inhomogeneous form of :func:`triangulate_dlt`'s system: for exact views the
-    same point); then Gauss–Newton on the reprojection error exactly as :func:`refine_point`
-    (same steps, the same halving and stopping rules), so both reach the same minimum, within
-    1e-7 m (where each stops on the flat bottom).
+    The start is OpenCV's linear (DLT) triangulation, ``cv2.triangulatePoints``: the
+    homogeneous point of least algebraic error in the four rows :math:`(u P_3 - P_1) [X; 1] =
+    0`, :math:`(v P_3 - P_2) [X; 1] = 0` (for exact views the point :func:`triangulate_dlt`
+    finds). Then Gauss–Newton on the reprojection error in Python floats, exactly as
+    :func:`refine_point` (same steps, the same halving and stopping rules), so both reach the
+    same minimum, within 1e-7 m (where each stops on the flat bottom). Normal equations
+    :math:`J^T J` at the start whose determinant is at most ``_DEGENERATE_RATIO`` times their
+    trace cubed (the rays nearly parallel or coincident) are left to the general path, which
+    says why.
     """
     first, second = cameras
     if not (isinstance(first, CameraModel) and isinstance(second, CameraModel)):
@@ -267,35 +273,20 @@ def _two_views(
         if not (math.isfinite(u) and math.isfinite(v)):
             return None
         observed.append((u, v))
+    (u1, v1), (u2, v2) = observed
+    # each pixel as a (2, 1) array: OpenCV would take a (2,) one for a row of two points
+    homogeneous = cv2.triangulatePoints(
+        first.P, second.P, np.array(((u1,), (v1,))), np.array(((u2,), (v2,)))
+    )
+    hx, hy, hz, hw = homogeneous.ravel().tolist()
+    if hw == 0 or not math.isfinite(hw):
+        return None  # a point at infinity: parallel rays, which the general path names
+    point = (hx / hw, hy / hw, hz / hw)
     projections = [first.P.tolist(), second.P.tolist()]
-    # normal equations of the four unit rows n·X = −d
-    a11 = a12 = a13 = a22 = a23 = a33 = b1 = b2 = b3 = 0.0
-    for (u, v), (p1, p2, p3) in zip(observed, projections, strict=True):
-        for coordinate, row in ((u, p1), (v, p2)):
-            n1 = coordinate * p3[0] - row[0]
-            n2 = coordinate * p3[1] - row[1]
-            n3 = coordinate * p3[2] - row[2]
-            d = coordinate * p3[3] - row[3]
-            scale = 1.0 / (n1 * n1 + n2 * n2 + n3 * n3)
-            w1, w2, w3 = n1 * scale, n2 * scale, n3 * scale
-            a11 += w1 * n1
-            a12 += w1 * n2
-            a13 += w1 * n3
-            a22 += w2 * n2
-            a23 += w2 * n3
-            a33 += w3 * n3
-            b1 -= w1 * d
-            b2 -= w2 * d
-            b3 -= w3 * d
-    normal = (a11, a12, a13, a22, a23, a33)
-    determinant = _det_symmetric(normal)
-    if not determinant > _DEGENERATE_RATIO * (a11 + a22 + a33) ** 3:
-        return None  # nearly parallel rays: the general path says why
-    point = _solve_symmetric(normal, determinant, b1, b2, b3)
     cost = _cost2(projections, observed, point)
     if not math.isfinite(cost):
-        return None  # behind a camera
-    for _ in range(10):
+        return None  # behind a camera: the general path says which
+    for iteration in range(10):
         x, y, z = point
         j11 = j12 = j13 = j22 = j23 = j33 = g1 = g2 = g3 = 0.0
         for (u, v), (p1, p2, p3) in zip(observed, projections, strict=True):
@@ -318,7 +309,10 @@ def _two_views(
                 g3 -= x3 * r
         jtj = (j11, j12, j13, j22, j23, j33)
         determinant = _det_symmetric(jtj)
-        if not determinant > 0:
+        # at the start, nearly singular: the rays nearly parallel or coincident, which the
+        # general path names; later steps only need a solution
+        least = _DEGENERATE_RATIO * (j11 + j22 + j33) ** 3 if iteration == 0 else 0.0
+        if not determinant > least:
             return None
         s1, s2, s3 = _solve_symmetric(jtj, determinant, g1, g2, g3)
         small = math.sqrt(s1 * s1 + s2 * s2 + s3 * s3) <= _STEP_TOLERANCE * (
