@@ -144,23 +144,6 @@ def _projector_matrix_py(jacobian: FloatArray, rank_tolerance: float, out: Float
 projector_matrix = compiled(numba.void(F8_2D_IN, numba.float64, F8_2D), _projector_matrix_py)
 
 
-def _dls_sigma_py(jacobian: FloatArray, threshold: float, max_damping: float) -> FloatArray:
-    """``(σ_min, λ²)`` of the damping law at ``jacobian``, as a 2-array."""
-    m, n = jacobian.shape
-    b = np.empty((n, m))
-    w = np.empty((m, m))
-    sigma = np.empty(m)
-    jacobi_svd(jacobian, b, w, sigma)
-    sigma_min = smallest(sigma) if n >= m else 0.0
-    out = np.empty(2)
-    out[0] = sigma_min
-    out[1] = damping_squared(sigma_min, threshold, max_damping)
-    return out
-
-
-dls_sigma = compiled(numba.float64[:](F8_2D_IN, numba.float64, numba.float64), _dls_sigma_py)
-
-
 def _projector_step_py(
     jacobian: FloatArray,
     v: FloatArray,
