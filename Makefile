@@ -8,7 +8,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: demo test lint typecheck unit bench pictures install system lock clean
+.PHONY: demo test quick lint typecheck unit bench pictures install system lock clean
 
 # The main job: the closed loop once per null-space variant, compared (about 3 minutes).
 demo: install
@@ -25,6 +25,10 @@ typecheck: install
 
 unit: install
 	$(BIN)/pytest
+
+# The inner loop: tests/unit only (no MuJoCo world, no command line), well under a minute.
+quick: install
+	$(BIN)/pytest -m "not slow" -q
 
 bench: install
 	$(BIN)/ivr-pin bench --json out/bench/bench.json
