@@ -5,6 +5,12 @@ from dataclasses import dataclass
 
 from ivr_pin.joint_vectors import FloatArray
 
+BOX_HALF_SIZES: tuple[float, float, float] = (0.2, 0.2, 0.4)
+"""The orange box's half sizes along its x, y, z, m: the box is 0.4 × 0.4 × 0.8 m, axis-aligned
+(it only translates). ``sim/world.xml`` gives its geom the same ``size`` (MuJoCo's half sizes);
+tests/unit/test_arm_clearance.py checks that they agree, and ``World.box_half_sizes`` reads
+the compiled world's."""
+
 
 @dataclass(frozen=True, eq=False)
 class GroundTruth:

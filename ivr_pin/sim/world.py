@@ -133,6 +133,12 @@ class World:
         """Physics step, s."""
         return float(self.model.opt.timestep)
 
+    @property
+    def box_half_sizes(self) -> FloatArray:
+        """The orange box's half sizes along its x, y, z, m, as the world has them (its geom's
+        ``size``); the bundled world's are :data:`~ivr_pin.ground_truth.BOX_HALF_SIZES`."""
+        return np.array(self.model.geom("box").size, dtype=np.float64)
+
     def reset(self, q: npt.ArrayLike | None = None, t: float = 0.0) -> None:
         """Place the arm at ``q`` (at rest, commanded to stay) and the targets at time ``t``.
 

@@ -22,6 +22,7 @@ import numpy.typing as npt
 
 from ivr_pin.camera import CameraModel
 from ivr_pin.errors import InputError
+from ivr_pin.ground_truth import BOX_HALF_SIZES
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.model import JOINT_SPHERES, ArmModel
 from ivr_pin.vision.blob_memory import BlobMemory
@@ -38,7 +39,7 @@ SPHERE_RADII = {"yellow": 0.7, "blue": 0.6, "green": 0.4, "red": 0.3}
 """Radii of the arm's joint spheres, m (urdf/ivr_arm.urdf)."""
 TARGET_RADIUS = 0.4
 """Radius of the orange target sphere, m."""
-BOX_HALF_DIAGONAL = float(np.linalg.norm([0.2, 0.2, 0.4]))
+BOX_HALF_DIAGONAL = float(np.linalg.norm(BOX_HALF_SIZES))
 """Half the diagonal of the orange box, m: the radius of the sphere that encloses it."""
 
 Image = npt.NDArray[np.uint8]

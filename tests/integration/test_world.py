@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 from ivr_pin import ArmModel, InputError, SimulationError
+from ivr_pin.arm_clearance import ArmBoxClearance
+from ivr_pin.ground_truth import BOX_HALF_SIZES
 from ivr_pin.scenario import Scenario
 from ivr_pin.sim import JOINT_SPHERES, World
 from ivr_pin.sim.lighting import AmbientSweep
@@ -272,3 +274,33 @@ def test_importing_ivr_pin_chooses_egl_where_there_is_no_display() -> None:
         text=True,
     )
     assert kept.stdout.strip() == "osmesa", kept.stderr
+
+
+def test_the_arms_clearance_from_the_box_is_mujocos_own(rng: np.random.Generator) -> None:
+    """ArmBoxClearance (Pinocchio's GeometryModel and coal) against MuJoCo's mj_geomDistance
+    between the same world's arm collision geoms and its box, apart and overlapping."""
+    world = World(light_sweep=False)
+    clearance = ArmBoxClearance(world.arm)
+    np.testing.assert_array_equal(world.box_half_sizes, BOX_HALF_SIZES)
+    model, data = world.model, world.data
+    box = model.geom("box").id
+    mocap = model.body("box").mocapid[0]
+    # the URDF's collision geoms: in the hidden group 3, their contacts switched off
+    on_arm = [model.body(model.geom_bodyid[g]).name.startswith("arm/") for g in range(model.ngeom)]
+    arm_geoms = [g for g in range(model.ngeom) if on_arm[g] and model.geom_group[g] == 3]
+    assert len(arm_geoms) == len(clearance.geometry_names)
+    overlapping = 0
+    for _ in range(40):
+        q = rng.uniform(world.arm.lower, world.arm.upper)
+        world.reset(q)
+        near = world.truth().joint_spheres[str(rng.choice(JOINT_SPHERES))]
+        data.mocap_pos[mocap] += near + rng.normal(scale=0.6, size=3) - world.truth().box
+        mujoco.mj_forward(model, data)
+        truth = world.truth()
+        theirs = min(
+            mujoco.mj_geomDistance(model, data, g, box, 20.0, np.zeros(6)) for g in arm_geoms
+        )
+        ours = clearance.evaluate(truth.q, truth.box, world.box_half_sizes).distance
+        assert ours == pytest.approx(theirs, abs=1e-6 if theirs > 0 else 1e-4)
+        overlapping += ours < 0
+    assert 5 <= overlapping <= 35
