@@ -4,7 +4,8 @@ Each variant (:data:`~ivr_pin.control.variants.VARIANTS`: ``none``, ``projector`
 ``qp-weighted``, ``qp-strict``) runs :func:`~ivr_pin.runs.track.run_tracking` on the same
 scenario from the same start: the same images and physics up to the controllers' differences.
 The spare degree of freedom keeps the green joint away from the box; the comparison is how far
-it kept it (``green_box_min_m``, ``green_box_mean_m``), at what cost to the tracking
+it kept it (``green_box_min_m``, ``green_box_mean_m``; and the whole arm, every collision
+geometry: ``arm_box_min_m``, ``arm_box_penetration_frames``), at what cost to the tracking
 (``tracking_rms_m``), within the limits (``joint_limit_violations``), at what speed
 (``step_median_us``, ``step_p99_us``) and how often a QP failed (``solver_failures``).
 
@@ -32,6 +33,8 @@ TABLE_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("tracking_rms_m", "tracking RMS m", ".4f"),
     ("green_box_min_m", "green-box min m", ".3f"),
     ("green_box_mean_m", "green-box mean m", ".3f"),
+    ("arm_box_min_m", "arm-box min m", ".3f"),
+    ("arm_box_penetration_frames", "penetration frames", "d"),
     ("joint_limit_violations", "limit violations", "d"),
     ("step_median_us", "step median µs", ".1f"),
     ("step_p99_us", "step p99 µs", ".1f"),

@@ -4,7 +4,10 @@
 and returns the run's :class:`~ivr_pin.runs.tracking_log.TrackingLog`;
 :func:`~ivr_pin.runs.tracking_metrics.tracking_metrics` scores it against the World's truth and
 :func:`~ivr_pin.runs.tracking_outputs.write_tracking_outputs` writes it. The controller never
-reads ground truth (unless ``state_feedback``, only to compare); the log records it for scoring.
+reads ground truth (unless ``state_feedback``, only to compare); the log records it for scoring,
+with the whole arm's signed distance from the box each frame (one
+:meth:`~ivr_pin.arm_clearance.ArmBoxClearance.evaluate` on the true q and box, outside the
+loop's timings).
 """
 
 from collections.abc import Callable
@@ -12,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ivr_pin.arm_clearance import ArmBoxClearance
 from ivr_pin.control import PIDGains
 from ivr_pin.faults import FaultInjector
 from ivr_pin.joint_vectors import FloatArray
@@ -70,12 +74,17 @@ def run_tracking(
     with World(scenario=scenario, image_noise_std=image_noise_std, seed=seed) as world:
         perception, tracker = start_loop(world, q0, gains, variant)
         cameras = perception.cameras
+        clearance = ArmBoxClearance(world.arm)
+        box_half_sizes = tuple(float(h) for h in world.box_half_sizes)
+        closest: list[str] = []
         writer = open_tracking_video(video, world)
         try:
             for index, frame in enumerate(
                 closed_loop(world, perception, tracker, frames, state_feedback, fault)
             ):
                 truth, estimate, command = frame.truth, frame.estimate, frame.command
+                arm_box = clearance.evaluate(truth.q, truth.box, box_half_sizes)
+                closest.append(arm_box.geometry)
                 rows.append(
                     {
                         "t": truth.t,
@@ -97,6 +106,7 @@ def run_tracking(
                         "sphere_coasting": estimate.sphere.coasting,
                         "refused": command.refused,
                         "saturated": command.saturated,
+                        "arm_box_clearance": arm_box.distance,
                     }
                 )
                 if writer is not None:
@@ -120,4 +130,5 @@ def run_tracking(
             fault_frames_by_kind=(
                 dict(fault.frames_by_kind) if isinstance(fault, FaultInjector) else {}
             ),
+            arm_box_closest=tuple(closest),
         )

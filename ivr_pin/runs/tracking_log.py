@@ -32,6 +32,9 @@ class TrackingLog:
         sphere_coasting: (N,) 1 where no camera pair saw the sphere and its filter predicted it.
         refused: (N,) 1 where the controller refused a non-finite estimate.
         saturated: (N,) 1 where the joints could not deliver the task velocity.
+        arm_box_clearance: (N,) the true arm's signed distance from the true box, m: its every
+            collision geometry's (:class:`~ivr_pin.arm_clearance.ArmBoxClearance`), negative
+            where the arm is inside the box (the world has no contacts: it passes through).
         joint_limit_violations: frames where a true joint angle was outside its limits (by
             more than :data:`LIMIT_TOLERANCE`).
         clipped_commands: commands the World clipped to the joint limits, over the run.
@@ -39,6 +42,7 @@ class TrackingLog:
         solver_failures: steps whose QP failed and sent the safe command (0 without a QP).
         variant: how the spare degree of freedom was spent (``none``: it was not).
         fault_frames_by_kind: frame pairs each kind of injected fault touched.
+        arm_box_closest: (N,) names of the arm's geometry closest to the box, frame by frame.
     """
 
     t: FloatArray
@@ -61,9 +65,11 @@ class TrackingLog:
     sphere_coasting: FloatArray
     refused: FloatArray
     saturated: FloatArray
+    arm_box_clearance: FloatArray
     joint_limit_violations: int
     clipped_commands: int
     velocity_limit_exceeded_steps: int
     solver_failures: int = 0
     variant: str = "none"
     fault_frames_by_kind: dict[str, int] = field(default_factory=dict)
+    arm_box_closest: tuple[str, ...] = ()

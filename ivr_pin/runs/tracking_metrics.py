@@ -30,6 +30,13 @@ def tracking_metrics(log: TrackingLog, settle_s: float = SETTLE_S) -> dict[str, 
     ``tracking_reachable_rms_m`` the error over the frames where the sphere is within reach.
     ``green_box_min_m`` and ``green_box_mean_m`` are the true green joint's distance from the
     true box centre. A run no longer than ``settle_s`` is scored over every frame.
+
+    ``arm_box_min_m`` is the whole arm's least signed distance from the box (every collision
+    geometry of the URDF, true q and box; negative: inside it), ``arm_box_min_geometry`` the
+    geometry that came closest, and ``arm_box_penetration_frames`` the frames where the signed
+    distance was below zero: the world has no contacts, so the arm passes through the box and
+    the run counts it. These three are over every frame, the approach included (a collision
+    while settling is still one).
     """
     error = np.linalg.norm(log.end_effector - log.sphere_true, axis=1)
     settled = log.t >= log.t[0] + settle_s
@@ -49,6 +56,7 @@ def tracking_metrics(log: TrackingLog, settle_s: float = SETTLE_S) -> dict[str, 
         "reachable_fraction": float(reachable.sum() / settled.sum()),
         "green_box_min_m": float(green_box.min()),
         "green_box_mean_m": float(green_box.mean()),
+        **_arm_box_metrics(log),
         "joint_limit_violations": log.joint_limit_violations,
         "solver_failures": log.solver_failures,
         "clipped_commands": log.clipped_commands,
@@ -62,6 +70,16 @@ def tracking_metrics(log: TrackingLog, settle_s: float = SETTLE_S) -> dict[str, 
         "vision_ms_median": float(np.median(log.vision_ms)),
         "frames": len(log.t),
         "settle_s": settle_s,
+    }
+
+
+def _arm_box_metrics(log: TrackingLog) -> dict[str, object]:
+    """The whole arm's clearance from the box over every frame (see :func:`tracking_metrics`)."""
+    closest = int(np.argmin(log.arm_box_clearance))
+    return {
+        "arm_box_min_m": float(log.arm_box_clearance[closest]),
+        "arm_box_min_geometry": log.arm_box_closest[closest] if log.arm_box_closest else "",
+        "arm_box_penetration_frames": int(np.count_nonzero(log.arm_box_clearance < 0.0)),
     }
 
 

@@ -106,6 +106,10 @@ def tracking_summary(metrics: dict[str, object], gains: str, state_feedback: boo
             f"  null space: {metrics['variant']}; green joint to box min "
             f"{metrics['green_box_min_m']:.3f} m, mean {metrics['green_box_mean_m']:.3f} m; "
             f"solver failures {metrics['solver_failures']}",
+            f"  whole arm to box (collision geometry, every frame): min "
+            f"{metrics['arm_box_min_m']:.3f} m ({metrics['arm_box_min_geometry']}); frames in "
+            f"penetration {metrics['arm_box_penetration_frames']} (counted: the world has no "
+            "contacts)",
             *_fault_summary(metrics),
         ]
     )

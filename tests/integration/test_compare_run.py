@@ -13,6 +13,8 @@ ISSUE_KEYS = (
     "tracking_rms_m",
     "green_box_min_m",
     "green_box_mean_m",
+    "arm_box_min_m",
+    "arm_box_penetration_frames",
     "joint_limit_violations",
     "step_median_us",
     "step_p99_us",
@@ -42,6 +44,7 @@ def test_the_compare_command_scores_every_variant_on_the_same_run(
         assert rows[name]["green_box_mean_m"] > rows["none"]["green_box_mean_m"] + 0.05
     assert set(metrics["goals"]) == {"projector", "qp-strict"}
     assert (tmp_path / "green_box.png").stat().st_size > 10_000
+    assert "arm-box min m" in printed and "penetration frames" in printed
     assert "green-box min" in printed  # the table, then a line of goals per null-space variant
     assert "\nprojector: " in printed and "\nqp-strict: " in printed
 

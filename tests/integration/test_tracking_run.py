@@ -5,11 +5,14 @@ import re
 import shutil
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from ivr_pin import ArmModel
+from ivr_pin.arm_clearance import ArmBoxClearance
 from ivr_pin.runs.cli import main
 from ivr_pin.runs.track import run_tracking
 from ivr_pin.runs.tracking_log import TrackingLog
@@ -44,16 +47,42 @@ def test_the_metrics_and_files(log: TrackingLog, tmp_path: Path) -> None:
     assert metrics["frames"] == len(log.t) == 75
     header = (tmp_path / "log.csv").read_text().splitlines()[0].split(",")
     assert header[:4] == ["t", "end_effector_x", "end_effector_y", "end_effector_z"]
+    assert header[-1] == "arm_box_clearance"
     assert (tmp_path / "tracking.png").stat().st_size > 10_000
     # with a settling time longer than the run every frame counts
     longest = tracking_metrics(log, settle_s=10.0)["tracking_max_m"]
     assert isinstance(longest, float) and longest > 2.0
 
 
+def test_the_whole_arms_clearance_from_the_box_is_logged_and_penetration_counted(
+    log: TrackingLog,
+) -> None:
+    clearance = ArmBoxClearance(ArmModel())
+    for index in (0, 30, len(log.t) - 1):  # the true q and box, the world's box
+        found = clearance.evaluate(log.q_true[index], log.box_true[index])
+        assert log.arm_box_clearance[index] == found.distance
+        assert log.arm_box_closest[index] == found.geometry
+    metrics = tracking_metrics(log)
+    assert metrics["arm_box_min_m"] == log.arm_box_clearance.min() > 0.0
+    assert metrics["arm_box_min_geometry"] in clearance.geometry_names
+    assert metrics["arm_box_penetration_frames"] == 0
+    # the world has no contacts: an arm inside the box is counted, frame by frame, settling or not
+    inside = log.arm_box_clearance.copy()
+    inside[[1, 40, 41]] = [-0.2, -0.01, -0.3]
+    counted = tracking_metrics(replace(log, arm_box_clearance=inside))
+    assert counted["arm_box_penetration_frames"] == 3
+    assert counted["arm_box_min_m"] == -0.3
+    assert counted["arm_box_min_geometry"] == log.arm_box_closest[41]
+    for key, value in metrics.items():  # nothing else moves
+        if not key.startswith("arm_box"):
+            assert counted[key] == value or (value != value and counted[key] != counted[key])
+
+
 def test_the_track_command_with_a_video(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["track", "--duration", "0.5", "--out", str(tmp_path), "--video"]) == 0
     printed = capsys.readouterr().out
     assert "tracking error RMS" in printed and "out of reach" in printed
+    assert "whole arm to box" in printed and "frames in penetration 0" in printed
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics["frames"] == 15
     videos = sorted(tmp_path.glob("video.*"))
