@@ -51,6 +51,24 @@ def vectors(n: int, elements: st.SearchStrategy[float] = any_float) -> st.Search
     return st.one_of(arrays, arrays.map(list), arrays.map(tuple))
 
 
+def non_finite_vectors(n: int) -> st.SearchStrategy[Any]:
+    """Like :func:`vectors`, with at least one NaN or infinity: one is put in at a drawn index
+    (filtering for them would discard most draws)."""
+
+    def spoil(values: FloatArray, index: int, bad: float) -> FloatArray:
+        spoilt = values.copy()
+        spoilt[index] = bad
+        return spoilt
+
+    arrays = st.builds(
+        spoil,
+        hnp.arrays(np.float64, n, elements=any_float),
+        st.integers(0, n - 1),
+        st.sampled_from([math.nan, math.inf, -math.inf]),
+    )
+    return st.one_of(arrays, arrays.map(list), arrays.map(tuple))
+
+
 def q_within() -> st.SearchStrategy[FloatArray]:
     """Configurations within the limits, the limits and zero (the singular pose) included."""
     fractions = hnp.arrays(np.float64, 4, elements=st.floats(0.0, 1.0))
@@ -268,7 +286,7 @@ def test_the_tracker_commands_finite_joints_within_limits_or_names_the_argument(
 @settings(max_examples=100, deadline=None)
 @given(
     start=q_within(),
-    bad=vectors(4, any_float).filter(lambda q: not np.isfinite(np.asarray(q)).all()),
+    bad=non_finite_vectors(4),
     target=vectors(3, st.floats(-8.0, 8.0)),
     refusals=st.integers(1, 3),
 )
