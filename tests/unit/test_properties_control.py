@@ -51,21 +51,26 @@ def vectors(n: int, elements: st.SearchStrategy[float] = any_float) -> st.Search
     return st.one_of(arrays, arrays.map(list), arrays.map(tuple))
 
 
-def non_finite_vectors(n: int) -> st.SearchStrategy[Any]:
-    """Like :func:`vectors`, with at least one NaN or infinity: one is put in at a drawn index
-    (filtering for them would discard most draws)."""
+def non_finite_arrays(n: int) -> st.SearchStrategy[FloatArray]:
+    """float64 arrays of shape (n,) with at least one NaN or infinity, put in at a drawn index
+    (filtering any floats for them would discard most draws)."""
 
     def spoil(values: FloatArray, index: int, bad: float) -> FloatArray:
         spoilt = values.copy()
         spoilt[index] = bad
         return spoilt
 
-    arrays = st.builds(
+    return st.builds(
         spoil,
         hnp.arrays(np.float64, n, elements=any_float),
         st.integers(0, n - 1),
         st.sampled_from([math.nan, math.inf, -math.inf]),
     )
+
+
+def non_finite_vectors(n: int) -> st.SearchStrategy[Any]:
+    """:func:`non_finite_arrays`, and the same as lists and tuples."""
+    arrays = non_finite_arrays(n)
     return st.one_of(arrays, arrays.map(list), arrays.map(tuple))
 
 
@@ -93,7 +98,7 @@ def bad_arrays(n: int) -> st.SearchStrategy[object]:
         hnp.arrays(np.float64, 4 if n != 4 else 3, elements=finite),
         wrong_shape.flatmap(lambda m: hnp.arrays(np.float64, m, elements=finite)),
         hnp.arrays(np.float64, (2, n), elements=finite),
-        hnp.arrays(np.float64, n, elements=any_float).filter(lambda a: not np.isfinite(a).all()),
+        non_finite_arrays(n),
         hnp.arrays(hnp.complex_number_dtypes(), n, elements={"allow_nan": False}),
         hnp.arrays(np.dtype("U3"), n),
         hnp.arrays(np.dtype(object), n, elements=st.none()),
