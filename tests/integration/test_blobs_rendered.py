@@ -6,25 +6,12 @@ import mujoco
 import numpy as np
 import pytest
 
+from blob_checks import same_blob
 from ivr_pin.model import JOINT_SPHERES
 from ivr_pin.sim import World
-from ivr_pin.vision.blob import Blob
 from ivr_pin.vision.segmentation import find_blobs
 from ivr_pin.vision.sphere_observation import observe_spheres, sphere_centre
 from segmentation import geom_ids, object_geoms
-
-
-def same_blob(a: Blob, b: Blob) -> bool:
-    return (
-        a.colour == b.colour
-        and a.area == b.area
-        and a.bbox == b.bbox
-        and np.array_equal(a.centroid, b.centroid)
-        and np.array_equal(a.contour, b.contour)
-        and a.radius == b.radius
-        and a.circle_fill == b.circle_fill
-    )
-
 
 RADII = {"yellow": 0.7, "blue": 0.6, "green": 0.4, "red": 0.3}
 

@@ -10,6 +10,7 @@ import numpy as np
 import numpy.typing as npt
 import pytest
 
+from blob_checks import same_blob
 from ivr_pin.errors import InputError
 from ivr_pin.model import JOINT_SPHERES
 from ivr_pin.vision.blob import Blob, blob_edges, edge_points
@@ -237,18 +238,6 @@ def test_flipped_views_and_one_colour_are_accepted(
     assert rgb_view.strides[2] < 0
     assert same_blob(find_blobs(rgb_view, "green")["green"][0], find_blobs(image)["green"][0])
     assert list(find_blobs(image, ["red"])) == ["red"]
-
-
-def same_blob(a: Blob, b: Blob) -> bool:
-    return (
-        a.colour == b.colour
-        and a.area == b.area
-        and a.bbox == b.bbox
-        and np.array_equal(a.centroid, b.centroid)
-        and np.array_equal(a.contour, b.contour)
-        and a.radius == b.radius
-        and a.circle_fill == b.circle_fill
-    )
 
 
 def test_regions_give_the_full_frame_blobs_in_full_frame_pixels(
