@@ -1,0 +1,530 @@
+r"""Stage solvers: one quadratic program of a task stack, answered by a real solver.
+
+Every stage of the stack is the same kind of QP in the joint velocities :math:`x` (rad/s):
+
+.. math::  \min_x\; \tfrac12 x^\top P x + q^\top x
+           \quad\text{s.t.}\quad l \le x \le u, \qquad l_A \le A x \le u_A ,
+
+with :math:`P` ``(n, n)`` symmetric positive semidefinite (in the stack a Gram matrix
+:math:`J_k^\top J_k` of a task Jacobian in (m/rad)², plus a small regularisation, so positive
+definite but possibly ill-conditioned), :math:`q` ``(n,)``, the box :math:`[l, u]` (the joint
+position and velocity limits over the tick), and :math:`A` ``(m, n)`` dense with its two-sided
+bounds: a row with :math:`l_{A,i} = u_{A,i}` is an equality (the levels above, kept exactly), the
+others inequalities (velocity dampers). Bounds may be infinite; ``m`` may be 0; a row of zeros
+(the stack's padding to a fixed ``m``) is allowed and constrains nothing when its bounds contain 0.
+
+:func:`stage_solver` makes one solver for a shape ``(n, m)``:
+
+- ``"daqp"``: a persistent ``daqp.Model``, an exact dual active-set method, set up at the first
+  solve and updated in place, warm-started from the previous solve's working set.
+- ``"osqp"``: a persistent OSQP problem (ADMM), set up once with the full dense pattern of
+  :math:`P`'s upper triangle and :math:`[I; A]`, updated in place each solve, warm-started from
+  its previous primal and dual answer, with tight tolerances and solution polishing
+  (:data:`OSQP_SETTINGS`).
+- any other name in ``qpsolvers.available_solvers``: ``qpsolvers.solve_qp`` on each call, the
+  problem rebuilt (tolerances tightened where the solver has them), for comparison.
+
+**The contract of a solve.** Wrong shapes, non-finite entries of :math:`P`, :math:`q` or
+:math:`A`, and NaN bounds raise :class:`~ivr_pin.errors.InputError`. Nothing else raises: a
+failed solve answers ``solved=False`` with ``x=None`` and the reason in ``status``. Bounds that
+contradict each other (:math:`l_i > u_i`, or a zero row whose bounds exclude 0) are found before
+any solver runs (status ``"infeasible bounds"``). A solver's answer counts as solved only if the
+solver says so, it is finite, and it meets every bound to :data:`FEASIBILITY_TOLERANCE`; an
+answer beyond that is reported ``solved=False`` with the excess in its status. ``x`` of a solved
+answer is a fresh array, the caller's to keep.
+"""
+
+import warnings
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import daqp  # type: ignore[import-not-found]
+import numpy as np
+import osqp  # type: ignore[import-untyped]
+import qpsolvers
+import scipy.sparse as sp  # type: ignore[import-untyped]
+
+from ivr_pin.control.osqp_problem import dense_csc
+from ivr_pin.errors import InputError
+from ivr_pin.joint_vectors import FloatArray
+
+FEASIBILITY_TOLERANCE = 1e-9
+"""How far (in the row's units: rad/s for the box) a solved answer may exceed a bound, relative
+to ``max(1, |bound|)``, and still count as solved."""
+
+ZERO_ROW = 0.0
+"""A row of :math:`A` whose largest magnitude is at most this is a zero row: not handed to
+daqp (whose active-set steps divide by a row's norm), checked against its bounds instead."""
+
+OSQP_SETTINGS: dict[str, Any] = {
+    "eps_abs": 1e-9,
+    "eps_rel": 1e-9,
+    "eps_prim_inf": 1e-12,
+    "eps_dual_inf": 1e-12,
+    "max_iter": 20000,
+    "check_termination": 5,
+    "rho": 0.1,
+    "adaptive_rho": True,
+    "adaptive_rho_interval": 25,
+    "scaling": 10,
+    "scaled_termination": False,
+    "polishing": True,
+    "polish_refine_iter": 10,
+    "delta": 1e-10,
+    "warm_starting": True,
+    "verbose": False,
+}
+"""The persistent OSQP problem's settings (``settings=`` overrides any of them)."""
+
+DAQP_SETTINGS: dict[str, Any] = {"primal_tol": 1e-12, "iter_limit": 1000}
+"""The persistent daqp model's settings (``settings=`` overrides any of them)."""
+
+QPSOLVERS_SETTINGS: dict[str, dict[str, Any]] = {
+    "osqp": {
+        "eps_abs": 1e-9,
+        "eps_rel": 1e-9,
+        "max_iter": 20000,
+        "polishing": True,
+        "polish_refine_iter": 10,
+        "delta": 1e-10,
+    },
+    "proxqp": {"eps_abs": 1e-10, "eps_rel": 0.0},
+    "daqp": {"primal_tol": 1e-12},
+}
+"""Tight tolerances for qpsolvers' solvers that have them (``settings=`` adds or overrides)."""
+
+
+@dataclass(frozen=True, eq=False)
+class StageAnswer:
+    """One stage's answer.
+
+    Attributes:
+        x: ``(n,)`` the solution (rad/s in the stack), ``None`` when not solved.
+        solved: the solver reported success, and ``x`` is finite and within every bound to
+            :data:`FEASIBILITY_TOLERANCE`.
+        status: the solver's own status text (``"solved"``, ``"optimal"``, ...), or why the
+            answer was refused (``"infeasible bounds"``, ``"..., outside the bounds by ..."``).
+        iterations: ADMM iterations (OSQP), active-set iterations (daqp), or 0 (qpsolvers).
+    """
+
+    x: FloatArray | None
+    solved: bool
+    status: str
+    iterations: int
+
+
+class StageSolver(Protocol):
+    """A solver of one stage's QP, of a fixed shape ``(n, m)`` (see the module docstring)."""
+
+    name: str
+    n: int
+    m: int
+
+    def solve(
+        self,
+        p: FloatArray,
+        q: FloatArray,
+        lower: FloatArray,
+        upper: FloatArray,
+        a: FloatArray,
+        a_lower: FloatArray,
+        a_upper: FloatArray,
+    ) -> StageAnswer:
+        r""":math:`\min \tfrac12 x^\top P x + q^\top x` s.t. ``lower <= x <= upper`` and
+        ``a_lower <= A x <= a_upper``: ``p`` ``(n, n)``, ``q``, ``lower``, ``upper`` ``(n,)``,
+        ``a`` ``(m, n)``, ``a_lower``, ``a_upper`` ``(m,)``. Raises ``InputError`` for wrong
+        shapes or non-finite data; never for a failed solve."""
+        ...
+
+
+def _qpsolvers_names() -> tuple[str, ...]:
+    return tuple(name for name in qpsolvers.available_solvers if name not in ("daqp", "osqp"))
+
+
+STAGE_SOLVERS: tuple[str, ...] = ("daqp", "osqp", *_qpsolvers_names())
+"""The names :func:`stage_solver` accepts: the persistent ``"daqp"`` and ``"osqp"``, then
+qpsolvers' other installed solvers."""
+
+
+def stage_solver(
+    name: str, n: int, m: int, *, settings: Mapping[str, Any] | None = None
+) -> StageSolver:
+    """A solver named ``name`` (one of :data:`STAGE_SOLVERS`) for stages of ``n`` variables and
+    ``m`` rows of :math:`A` (``n >= 1``, ``m >= 0``).
+
+    ``settings`` override the solver's defaults (:data:`OSQP_SETTINGS`, :data:`DAQP_SETTINGS`,
+    :data:`QPSOLVERS_SETTINGS`): OSQP's ``setup`` keywords, daqp's ``Model.settings`` keys, or
+    ``qpsolvers.solve_qp``'s solver keywords.
+
+    Raises:
+        InputError: an unknown name (the message lists the available ones), or a bad ``n``/``m``.
+    """
+    for value, label, least in ((n, "n", 1), (m, "m", 0)):
+        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < least:
+            raise InputError(f"{label} must be an integer >= {least}; got {value!r}")
+    extra = dict(settings or {})
+    if name == "daqp":
+        return DaqpStage(int(n), int(m), extra)
+    if name == "osqp":
+        return OsqpStage(int(n), int(m), extra)
+    if name in STAGE_SOLVERS:
+        return QpsolversStage(name, int(n), int(m), extra)
+    raise InputError(f"unknown stage solver {name!r}; the available ones are {STAGE_SOLVERS}")
+
+
+# --- checking a stage ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class _Stage:
+    """A stage's data, checked: float64 arrays of the right shapes."""
+
+    p: FloatArray
+    q: FloatArray
+    lower: FloatArray
+    upper: FloatArray
+    a: FloatArray
+    a_lower: FloatArray
+    a_upper: FloatArray
+
+
+def _array(value: Any, shape: tuple[int, ...], name: str, finite: bool) -> FloatArray:
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a float array of shape {shape}; got {value!r}") from None
+    if array.shape != shape:
+        raise InputError(f"{name} must have shape {shape}; got an array of shape {array.shape}")
+    if finite:
+        if not np.isfinite(array).all():
+            raise InputError(f"{name} must be finite; got {array!r}")
+    elif np.isnan(array).any():
+        raise InputError(f"{name} must not contain NaN; got {array!r}")
+    return array
+
+
+def checked_stage(
+    n: int,
+    m: int,
+    p: Any,
+    q: Any,
+    lower: Any,
+    upper: Any,
+    a: Any,
+    a_lower: Any,
+    a_upper: Any,
+) -> _Stage:
+    """The stage as float64 arrays, or an :class:`InputError` naming the argument: wrong
+    shapes, non-finite ``p``, ``q``, ``a``, NaN bounds, or ``p`` not symmetric (to 1e-10 of its
+    largest entry; it is symmetrised)."""
+    p = _array(p, (n, n), "p", True)
+    scale = float(np.abs(p).max())
+    if float(np.abs(p - p.T).max()) > 1e-10 * scale:
+        raise InputError(f"p must be symmetric; got {p!r}")
+    return _Stage(
+        p=0.5 * (p + p.T),
+        q=_array(q, (n,), "q", True),
+        lower=_array(lower, (n,), "lower", False),
+        upper=_array(upper, (n,), "upper", False),
+        a=_array(a, (m, n), "a", True),
+        a_lower=_array(a_lower, (m,), "a_lower", False),
+        a_upper=_array(a_upper, (m,), "a_upper", False),
+    )
+
+
+def _tolerance(bound: FloatArray) -> FloatArray:
+    tolerance: FloatArray = FEASIBILITY_TOLERANCE * np.maximum(1.0, np.abs(bound))
+    return tolerance
+
+
+def contradiction(stage: _Stage, zero_rows: np.ndarray) -> str | None:
+    """Why the stage's bounds cannot all hold, whatever ``x`` (``None`` if they can at a
+    glance): a lower bound above its upper, or a zero row whose bounds exclude 0."""
+    if (stage.lower > stage.upper).any() or (stage.a_lower > stage.a_upper).any():
+        return "infeasible bounds (a lower bound above its upper)"
+    if (stage.lower == np.inf).any() or (stage.upper == -np.inf).any():
+        return "infeasible bounds (an infinite lower or upper bound of the wrong sign)"
+    if zero_rows.any():
+        low, high = stage.a_lower[zero_rows], stage.a_upper[zero_rows]
+        if (low > _tolerance(low)).any() or (high < -_tolerance(high)).any():
+            return "infeasible bounds (a zero row of A whose bounds exclude 0)"
+    return None
+
+
+def excess(stage: _Stage, x: FloatArray) -> float:
+    """The largest amount by which ``x`` exceeds a bound, each relative to ``max(1, |bound|)``
+    (0 within every bound)."""
+    ax = stage.a @ x
+    worst = 0.0
+    for value, low, high in ((x, stage.lower, stage.upper), (ax, stage.a_lower, stage.a_upper)):
+        if value.size:
+            with np.errstate(invalid="ignore"):
+                below = (low - value) / np.maximum(1.0, np.abs(low))
+                above = (value - high) / np.maximum(1.0, np.abs(high))
+            worst = max(worst, float(np.nanmax(below)), float(np.nanmax(above)))
+    return worst
+
+
+def answer(stage: _Stage, x: Any, solved: bool, status: str, iterations: int) -> StageAnswer:
+    """The :class:`StageAnswer` of a solver's output: refused (``solved=False``, ``x=None``)
+    unless the solver said solved and ``x`` is finite and within the bounds."""
+    if not solved or x is None:
+        return StageAnswer(None, False, status, iterations)
+    x = np.array(x, dtype=np.float64)  # a fresh copy
+    if x.shape != stage.q.shape or not np.isfinite(x).all():
+        return StageAnswer(None, False, f"{status}, but not a finite answer", iterations)
+    worst = excess(stage, x)
+    if worst > FEASIBILITY_TOLERANCE:
+        return StageAnswer(
+            None, False, f"{status}, but outside the bounds by {worst:.3g}", iterations
+        )
+    return StageAnswer(x, True, status, iterations)
+
+
+# --- daqp ---------------------------------------------------------------------------------------
+
+_DAQP_EXIT = {
+    2: "soft optimal",
+    1: "optimal",
+    -1: "infeasible",
+    -2: "cycling",
+    -3: "unbounded",
+    -4: "iteration limit",
+    -5: "nonconvex",
+    -6: "overdetermined initial active set",
+    -7: "time limit",
+}
+_ACTIVE, _IMMUTABLE = 1, 4
+_EQUALITY = _ACTIVE | _IMMUTABLE
+
+
+class DaqpStage:
+    r"""A persistent ``daqp.Model`` for stages of shape ``(n, m)``.
+
+    daqp takes the box as its first ``n`` ("simple") constraints and the rows of :math:`A`
+    after them, each two-sided. A row or bound with equal sides is handed over as an equality
+    (sense ``ACTIVE | IMMUTABLE``); a zero row as ``IMMUTABLE`` and inactive, so daqp never
+    touches it (its bounds were checked against 0 beforehand). The model is set up at the first
+    solve and updated in place after; its working set carries over from one solve to the next
+    (daqp's warm start) unless the pattern of equalities and zero rows changes, when it starts
+    from those alone. A warm-started solve that fails is repeated once from the equalities
+    alone. daqp needs :math:`P` positive definite; a semidefinite :math:`P` is left to its
+    proximal-point iterations (``eps_prox``).
+    """
+
+    def __init__(self, n: int, m: int, settings: Mapping[str, Any]) -> None:
+        self.name = "daqp"
+        self.n = n
+        self.m = m
+        self.settings = {**DAQP_SETTINGS, **settings}
+        self._model: Any = None
+        self._sense: np.ndarray | None = None
+
+    def _base_sense(self, stage: _Stage, zero_rows: np.ndarray) -> np.ndarray:
+        sense = np.zeros(self.n + self.m, dtype=np.int32)
+        sense[: self.n][stage.lower == stage.upper] = _EQUALITY
+        sense[self.n :][stage.a_lower == stage.a_upper] = _EQUALITY
+        sense[self.n :][zero_rows] = _IMMUTABLE
+        return sense
+
+    def solve(
+        self,
+        p: FloatArray,
+        q: FloatArray,
+        lower: FloatArray,
+        upper: FloatArray,
+        a: FloatArray,
+        a_lower: FloatArray,
+        a_upper: FloatArray,
+    ) -> StageAnswer:
+        """See :class:`StageSolver`."""
+        stage = checked_stage(self.n, self.m, p, q, lower, upper, a, a_lower, a_upper)
+        zero_rows = np.abs(stage.a).max(axis=1, initial=0.0) <= ZERO_ROW
+        why = contradiction(stage, zero_rows)
+        if why is not None:
+            return StageAnswer(None, False, why, 0)
+        # daqp reads a zero row's bounds all the same: make them harmless
+        a_low = np.where(zero_rows, -np.inf, stage.a_lower)
+        a_high = np.where(zero_rows, np.inf, stage.a_upper)
+        blower = np.concatenate((stage.lower, a_low))
+        bupper = np.concatenate((stage.upper, a_high))
+        sense = self._base_sense(stage, zero_rows)
+        try:
+            if self._model is None:
+                self._model = daqp.Model()
+                self._model.settings = self.settings
+                self._model.setup(stage.p, stage.q, stage.a, bupper, blower, sense)
+                warm = False
+            elif self._sense is not None and np.array_equal(sense, self._sense):
+                self._model.update(H=stage.p, f=stage.q, A=stage.a, bupper=bupper, blower=blower)
+                warm = True
+            else:
+                self._model.update(
+                    H=stage.p, f=stage.q, A=stage.a, bupper=bupper, blower=blower, sense=sense
+                )
+                warm = False
+            self._sense = sense
+            x, _, flag, info = self._model.solve()
+            iterations = int(info["iterations"])
+            if flag < 0 and warm:
+                self._model.update(sense=sense)
+                x, _, flag, info = self._model.solve()
+                iterations += int(info["iterations"])
+        except Exception as error:  # a solver's failure must not stop the stack
+            self._model = None
+            return StageAnswer(None, False, f"{type(error).__name__}: {error}", 0)
+        status = _DAQP_EXIT.get(int(flag), f"exit flag {flag}")
+        return answer(stage, x, flag > 0, status, iterations)
+
+
+# --- OSQP ---------------------------------------------------------------------------------------
+
+_OSQP_SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
+
+
+class OsqpStage:
+    r"""A persistent OSQP problem for stages of shape ``(n, m)``.
+
+    OSQP solves :math:`\min \tfrac12 x^\top P x + q^\top x` s.t. :math:`l \le C x \le u`; here
+    :math:`C = [I; A]` with the box's and the rows' bounds. The problem is set up at the first
+    solve with every entry of :math:`P`'s upper triangle and of :math:`C` stored (zeros
+    included), so each later solve only replaces the numbers (``update(Px=..., Ax=..., q=...,
+    l=..., u=...)``, which refactors the KKT matrix) and ADMM starts from the previous primal
+    and dual answer. The settings (:data:`OSQP_SETTINGS`): tolerances of 1e-9 checked on the
+    unscaled residuals, adaptive rho at a fixed interval (so that solves do not depend on the
+    machine's speed), and solution polishing, which guesses the active set from ADMM's answer
+    and solves the reduced KKT system directly, with iterative refinement.
+    """
+
+    def __init__(self, n: int, m: int, settings: Mapping[str, Any]) -> None:
+        self.name = "osqp"
+        self.n = n
+        self.m = m
+        self.settings = {**OSQP_SETTINGS, **settings}
+        self._problem: Any = None
+        self._rows, self._cols = np.triu_indices(n)
+        order = np.lexsort((self._rows, self._cols))  # column by column, top to bottom
+        self._rows, self._cols = self._rows[order], self._cols[order]
+        self._identity = np.eye(n)
+
+    def solve(
+        self,
+        p: FloatArray,
+        q: FloatArray,
+        lower: FloatArray,
+        upper: FloatArray,
+        a: FloatArray,
+        a_lower: FloatArray,
+        a_upper: FloatArray,
+    ) -> StageAnswer:
+        """See :class:`StageSolver`."""
+        stage = checked_stage(self.n, self.m, p, q, lower, upper, a, a_lower, a_upper)
+        zero_rows = np.abs(stage.a).max(axis=1, initial=0.0) <= ZERO_ROW
+        why = contradiction(stage, zero_rows)
+        if why is not None:
+            return StageAnswer(None, False, why, 0)
+        c = np.vstack((self._identity, stage.a))
+        low = np.concatenate((stage.lower, stage.a_lower))
+        high = np.concatenate((stage.upper, stage.a_upper))
+        try:
+            if self._problem is None:
+                self._problem = osqp.OSQP()
+                self._problem.setup(
+                    dense_csc(stage.p, upper=True), stage.q, dense_csc(c), low, high,
+                    **self.settings,
+                )  # fmt: skip
+            else:
+                self._problem.update(
+                    Px=stage.p[self._rows, self._cols],
+                    Ax=c.ravel(order="F"),
+                    q=stage.q,
+                    l=low,
+                    u=high,
+                )
+            result = self._problem.solve(raise_error=False)
+        except Exception as error:  # a solver's failure must not stop the stack
+            self._problem = None
+            return StageAnswer(None, False, f"{type(error).__name__}: {error}", 0)
+        info = result.info
+        solved = info.status_val == _OSQP_SOLVED
+        if not solved:
+            # a failed answer is a poor start for the next solve
+            self._problem.warm_start(x=np.zeros(self.n), y=np.zeros(self.n + self.m))
+        return answer(stage, result.x, solved, str(info.status), int(info.iter))
+
+
+# --- qpsolvers ----------------------------------------------------------------------------------
+
+
+class QpsolversStage:
+    """``qpsolvers.solve_qp`` with one named solver, the problem rebuilt on every call.
+
+    The rows of :math:`A` are split for qpsolvers' form: equalities (equal sides) into
+    ``A x = b``, each finite side of the others into ``G x <= h``; zero rows are dropped (their
+    bounds were checked against 0); infinite box bounds become ±1e20 (not every solver takes
+    infinities).
+    """
+
+    def __init__(self, name: str, n: int, m: int, settings: Mapping[str, Any]) -> None:
+        self.name = name
+        self.n = n
+        self.m = m
+        self.settings = {**QPSOLVERS_SETTINGS.get(name, {}), **settings}
+        self._sparse = name in qpsolvers.sparse_solvers and name not in qpsolvers.dense_solvers
+
+    def solve(
+        self,
+        p: FloatArray,
+        q: FloatArray,
+        lower: FloatArray,
+        upper: FloatArray,
+        a: FloatArray,
+        a_lower: FloatArray,
+        a_upper: FloatArray,
+    ) -> StageAnswer:
+        """See :class:`StageSolver`."""
+        stage = checked_stage(self.n, self.m, p, q, lower, upper, a, a_lower, a_upper)
+        zero_rows = np.abs(stage.a).max(axis=1, initial=0.0) <= ZERO_ROW
+        why = contradiction(stage, zero_rows)
+        if why is not None:
+            return StageAnswer(None, False, why, 0)
+        rows = ~zero_rows
+        equal = rows & (stage.a_lower == stage.a_upper)
+        above = rows & ~equal & np.isfinite(stage.a_upper)
+        below = rows & ~equal & np.isfinite(stage.a_lower)
+        g = np.vstack((stage.a[above], -stage.a[below]))
+        h = np.concatenate((stage.a_upper[above], -stage.a_lower[below]))
+        arrays: dict[str, Any] = {
+            "P": stage.p,
+            "G": g if len(h) else None,
+            "h": h if len(h) else None,
+            "A": stage.a[equal] if equal.any() else None,
+            "b": stage.a_lower[equal] if equal.any() else None,
+        }
+        if self._sparse:
+            arrays = {
+                key: sp.csc_matrix(value) if key in "PGA" and value is not None else value
+                for key, value in arrays.items()
+            }
+        big = 1e20
+        try:
+            with warnings.catch_warnings():
+                # qpsolvers' OSQP backend calls OSQP.solve() without raise_error (osqp 1.1
+                # warns each time), and a failing solver warns as well as returning None
+                warnings.simplefilter("ignore", PendingDeprecationWarning)
+                warnings.simplefilter("ignore", UserWarning)
+                warnings.simplefilter("ignore", RuntimeWarning)
+                x = qpsolvers.solve_qp(
+                    q=stage.q,
+                    lb=np.clip(stage.lower, -big, big),
+                    ub=np.clip(stage.upper, -big, big),
+                    solver=self.name,
+                    **arrays,
+                    **self.settings,
+                )
+        except Exception as error:  # a solver's failure, whatever it raises, must not stop
+            return StageAnswer(None, False, f"{type(error).__name__}: {error}", 0)
+        if x is None:
+            return StageAnswer(None, False, "no solution", 0)
+        return answer(stage, x, True, "solved", 0)
