@@ -1,0 +1,213 @@
+r"""Compiled kernel of the recursive null-space projectors (:mod:`ivr_pin.control.stack_projector`).
+
+The maths are in :mod:`ivr_pin.control.stack_projector`. Each level's projected matrix
+:math:`\hat A_k = A_k N_{k-1}` is decomposed by the one-sided Jacobi SVD of
+:mod:`ivr_pin.control.projector_kernels` (accurate in the relative sense, so the projectors
+remove each row space to rounding), and the step, the projector update and the limits' scaling
+are loops over the ``n`` joints; ``limits`` is laid out as in
+:mod:`ivr_pin.control.kernel_support`.
+
+Packed inputs: the levels' matrices stacked, ``rows`` ``(M, n)``, and targets, ``targets``
+``(M,)``; ``ends`` (``int64``, ``(L,)``) the row after each level's last; ``dampings`` ``(L,)``
+each level's :math:`\mu` (the first level's is the damping law's instead).
+
+Output ``out``: ``[dq (n), q + dq dt (n), each level's step as applied (L n), each level's scale
+α (L), each level's disturbance (L)]``.
+"""
+
+import math
+
+import numba
+import numpy as np
+import numpy.typing as npt
+
+from ivr_pin.control.kernel_support import (
+    B1_1D,
+    F8_1D,
+    F8_1D_IN,
+    F8_2D_IN,
+    compiled,
+    finite_1d,
+    usable_2d,
+)
+from ivr_pin.control.limit_kernels import integrate, step_bounds_kernel
+from ivr_pin.control.projector_kernels import jacobi_svd, smallest
+from ivr_pin.control.rate_kernels import damping_squared, resolved_rate
+from ivr_pin.joint_vectors import FloatArray
+
+STACK_DONE = 0
+"""Every level stepped (each scaled into the bounds as need be)."""
+STACK_FIRST_OUTSIDE = 1
+"""The first level alone left the step bounds: the step is the resolved-rate step."""
+STACK_NOT_FINITE = -1
+"""An input held a NaN or an infinity (or a Jacobian entry beyond the usable range)."""
+
+I8_1D_IN = numba.types.Array(numba.int64, 1, "A", readonly=True)
+
+
+def _stack_step_py(
+    rows: FloatArray,
+    targets: FloatArray,
+    ends: npt.NDArray[np.int64],
+    dampings: FloatArray,
+    q: FloatArray,
+    limits: FloatArray,
+    dt: float,
+    threshold: float,
+    max_damping: float,
+    rank_tolerance: float,
+    out: FloatArray,
+    fixed: npt.NDArray[np.bool_],
+) -> tuple[int, float, float]:
+    """The projector stack's step into ``out``; returns ``(outcome, σ_min, λ²)`` of the first
+    level (outcomes :data:`STACK_DONE`, :data:`STACK_FIRST_OUTSIDE`, :data:`STACK_NOT_FINITE`)."""
+    total, n = rows.shape
+    levels = ends.shape[0]
+    if not (usable_2d(rows) and finite_1d(targets) and finite_1d(dampings) and finite_1d(q)):
+        return STACK_NOT_FINITE, math.nan, math.nan
+    lower = np.empty(n)
+    upper = np.empty(n)
+    step_bounds_kernel(limits, q, dt, lower, upper)
+    dq = out[:n]
+    steps = out[2 * n : 2 * n + levels * n]
+    scales = out[2 * n + levels * n : 2 * n + levels * n + levels]
+    disturbance = out[2 * n + levels * n + levels : 2 * n + levels * n + 2 * levels]
+    for j in range(n):
+        dq[j] = 0.0
+    for k in range(levels * n):
+        steps[k] = 0.0
+    for k in range(levels):
+        scales[k] = 0.0
+        disturbance[k] = 0.0
+    projector = np.eye(n)
+    sigma_min = math.nan
+    lam2_first = 0.0
+    start = 0
+    for level in range(levels):
+        end = ends[level]
+        m = end - start
+        if m <= 0:
+            start = end
+            continue
+        a = rows[start:end]
+        projected = np.empty((m, n))
+        for i in range(m):
+            for c in range(n):
+                total_ic = 0.0
+                for j in range(n):
+                    total_ic += a[i, j] * projector[j, c]
+                projected[i, c] = total_ic
+        residual = np.empty(m)
+        scale = 0.0
+        for i in range(m):
+            total_i = targets[start + i]
+            for j in range(n):
+                total_i -= a[i, j] * dq[j]
+            residual[i] = total_i
+            for j in range(n):
+                scale += a[i, j] * a[i, j]
+        b = np.empty((n, m))
+        w = np.empty((m, m))
+        sigma = np.empty(m)
+        jacobi_svd(projected, b, w, sigma)
+        if level == 0:
+            # fewer joints than task rows: some task direction has σ = 0
+            sigma_min = smallest(sigma) if n >= m else 0.0
+            lam2 = damping_squared(sigma_min, threshold, max_damping)
+            lam2_first = lam2
+        else:
+            lam2 = dampings[level] * dampings[level]
+        # a σ of the projected rows this far below the rows' own size is rounding: no direction
+        floor = max(rank_tolerance * math.sqrt(scale), 1e-300)
+        step = steps[level * n : (level + 1) * n]
+        for i in range(m):
+            s2 = sigma[i] * sigma[i]
+            # below the floor a lower level's direction is rounding, which would leak into the
+            # levels above; the first level has none above, and its damping bounds the gain
+            if sigma[i] <= floor and (lam2 == 0.0 or level > 0):
+                continue
+            wr = 0.0
+            for r in range(m):
+                wr += w[r, i] * residual[r]
+            gain = wr / (s2 + lam2)
+            for j in range(n):
+                step[j] += gain * b[j, i]
+        if level == 0:
+            for j in range(n):
+                if not lower[j] <= step[j] <= upper[j]:
+                    if m == 3:
+                        resolved_rate(
+                            a, (targets[0], targets[1], targets[2]), q, dt, limits, threshold,
+                            max_damping, out, fixed,
+                        )  # fmt: skip
+                        # resolved_rate wrote [q + dq dt, dq]: put them in [dq, q + dq dt]
+                        for c in range(n):
+                            command = out[c]
+                            out[c] = out[n + c]
+                            out[n + c] = command
+                        for c in range(n):
+                            steps[c] = out[c]
+                        scales[0] = 1.0
+                        return STACK_FIRST_OUTSIDE, sigma_min, lam2_first
+                    break
+        # the largest α in [0, 1] that keeps dq + α·step in every interval
+        alpha = 1.0
+        for j in range(n):
+            s = step[j]
+            if s > 0.0:
+                room = upper[j] - dq[j]
+                if s * alpha > room:
+                    alpha = room / s
+            elif s < 0.0:
+                room = lower[j] - dq[j]
+                if s * alpha < room:
+                    alpha = room / s
+        alpha = max(alpha, 0.0)
+        scales[level] = alpha
+        for j in range(n):
+            step[j] *= alpha
+            # the clamp only removes the rounding of the limiting joint's sum
+            dq[j] = min(upper[j], max(lower[j], dq[j] + step[j]))
+        for i in range(m):
+            if sigma[i] > floor:
+                inverse = 1.0 / (sigma[i] * sigma[i])
+                for r in range(n):
+                    for c in range(n):
+                        projector[r, c] -= b[r, i] * b[c, i] * inverse
+        start = end
+    # each level's task velocity as the levels below changed it: A_k (dq - dq_{<=k})
+    below = np.zeros(n)
+    for level in range(levels - 1, -1, -1):
+        end = ends[level]
+        first = ends[level - 1] if level > 0 else 0
+        worst = 0.0
+        for i in range(first, end):
+            change = 0.0
+            for j in range(n):
+                change += rows[i, j] * below[j]
+            worst += change * change
+        disturbance[level] = math.sqrt(worst)
+        for j in range(n):
+            below[j] += steps[level * n + j]
+    integrate(q, dq, limits, dt, out[n : 2 * n])
+    return STACK_DONE, sigma_min, lam2_first
+
+
+_RESULT = numba.types.Tuple((numba.int64, numba.float64, numba.float64))  # type: ignore[no-untyped-call]
+stack_step = compiled(
+    _RESULT(
+        F8_2D_IN,
+        F8_1D_IN,
+        I8_1D_IN,
+        F8_1D_IN,
+        F8_1D_IN,
+        F8_2D_IN,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        numba.float64,
+        F8_1D,
+        B1_1D,
+    ),
+    _stack_step_py,
+)
