@@ -220,6 +220,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--fps", type=_positive_float, metavar="N", default=30.0, help="camera rate (default 30)"
     )
     estimate.add_argument("--joint1", action="store_true", help="move joint 1 too: π sin(πt/15)")
+    estimate.add_argument(
+        "--scenario",
+        metavar="FILE",
+        default=None,
+        help="TOML file of the targets' trajectories (default: the original orbits)",
+    )
     estimate.set_defaults(run=estimate_command)
 
     track = commands.add_parser(

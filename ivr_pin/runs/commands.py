@@ -187,7 +187,10 @@ def _render_video(args: argparse.Namespace) -> int:
 
 def estimate_command(args: argparse.Namespace) -> int:
     from ivr_pin.runs.estimate import estimation_summary, run_estimation, write_estimation_outputs
+    from ivr_pin.scenario import load_scenario
 
+    # read the scenario before the world is built: a bad file then fails in milliseconds
+    scenario = None if args.scenario is None else load_scenario(args.scenario)
     out = _output_dir(args.out)
     frames = max(1, round(args.duration * args.fps))
     with Progress(frames, "estimate", "frame") as bar:
@@ -195,6 +198,7 @@ def estimate_command(args: argparse.Namespace) -> int:
             args.duration,
             move_joint1=args.joint1,
             fps=args.fps,
+            scenario=scenario,
             progress=lambda done, total: bar.update_to(done),
         )
     metrics = write_estimation_outputs(log, out)

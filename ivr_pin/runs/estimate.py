@@ -17,6 +17,7 @@ import numpy as np
 
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.runs.plots import plot_series_against_truth
+from ivr_pin.scenario import Scenario
 from ivr_pin.sim import World
 from ivr_pin.trajectories import original_joint_motion
 from ivr_pin.vision.perception import Estimate, Perception
@@ -58,12 +59,14 @@ def run_estimation(
     move_joint1: bool = False,
     fps: float = 30.0,
     progress: Callable[[int, int], None] | None = None,
+    scenario: Scenario | None = None,
 ) -> EstimationLog:
-    """Run the vision experiment for ``duration`` seconds at ``fps`` camera frames per second."""
+    """Run the vision experiment for ``duration`` seconds at ``fps`` camera frames per second,
+    the targets moving as ``scenario`` says (default: the original orbits)."""
     motion = original_joint_motion(move_joint1)
     rows: list[dict[str, object]] = []
     frames = max(1, round(duration * fps))
-    with World() as world:
+    with World(scenario) as world:
         world.reset(motion(0.0))
         perception = Perception(world.camera_models(), world.arm)
         perception.reset(motion(0.0))
