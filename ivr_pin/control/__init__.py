@@ -1,35 +1,40 @@
 """Control: task-space PID, damped-least-squares resolved rate within limits, target tracking;
-null-space control (clearance task, projector, weighted and strict QPs) for any Pinocchio model.
+task stacks of any length (the end effector, the arm's clearance from the box, the joints'
+margins) by recursive projectors, a weighted QP and a strict QP, for any Pinocchio model.
 
 Pure steps with explicit state, numpy arrays in and out; never imports mujoco, never reads the
 simulator's ground truth.
 """
 
+from ivr_pin.control.box_clearance_task import (
+    BoxClearanceParameters,
+    BoxClearanceRows,
+    BoxClearanceTask,
+)
 from ivr_pin.control.clearance import Clearance, ClearanceParameters, ClearanceTerm
 from ivr_pin.control.damping import Damping
-from ivr_pin.control.hierarchical_qp import (
-    PERSISTENT_OSQP,
-    QPStep,
-    QPWeights,
-    StrictQP,
-    WeightedQP,
-    available_solvers,
-)
+from ivr_pin.control.joint_margin_task import JointMarginTask
 from ivr_pin.control.kinematics import (
     AnalyticEndEffector,
     EndEffectorKinematics,
     PinocchioEndEffector,
 )
 from ivr_pin.control.limits import JointLimits, StepBounds, step_bounds
-from ivr_pin.control.nullspace import NullSpaceProjector, NullSpaceStep, nullspace_projector
-from ivr_pin.control.osqp_problem import OSQPResult, OSQPSettings, PersistentOSQP
+from ivr_pin.control.nullspace import nullspace_projector
 from ivr_pin.control.pid import PIDGains, TaskSpacePID
 from ivr_pin.control.resolved_rate import RateStep, ResolvedRate, damped_least_squares
+from ivr_pin.control.stack_projector import ProjectorStackStep, StackProjector
+from ivr_pin.control.stack_qp import QPStackStep, StrictStackQP, WeightedStackQP
+from ivr_pin.control.stage_solvers import STAGE_SOLVERS, StageAnswer, StageSolver, stage_solver
+from ivr_pin.control.task_level import LinearInequalities, TaskLevel
 from ivr_pin.control.tracker import JointCommand, TargetTracker
 
 __all__ = [
-    "PERSISTENT_OSQP",
+    "STAGE_SOLVERS",
     "AnalyticEndEffector",
+    "BoxClearanceParameters",
+    "BoxClearanceRows",
+    "BoxClearanceTask",
     "Clearance",
     "ClearanceParameters",
     "ClearanceTerm",
@@ -37,24 +42,25 @@ __all__ = [
     "EndEffectorKinematics",
     "JointCommand",
     "JointLimits",
-    "NullSpaceProjector",
-    "NullSpaceStep",
-    "OSQPResult",
-    "OSQPSettings",
+    "JointMarginTask",
+    "LinearInequalities",
     "PIDGains",
-    "PersistentOSQP",
     "PinocchioEndEffector",
-    "QPStep",
-    "QPWeights",
+    "ProjectorStackStep",
+    "QPStackStep",
     "RateStep",
     "ResolvedRate",
+    "StackProjector",
+    "StageAnswer",
+    "StageSolver",
     "StepBounds",
-    "StrictQP",
+    "StrictStackQP",
     "TargetTracker",
+    "TaskLevel",
     "TaskSpacePID",
-    "WeightedQP",
-    "available_solvers",
+    "WeightedStackQP",
     "damped_least_squares",
     "nullspace_projector",
+    "stage_solver",
     "step_bounds",
 ]

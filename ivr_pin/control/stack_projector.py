@@ -23,7 +23,8 @@ inside the null space of every level above, so :math:`A_i\,(\dot q_k - \dot q_{k
 its damping or scale. Each step reports that as ``disturbance``: level :math:`k`'s task velocity
 as the levels below it changed it, :math:`\lVert A_k(\dot q_L - \dot q_k)\rVert` (0 to rounding
 here; the QPs report the same figure). Without bounds in play, and with :math:`\mu_k` and
-:math:`\rho` alike, this is the strict QP's answer (:class:`~ivr_pin.control.stack_qp.StrictStackQP`).
+:math:`\rho` alike, this is the strict QP's answer
+(:class:`~ivr_pin.control.stack_qp.StrictStackQP`).
 
 **Limits.** The step must keep each joint in its step interval
 (:mod:`ivr_pin.control.limits`). The first level's step, if inside every interval, is taken
@@ -146,8 +147,10 @@ class StackProjector:
         check_stack(levels, n)
         qs = float_array(q, (n,), "q")
         dt = time_step(dt)
-        rows = np.concatenate([level.matrix for level in levels]) if len(levels) > 1 else (
-            levels[0].matrix
+        rows = (
+            np.concatenate([level.matrix for level in levels])
+            if len(levels) > 1
+            else (levels[0].matrix)
         )
         targets = (
             np.concatenate([level.target for level in levels])
@@ -165,8 +168,7 @@ class StackProjector:
         if status == STACK_NOT_FINITE:
             require_finite(qs, "q")
             raise InputError(
-                "the stack's rows hold an entry too large to square (beyond 1e150): "
-                f"{rows!r}"
+                f"the stack's rows hold an entry too large to square (beyond 1e150): {rows!r}"
             )
         fallback = status == STACK_FIRST_OUTSIDE
         self.fallbacks += fallback

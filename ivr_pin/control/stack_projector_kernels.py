@@ -61,7 +61,7 @@ def _stack_step_py(
 ) -> tuple[int, float, float]:
     """The projector stack's step into ``out``; returns ``(outcome, σ_min, λ²)`` of the first
     level (outcomes :data:`STACK_DONE`, :data:`STACK_FIRST_OUTSIDE`, :data:`STACK_NOT_FINITE`)."""
-    total, n = rows.shape
+    n = rows.shape[1]
     levels = ends.shape[0]
     if not (usable_2d(rows) and finite_1d(targets) and finite_1d(dampings) and finite_1d(q)):
         return STACK_NOT_FINITE, math.nan, math.nan

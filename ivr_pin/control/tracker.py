@@ -7,9 +7,12 @@ Each step, at the estimated joints :math:`\hat q` (rad) and for the target :math
 2. the task-space PID with feed-forward gives the task velocity :math:`v`
    (:mod:`ivr_pin.control.pid`);
 3. damped least squares within the joint limits gives :math:`\dot q`
-   (:mod:`ivr_pin.control.resolved_rate`); or, with a null-space controller and an obstacle, the
-   controller gives it for :math:`v` and the clearance task's secondary velocity
-   :math:`\dot q_0` (:mod:`ivr_pin.control.clearance`, :mod:`ivr_pin.control.variants`);
+   (:mod:`ivr_pin.control.resolved_rate`); or, with a null-space controller, the controller
+   solves the task stack (:mod:`ivr_pin.control.variants`): (1) the end effector at :math:`v`;
+   (2) the whole arm's clearance from the box, when there is a box estimate
+   (:mod:`ivr_pin.control.box_clearance_task`: a task level, and in the QPs a hard velocity
+   damper); (3) the joints' margins from their end stops
+   (:mod:`ivr_pin.control.joint_margin_task`);
 4. the command is :math:`q_{cmd} = \hat q + \dot q\,\Delta t`, within the joint limits;
 5. the PID's integrator advances, unless the step was saturated and that would wind it up.
 
@@ -32,13 +35,15 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from ivr_pin.control.clearance import Clearance
+from ivr_pin.control.box_clearance_task import BoxClearanceTask
 from ivr_pin.control.damping import Damping
+from ivr_pin.control.joint_margin_task import JointMarginTask
 from ivr_pin.control.kinematics import EndEffectorKinematics, PinocchioEndEffector
 from ivr_pin.control.limits import JointLimits
 from ivr_pin.control.pid import PIDGains, TaskSpacePID
 from ivr_pin.control.rate_kernels import SHORTFALL, SHORTFALL_FLOOR
 from ivr_pin.control.resolved_rate import ResolvedRate
+from ivr_pin.control.task_level import LinearInequalities, TaskLevel
 from ivr_pin.control.variants import NullSpaceController
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray, real_array
@@ -91,12 +96,15 @@ class TargetTracker:
         derivative_time_constant: the PID's velocity filter, s.
         integral_limit: the largest integral contribution per axis, m/s.
         integral_band: the integral grows only while the error is at most this, m.
-        null_space: spends the spare degrees of freedom on a secondary task (a
-            :class:`~ivr_pin.control.nullspace.NullSpaceProjector`, a
-            :class:`~ivr_pin.control.hierarchical_qp.WeightedQP` or ``StrictQP``); ``None``
+        null_space: solves the task stack (a
+            :class:`~ivr_pin.control.stack_projector.StackProjector`, a
+            :class:`~ivr_pin.control.stack_qp.WeightedStackQP` or ``StrictStackQP``); ``None``
             tracks by damped least squares alone.
-        clearance: the secondary task: keep a frame away from the obstacle point given to
-            :meth:`step`; ``None`` takes :class:`Clearance`'s defaults (the green joint).
+        clearance: the stack's second level: the arm kept from the box given to :meth:`step`;
+            ``None`` takes :class:`BoxClearanceTask`'s defaults for ``arm`` (which needs the
+            arm's URDF collision geometry) when there is a ``null_space``.
+        margins: the stack's last level; ``None`` takes :class:`JointMarginTask`'s defaults
+            when there is a ``null_space``.
         limits: the joint limits the commands keep to (give ``null_space`` the same);
             ``None`` takes the arm's own (:meth:`JointLimits.from_arm`).
     """
@@ -113,7 +121,8 @@ class TargetTracker:
         integral_limit: float = 0.5,
         integral_band: float = 0.1,
         null_space: NullSpaceController | None = None,
-        clearance: Clearance | None = None,
+        clearance: BoxClearanceTask | None = None,
+        margins: JointMarginTask | None = None,
         limits: JointLimits | None = None,
     ) -> None:
         self.arm = ArmModel() if arm is None else arm
@@ -135,8 +144,15 @@ class TargetTracker:
         self.rate = ResolvedRate(self.limits, damping)
         self.null_space = null_space
         self.clearance = (
-            Clearance(self.arm) if clearance is None and null_space is not None else clearance
+            BoxClearanceTask(self.arm)
+            if clearance is None and null_space is not None
+            else clearance
         )
+        self.margins = (
+            JointMarginTask(self.limits) if margins is None and null_space is not None else margins
+        )
+        self.last_clearance: float = math.nan
+        """The arm's clearance from the box as the last step's stack saw it, m (NaN: no box)."""
         self.refusals = 0
         """How many steps were refused for a non-finite estimate since the last reset."""
         self.last_command: JointCommand | None = None
@@ -172,6 +188,7 @@ class TargetTracker:
         target_velocity: npt.ArrayLike,
         dt: float,
         obstacle: npt.ArrayLike | None = None,
+        obstacle_velocity: npt.ArrayLike | None = None,
     ) -> JointCommand:
         """One control step.
 
@@ -180,10 +197,11 @@ class TargetTracker:
             target_position: :math:`p^*`, ``(3,)`` m, base frame.
             target_velocity: :math:`\\dot p^*`, ``(3,)`` m/s, base frame (the vision filter's).
             dt: time since the previous step, s (> 0): the command is for ``dt`` from now.
-            obstacle: the point the clearance task keeps its frame from, ``(3,)`` m, base frame
-                (the box's estimate); used only with a null-space controller. ``None`` or a
-                non-finite point: no secondary motion this step (the null-space controller
-                still runs, with a zero secondary velocity).
+            obstacle: the box's centre, ``(3,)`` m, base frame (its estimate); used only with
+                a null-space controller. ``None`` or a non-finite point: the stack has no
+                clearance level this step.
+            obstacle_velocity: the box's velocity, ``(3,)`` m/s (its filter's); ``None`` or
+                non-finite: taken as at rest.
 
         Returns:
             The command; ``refused`` when an input was not finite (see the module docstring).
@@ -231,7 +249,9 @@ class TargetTracker:
         if self.null_space is None:
             _, lam, saturated = self.rate.solve(jacobian, v, q_array, dt, values)
         else:
-            lam, saturated = self._null_space_step(jacobian, v, q_array, dt, obstacle, values)
+            lam, saturated = self._null_space_step(
+                jacobian, v, q_array, dt, obstacle, obstacle_velocity, values
+            )
         values[self._error_at :] = (*error, *v)
         pid.integrate(error, dt, saturated)
         command = _command(values, self.nq, saturated, lam)
@@ -245,18 +265,34 @@ class TargetTracker:
         q: FloatArray,
         dt: float,
         obstacle: npt.ArrayLike | None,
+        obstacle_velocity: npt.ArrayLike | None,
         values: FloatArray,
     ) -> tuple[float, bool]:
         """The null-space controller's step into ``values`` (command, then velocities):
         ``(damping, saturated)``."""
-        assert self.null_space is not None and self.clearance is not None
+        assert self.null_space is not None
         n = self.nq
+        levels = [TaskLevel(jacobian, np.array(v), name="end effector")]
+        damper: LinearInequalities | None = None
         point = None if obstacle is None else _floats(obstacle, 3, "obstacle")
-        if point is not None and all(map(math.isfinite, point)):
-            secondary = self.clearance.evaluate(q, point).velocity
-        else:
-            secondary = np.zeros(n)
-        result = self.null_space.step(jacobian, v, secondary, q, dt)
+        self.last_clearance = math.nan
+        if self.clearance is not None and point is not None and all(map(math.isfinite, point)):
+            speed = (
+                None
+                if obstacle_velocity is None
+                else _floats(obstacle_velocity, 3, "obstacle_velocity")
+            )
+            if speed is not None and not all(map(math.isfinite, speed)):
+                speed = None
+            rows = self.clearance.rows(
+                q, np.array(point), None if speed is None else np.array(speed)
+            )
+            levels.append(rows.level)
+            damper = rows.damper
+            self.last_clearance = rows.distance
+        if self.margins is not None:
+            levels.append(self.margins.level(q))
+        result = self.null_space.step(levels, q, dt, damper)
         values[:n] = result.q
         values[n : 2 * n] = result.dq
         # an estimate far beyond a limit is brought back at a speed that can overflow here: a

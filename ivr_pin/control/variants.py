@@ -1,19 +1,24 @@
-"""The ways of spending the arm's spare degree of freedom, by name, for the closed loop.
+"""The ways of spending the arm's spare degrees of freedom, by name, for the closed loop.
 
-``none`` tracks the sphere by damped least squares alone (:class:`ResolvedRate`); the others
-also keep the green joint away from the box (:class:`~ivr_pin.control.clearance.Clearance`),
-by the classical projector (:class:`NullSpaceProjector`), a weighted QP (:class:`WeightedQP`)
-or a strict, lexicographic one (:class:`StrictQP`).
+``none`` tracks the sphere by damped least squares alone (:class:`ResolvedRate`); the others solve
+the task stack the tracker builds (:class:`~ivr_pin.control.tracker.TargetTracker`: the end
+effector, the whole arm's clearance from the box, the joints' margins from their stops), by
+recursive projectors (:class:`~ivr_pin.control.stack_projector.StackProjector`), one weighted QP
+(:class:`~ivr_pin.control.stack_qp.WeightedStackQP`) or one strict QP per level
+(:class:`~ivr_pin.control.stack_qp.StrictStackQP`); the QPs also keep the clearance damper as a
+hard constraint.
 """
 
+from collections.abc import Sequence
 from typing import Protocol
 
 import numpy.typing as npt
 
 from ivr_pin.control.damping import Damping
-from ivr_pin.control.hierarchical_qp import PERSISTENT_OSQP, StrictQP, WeightedQP
 from ivr_pin.control.limits import JointLimits
-from ivr_pin.control.nullspace import NullSpaceProjector
+from ivr_pin.control.stack_projector import StackProjector
+from ivr_pin.control.stack_qp import DEFAULT_SOLVER, StrictStackQP, WeightedStackQP
+from ivr_pin.control.task_level import LinearInequalities, TaskLevel
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
 
@@ -22,7 +27,7 @@ VARIANTS: tuple[str, ...] = ("none", "projector", "qp-weighted", "qp-strict")
 
 
 class NullSpaceResult(Protocol):
-    """What a null-space controller's step returns (at least)."""
+    """What a stack controller's step returns (at least)."""
 
     @property
     def dq(self) -> FloatArray:
@@ -36,23 +41,33 @@ class NullSpaceResult(Protocol):
 
     @property
     def damping(self) -> float:
-        """The primary's damped-least-squares :math:`\\lambda`, m/rad."""
+        """The first level's damped-least-squares :math:`\\lambda`."""
+        ...
+
+    @property
+    def disturbance(self) -> FloatArray:
+        """``(L,)``: each level's task velocity as the levels below changed it (NaN: not
+        measured)."""
+        ...
+
+    @property
+    def solved(self) -> bool:
+        """False when the step is a safe command after a failed solve."""
         ...
 
 
 class NullSpaceController(Protocol):
-    """A primary task velocity and a secondary joint velocity to joint velocities, in limits."""
+    """A task stack to joint velocities, within the joint limits."""
 
     def step(
         self,
-        jacobian: npt.ArrayLike,
-        task_velocity: npt.ArrayLike,
-        secondary_velocity: npt.ArrayLike,
+        levels: Sequence[TaskLevel],
         q: npt.ArrayLike,
         dt: float,
+        inequalities: LinearInequalities | None = None,
     ) -> NullSpaceResult:
-        """One step: ``jacobian`` ``(3, n)`` m/rad, ``task_velocity`` ``(3,)`` m/s,
-        ``secondary_velocity`` ``(n,)`` rad/s, ``q`` ``(n,)`` rad, ``dt`` s."""
+        """One step: ``levels`` highest first, ``q`` ``(n,)`` rad, ``dt`` s; ``inequalities``
+        hard where the formulation can hold them."""
         ...
 
 
@@ -60,15 +75,16 @@ def null_space_controller(
     variant: str,
     limits: JointLimits,
     damping: Damping | None = None,
-    solver: str = PERSISTENT_OSQP,
+    solver: str = DEFAULT_SOLVER,
 ) -> NullSpaceController | None:
     """The controller of ``variant`` (one of :data:`VARIANTS`); ``None`` for ``"none"``.
 
     Args:
         variant: ``none``, ``projector``, ``qp-weighted`` or ``qp-strict``.
         limits: the joints' limits.
-        damping: the primary's damping law; ``None`` takes :class:`Damping`'s defaults.
-        solver: the QPs' solver (:data:`PERSISTENT_OSQP` or a qpsolvers name).
+        damping: the first level's damping law; ``None`` takes :class:`Damping`'s defaults.
+        solver: the QPs' solver (a name in
+            :data:`~ivr_pin.control.stage_solvers.STAGE_SOLVERS`).
 
     Raises:
         InputError: an unknown variant (the message lists them) or solver.
@@ -76,9 +92,9 @@ def null_space_controller(
     if variant == "none":
         return None
     if variant == "projector":
-        return NullSpaceProjector(limits, damping)
+        return StackProjector(limits, damping)
     if variant == "qp-weighted":
-        return WeightedQP(limits, damping, solver=solver)
+        return WeightedStackQP(limits, damping, solver=solver, measure_disturbance=True)
     if variant == "qp-strict":
-        return StrictQP(limits, damping, solver=solver)
+        return StrictStackQP(limits, damping, solver=solver)
     raise InputError(f"unknown variant {variant!r}; the variants are {', '.join(VARIANTS)}")

@@ -105,6 +105,7 @@ def closed_loop(
             estimate.sphere.velocity,
             dt,
             obstacle=estimate.box.position,
+            obstacle_velocity=estimate.box.velocity,
         )
         step_us = (time.perf_counter_ns() - began) / 1e3
         yield LoopFrame(images, seen, faults, estimate, truth, command, step_us, vision_ms)

@@ -1,0 +1,104 @@
+r"""Margins from the joints' end stops, as a task level: the arm kept observable and off its stops.
+
+For joint :math:`j` with limits :math:`[q_{lo}, q_{hi}]` and a margin :math:`m_j` (rad), let
+:math:`\delta_j = \min(q_j - q_{lo}, q_{hi} - q_j)` be how far it is from the nearer stop and
+:math:`s_j = +1` if that is the lower one, :math:`-1` if the upper. Within its margin the joint
+should move away at a rate proportional to how far inside it is:
+
+.. math::  w_j\,\dot q_j = w_j\,s_j\,k\,(m_j - \delta_j), \qquad w_j = w(\delta_j/m_j) ,
+
+one row :math:`w_j e_j^\top` per joint, :math:`w` the :math:`C^1` activation of
+:func:`~ivr_pin.control.clearance.activation` (1 at the stop, 0 from the margin on), :math:`k` a
+gain (1/s). A joint outside its margin gives a zero row: it asks for nothing. A continuous joint
+(no end stops) never does.
+
+For the bundled arm the margins matter twice over: joint 2's stops at :math:`\pm\pi/2` are also
+where the arm is hardest to see (with :math:`|q_2| = \pi/2` joints 1 and 3 turn about the same
+axis, and the cameras cannot tell them apart), so its margin is the widest
+(:data:`DEFAULT_MARGINS`); joint 1's stops at :math:`\pm\pi` are where a command would have to
+turn the arm the whole way round.
+"""
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from ivr_pin.control.clearance_kernels import activation
+from ivr_pin.control.limits import JointLimits
+from ivr_pin.control.task_level import TaskLevel
+from ivr_pin.errors import InputError
+from ivr_pin.joint_vectors import as_joint_vector
+
+DEFAULT_MARGINS = (0.5, 0.35, 0.15, 0.15)
+"""rad, the bundled arm's margins: joint 1 from ±π, joint 2 from ±π/2 (observability),
+joints 3 and 4 from ±π/2."""
+DEFAULT_MARGIN = 0.15
+"""rad, the margin of a joint of another arm (beyond the four of :data:`DEFAULT_MARGINS`)."""
+
+
+class JointMarginTask:
+    r"""Each joint kept a margin from its end stops (maths in the module docstring).
+
+    Args:
+        limits: the joints' limits.
+        margins: :math:`m_j > 0`, rad, one per joint; ``None`` takes :data:`DEFAULT_MARGINS`
+            (then :data:`DEFAULT_MARGIN` for any joint beyond the fourth).
+        gain: :math:`k`, 1/s.
+        damping: the level's damping :math:`\mu` (rad/rad).
+
+    Raises:
+        InputError: a margin count that is not one per joint, or a bad number.
+    """
+
+    def __init__(
+        self,
+        limits: JointLimits,
+        margins: Sequence[float] | None = None,
+        *,
+        gain: float = 2.0,
+        damping: float = 0.05,
+    ) -> None:
+        n = len(limits.lower)
+        if margins is None:
+            margins = (*DEFAULT_MARGINS, *(DEFAULT_MARGIN,) * max(0, n - 4))[:n]
+        values = tuple(margins)
+        if len(values) != n:
+            raise InputError(f"margins must be one per joint ({n}); got {len(values)}")
+        for name, value in (*((f"margins[{j}]", v) for j, v in enumerate(values)), ("gain", gain),
+                            ("damping", damping)):  # fmt: skip
+            if isinstance(value, bool) or not (
+                isinstance(value, int | float) and math.isfinite(value) and value > 0
+            ):
+                raise InputError(f"{name} must be a finite number > 0; got {value!r}")
+        self.limits = limits
+        self.margins = np.array(values, dtype=np.float64)
+        self.gain = float(gain)
+        self.damping = float(damping)
+        self.nq = n
+        self._lower = np.array(limits.lower)
+        self._upper = np.array(limits.upper)
+        self._bounded = ~np.array(limits.continuous, dtype=bool)
+
+    def level(self, q: npt.ArrayLike) -> TaskLevel:
+        """The task level at ``q`` (``(n,)`` rad): ``n`` rows, zero outside the margins.
+
+        Raises:
+            InputError: a wrong shape, a NaN or an infinity.
+        """
+        qs = as_joint_vector(q, self.nq)
+        below = qs - self._lower
+        above = self._upper - qs
+        nearer = np.minimum(below, above)
+        away = np.where(below <= above, 1.0, -1.0)
+        matrix = np.zeros((self.nq, self.nq))
+        target = np.zeros(self.nq)
+        for j in range(self.nq):
+            if not self._bounded[j]:
+                continue
+            weight = float(activation(max(float(nearer[j]), 0.0), float(self.margins[j])))
+            if weight > 0.0:
+                matrix[j, j] = weight
+                target[j] = weight * away[j] * self.gain * (self.margins[j] - nearer[j])
+        return TaskLevel(matrix, target, self.damping, "joint margins")
