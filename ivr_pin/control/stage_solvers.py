@@ -65,19 +65,26 @@ OSQP_SETTINGS: dict[str, Any] = {
     "max_iter": 20000,
     "check_termination": 5,
     "rho": 0.1,
+    "sigma": 1e-8,
     "adaptive_rho": True,
     "adaptive_rho_interval": 25,
     "scaling": 10,
     "scaled_termination": False,
     "polishing": True,
-    "polish_refine_iter": 10,
-    "delta": 1e-10,
+    "polish_refine_iter": 30,
+    "delta": 1e-12,
     "warm_starting": True,
     "verbose": False,
 }
-"""The persistent OSQP problem's settings (``settings=`` overrides any of them)."""
+"""The persistent OSQP problem's settings (``settings=`` overrides any of them); why these, in
+:class:`OsqpStage`."""
 
-DAQP_SETTINGS: dict[str, Any] = {"primal_tol": 1e-12, "iter_limit": 1000}
+WHITENING = 0.25
+r"""The exponent :math:`\gamma` of :class:`OsqpStage`'s change of variables
+:math:`x = V\Lambda^{-\gamma} y` (0: none; 0.5: the cost becomes :math:`	frac12\lVert y
+Vert^2`)."""
+
+DAQP_SETTINGS: dict[str, Any] = {"primal_tol": 1e-12, "sing_tol": 1e-14, "iter_limit": 1000}
 """The persistent daqp model's settings (``settings=`` overrides any of them)."""
 
 QPSOLVERS_SETTINGS: dict[str, dict[str, Any]] = {
@@ -258,11 +265,11 @@ def excess(stage: _Stage, x: FloatArray) -> float:
     ax = stage.a @ x
     worst = 0.0
     for value, low, high in ((x, stage.lower, stage.upper), (ax, stage.a_lower, stage.a_upper)):
-        if value.size:
-            with np.errstate(invalid="ignore"):
-                below = (low - value) / np.maximum(1.0, np.abs(low))
-                above = (value - high) / np.maximum(1.0, np.abs(high))
-            worst = max(worst, float(np.nanmax(below)), float(np.nanmax(above)))
+        for gap, bound in ((low - value, low), (value - high, high)):
+            finite = np.isfinite(bound)
+            if finite.any():
+                relative = gap[finite] / np.maximum(1.0, np.abs(bound[finite]))
+                worst = max(worst, float(relative.max()))
     return worst
 
 
@@ -386,15 +393,41 @@ _OSQP_SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
 class OsqpStage:
     r"""A persistent OSQP problem for stages of shape ``(n, m)``.
 
-    OSQP solves :math:`\min \tfrac12 x^\top P x + q^\top x` s.t. :math:`l \le C x \le u`; here
-    :math:`C = [I; A]` with the box's and the rows' bounds. The problem is set up at the first
-    solve with every entry of :math:`P`'s upper triangle and of :math:`C` stored (zeros
-    included), so each later solve only replaces the numbers (``update(Px=..., Ax=..., q=...,
-    l=..., u=...)``, which refactors the KKT matrix) and ADMM starts from the previous primal
-    and dual answer. The settings (:data:`OSQP_SETTINGS`): tolerances of 1e-9 checked on the
-    unscaled residuals, adaptive rho at a fixed interval (so that solves do not depend on the
-    machine's speed), and solution polishing, which guesses the active set from ADMM's answer
-    and solves the reduced KKT system directly, with iterative refinement.
+    OSQP solves :math:`\min \tfrac12 y^\top P_y y + q_y^\top y` s.t. :math:`l \le C y \le u` by
+    ADMM. Its answer meets the residual tolerances, which do not bound the error of the
+    solution: along an eigenvector of :math:`P` with eigenvalue :math:`\lambda` a dual residual
+    :math:`r` moves the optimum by :math:`r/\lambda`, and the stack's :math:`\lambda` go down to
+    the regularisation (1e-9), so a residual of 1e-9 can leave :math:`x` a whole rad/s off. The
+    exact answer comes from OSQP's *polishing* (guess the active set from ADMM's answer, solve
+    the reduced KKT system directly, refine), which needs ADMM's answer good enough to show the
+    active set, and that needs the problem better conditioned than :math:`P`. So:
+
+    - **Change of variables.** With :math:`P = V\Lambda V^\top` (``eigh``, each solve),
+      :math:`x = T y`, :math:`T = V\Lambda^{-\gamma}` (:data:`WHITENING`,
+      :math:`\gamma = 1/4`; eigenvalues floored at 1e-14 of the largest, so a semidefinite
+      :math:`P` is fine): the cost becomes :math:`\tfrac12 y^\top \Lambda^{1-2\gamma} y +
+      (T^\top q)^\top y` and the constraints :math:`l \le [T; AT]\,y \le u`, the condition
+      number :math:`\kappa(P)` shared out as :math:`\kappa^{1/2}` in the cost and
+      :math:`\kappa^{1/4}` in the rows. On the stress set (tests/unit/test_stage_solvers.py)
+      :math:`\gamma = 0` (OSQP on :math:`P` as given) left 3.1 % of the stages unsolved or
+      more than 1e-6 off, :math:`\gamma = 1/4` 0.9 %, :math:`\gamma = 1/2` 1.1 % (more
+      ADMM stalls). Solving in the least-squares form instead (auxiliary variables
+      :math:`r = Rx`, :math:`P = R^\top R`) left 2.5 %.
+    - **A dummy variable** :math:`s` with cost :math:`\tfrac12 s^2 + s` and the row
+      :math:`0 \le s \le 0`, whose multiplier is always 1: OSQP skips polishing when it sees no
+      active constraint (and prints a line on stdout from C, whatever ``verbose`` says), and on
+      these costs the unpolished ADMM answer is the inaccurate one.
+    - **Settings** (:data:`OSQP_SETTINGS`): residual tolerances 1e-9 on the unscaled problem;
+      polishing with regularisation ``delta`` = 1e-12 (its default 1e-6 exceeds the smallest
+      eigenvalues, so the refinement, whose contraction is :math:`\delta/(\lambda+\delta)`,
+      stalls) and 30 refinement steps; ``sigma`` = 1e-8; adaptive rho at a fixed interval (so
+      that solves do not depend on the machine's speed).
+
+    The problem is set up at the first solve with every entry of :math:`P_y`'s upper triangle
+    and of :math:`C = [T, 0; AT, 0; 0, 1]` stored, zeros included, so each later solve only
+    replaces the numbers (``update(Px=..., Ax=..., q=..., l=..., u=...)``, which refactors the
+    KKT matrix), and ADMM starts from the previous answer (:math:`T^{-1}x` and the rows'
+    multipliers, the same in both variables) unless that solve failed.
     """
 
     def __init__(self, n: int, m: int, settings: Mapping[str, Any]) -> None:
@@ -403,10 +436,10 @@ class OsqpStage:
         self.m = m
         self.settings = {**OSQP_SETTINGS, **settings}
         self._problem: Any = None
-        self._rows, self._cols = np.triu_indices(n)
-        order = np.lexsort((self._rows, self._cols))  # column by column, top to bottom
-        self._rows, self._cols = self._rows[order], self._cols[order]
-        self._identity = np.eye(n)
+        rows, cols = np.triu_indices(n + 1)
+        order = np.lexsort((rows, cols))  # column by column, top to bottom
+        self._rows, self._cols = rows[order], cols[order]
+        self._last: tuple[FloatArray, FloatArray] | None = None
 
     def solve(
         self,
@@ -424,34 +457,51 @@ class OsqpStage:
         why = contradiction(stage, zero_rows)
         if why is not None:
             return StageAnswer(None, False, why, 0)
-        c = np.vstack((self._identity, stage.a))
-        low = np.concatenate((stage.lower, stage.a_lower))
-        high = np.concatenate((stage.upper, stage.a_upper))
+        n, m = self.n, self.m
+        eigenvalues, vectors = np.linalg.eigh(stage.p)
+        floored = np.maximum(eigenvalues, 1e-14 * max(float(eigenvalues[-1]), 1e-300))
+        scale = floored**-WHITENING
+        t = vectors * scale
+        p_y = np.zeros((n + 1, n + 1))
+        p_y[np.arange(n), np.arange(n)] = eigenvalues * scale**2
+        p_y[n, n] = 1.0
+        q_y = np.append(t.T @ stage.q, 1.0)
+        c = np.zeros((n + m + 1, n + 1))
+        c[:n, :n] = t
+        c[n : n + m, :n] = stage.a @ t
+        c[n + m, n] = 1.0
+        low = np.concatenate((stage.lower, stage.a_lower, [0.0]))
+        high = np.concatenate((stage.upper, stage.a_upper, [0.0]))
         try:
             if self._problem is None:
                 self._problem = osqp.OSQP()
                 self._problem.setup(
-                    dense_csc(stage.p, upper=True), stage.q, dense_csc(c), low, high,
-                    **self.settings,
-                )  # fmt: skip
+                    dense_csc(p_y, upper=True), q_y, dense_csc(c), low, high, **self.settings
+                )
             else:
                 self._problem.update(
-                    Px=stage.p[self._rows, self._cols],
-                    Ax=c.ravel(order="F"),
-                    q=stage.q,
-                    l=low,
-                    u=high,
+                    Px=p_y[self._rows, self._cols], Ax=c.ravel(order="F"), q=q_y, l=low, u=high
                 )
+                if self._last is not None:
+                    x_last, y_last = self._last
+                    self._problem.warm_start(
+                        x=np.append((vectors.T @ x_last) / scale, 0.0), y=y_last
+                    )
             result = self._problem.solve(raise_error=False)
         except Exception as error:  # a solver's failure must not stop the stack
             self._problem = None
+            self._last = None
             return StageAnswer(None, False, f"{type(error).__name__}: {error}", 0)
         info = result.info
         solved = info.status_val == _OSQP_SOLVED
-        if not solved:
+        x: FloatArray | None = t @ result.x[:n] if solved else None
+        self._last = None
+        if x is not None and np.isfinite(x).all():
+            self._last = (x, np.array(result.y, dtype=np.float64))
+        else:
             # a failed answer is a poor start for the next solve
-            self._problem.warm_start(x=np.zeros(self.n), y=np.zeros(self.n + self.m))
-        return answer(stage, result.x, solved, str(info.status), int(info.iter))
+            self._problem.warm_start(x=np.zeros(n + 1), y=np.zeros(n + m + 1))
+        return answer(stage, x, solved, str(info.status), int(info.iter))
 
 
 # --- qpsolvers ----------------------------------------------------------------------------------
