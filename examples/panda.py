@@ -3,9 +3,11 @@
 Any fixed-base Pinocchio model works through ``ArmModel.from_pinocchio``: here
 example-robot-data's Panda with its two finger joints locked (``pinocchio.buildReducedModel``).
 The hand (frame ``panda_hand_tcp``) follows a 2 cm circle by resolved rates with position
-feedback, the primary task; the null-space projector spends the spare joints pushing the elbow
-(``panda_link4``) away from a point 0.2 m beside it, the clearance task. Prints how far the hand
-strayed from the circle and how far the elbow moved. Exits non-zero if a check fails.
+feedback, the first level of a two-level task stack; the second pushes the elbow
+(``panda_link4``) away from a point 0.2 m beside it: one row, the gradient of its distance from
+the point (``Clearance``), wanting it to grow. ``StackProjector`` solves the stack, the second
+level in what the first leaves. Prints how far the hand strayed from the circle and how far the
+elbow moved. Exits non-zero if a check fails.
 
 Run from the repository root:  .venv/bin/python examples/panda.py
 (needs the test extra: ``pip install -e .[test]`` brings example-robot-data)
@@ -16,14 +18,21 @@ import numpy as np
 import pinocchio as pin
 
 from ivr_pin import ArmModel
-from ivr_pin.control import Clearance, ClearanceParameters, Damping, JointLimits, NullSpaceProjector
+from ivr_pin.control import (
+    Clearance,
+    ClearanceParameters,
+    Damping,
+    JointLimits,
+    StackProjector,
+    TaskLevel,
+)
 
 full = example_robot_data.load("panda").model
 fingers = [full.getJointId(name) for name in ("panda_finger_joint1", "panda_finger_joint2")]
 panda = ArmModel.from_pinocchio(pin.buildReducedModel(full, fingers, pin.neutral(full)))
 limits = JointLimits.from_arm(panda)
 # the Panda's links are tenths of a metre long, and so are its Jacobian's singular values
-projector = NullSpaceProjector(limits, Damping(threshold=0.05, max_damping=0.05))
+projector = StackProjector(limits, Damping(threshold=0.05, max_damping=0.05))
 hand, elbow = "panda_hand_tcp", "panda_link4"
 clearance = Clearance(panda, ClearanceParameters(gain=1.0, activation_distance=0.6), frame=elbow)
 
@@ -37,9 +46,13 @@ for k in range(200):
     speed = radius * omega * np.array([-np.sin(phase), np.cos(phase), 0.0])
     p = panda.frame_position(q, hand)
     worst = max(worst, float(np.linalg.norm(target - p)))
-    dq0 = clearance.evaluate(q, obstacle).velocity  # the elbow's push away from the point
-    step = projector.step(panda.frame_jacobian(q, hand), speed + 5.0 * (target - p), dq0, q, dt)
-    q = step.q
+    term = clearance.evaluate(q, obstacle)  # the elbow's distance, gradient and activation
+    hand_level = TaskLevel(panda.frame_jacobian(q, hand), speed + 5.0 * (target - p))
+    # the elbow should move away at 0.5 m/s × activation, a row that fades out smoothly
+    elbow_level = TaskLevel(
+        term.activation * term.gradient[None, :], np.array([0.5 * term.activation]), damping=0.01
+    )
+    q = projector.step([hand_level, elbow_level], q, dt).q
 
 moved = float(np.linalg.norm(panda.frame_position(q, elbow) - start_elbow))
 print(f"{panda.nq} joints: {', '.join(panda.joint_names)}")

@@ -356,9 +356,12 @@ plt.show()
 # and at the nearest (an unstable equilibrium, where the secondary cannot tell which way to
 # go). There the hierarchy is *algorithmically* singular although $J_1$ has full rank. The
 # task-priority law $\dot q = J_1^+v_1 + (J_2N_1)^+(v_2 - J_2J_1^+v_1)$ divides by $\sigma$
-# and its gain $1/\sigma$ blows up there; the gradient projection that `NullSpaceProjector`
-# uses, $\dot q = J_1^+v_1 + N_1 k\nabla d$, never inverts $J_2N_1$: its secondary motion
-# $k(\nabla d\cdot\hat n)\hat n$ just goes smoothly to zero, so it settles at the optimum.
+# and its gain $1/\sigma$ blows up there. The gradient projection
+# $\dot q = J_1^+v_1 + N_1 k\nabla d$ never inverts $J_2N_1$: its secondary motion
+# $k(\nabla d\cdot\hat n)\hat n$ just goes smoothly to zero, so it settles at the optimum. The
+# task stack (`StackProjector`, and the strict QP alike) uses the task-priority law with a
+# *damped* inverse of $J_2N_1$, $\sigma/(\sigma^2 + \mu^2)$ in place of $1/\sigma$: bounded by
+# $1/(2\mu)$, and going to zero with $\sigma$ as the gradient projection's does.
 #
 # Taking the green joint's whole position as the secondary instead ($J_2 = J_g$, $3\times4$),
 # $\sigma(J_gN_1) = \|J_g\hat n\|$ is the elbow's speed along its circle per radian of

@@ -7,8 +7,9 @@ should move away at a rate proportional to how far inside it is:
 
 .. math::  w_j\,\dot q_j = w_j\,s_j\,k\,(m_j - \delta_j), \qquad w_j = w(\delta_j/m_j) ,
 
-one row :math:`w_j e_j^\top` per joint, :math:`w` the :math:`C^1` activation of
-:func:`~ivr_pin.control.clearance.activation` (1 at the stop, 0 from the margin on), :math:`k` a
+one row :math:`w_j e_j^\top` per joint, :math:`w(s) = 1 - 3s^2 + 2s^3` for :math:`s < 1` and 0
+after, the :math:`C^1` activation of :func:`~ivr_pin.control.clearance.activation` (1 at the
+stop, 0 from the margin on), :math:`k` a
 gain (1/s). A joint outside its margin gives a zero row: it asks for nothing. A continuous joint
 (no end stops) never does.
 
@@ -25,7 +26,6 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
-from ivr_pin.control.clearance_kernels import activation
 from ivr_pin.control.limits import JointLimits
 from ivr_pin.control.task_level import TaskLevel
 from ivr_pin.errors import InputError
@@ -77,9 +77,10 @@ class JointMarginTask:
         self.gain = float(gain)
         self.damping = float(damping)
         self.nq = n
-        self._lower = np.array(limits.lower)
-        self._upper = np.array(limits.upper)
-        self._bounded = ~np.array(limits.continuous, dtype=bool)
+        self._lower = tuple(float(x) for x in limits.lower)
+        self._upper = tuple(float(x) for x in limits.upper)
+        self._margins = tuple(float(x) for x in values)
+        self._bounded = tuple(not c for c in limits.continuous)
 
     def level(self, q: npt.ArrayLike) -> TaskLevel:
         """The task level at ``q`` (``(n,)`` rad): ``n`` rows, zero outside the margins.
@@ -88,17 +89,23 @@ class JointMarginTask:
             InputError: a wrong shape, a NaN or an infinity.
         """
         qs = as_joint_vector(q, self.nq)
-        below = qs - self._lower
-        above = self._upper - qs
-        nearer = np.minimum(below, above)
-        away = np.where(below <= above, 1.0, -1.0)
-        matrix = np.zeros((self.nq, self.nq))
-        target = np.zeros(self.nq)
-        for j in range(self.nq):
-            if not self._bounded[j]:
+        n = self.nq
+        matrix = np.zeros((n, n))
+        target = np.zeros(n)
+        gain = self.gain
+        # plain floats: for a handful of joints a loop is cheaper than numpy's calls
+        for j, (value, lower, upper, margin, bounded) in enumerate(
+            zip(qs.tolist(), self._lower, self._upper, self._margins, self._bounded, strict=True)
+        ):
+            if not bounded:
                 continue
-            weight = float(activation(max(float(nearer[j]), 0.0), float(self.margins[j])))
-            if weight > 0.0:
-                matrix[j, j] = weight
-                target[j] = weight * away[j] * self.gain * (self.margins[j] - nearer[j])
+            below = value - lower
+            above = upper - value
+            nearer = max(min(below, above), 0.0)
+            if nearer >= margin:
+                continue
+            s = nearer / margin
+            weight = 1.0 - s * s * (3.0 - 2.0 * s)
+            matrix[j, j] = weight
+            target[j] = weight * (gain if below <= above else -gain) * (margin - nearer)
         return TaskLevel(matrix, target, self.damping, "joint margins")

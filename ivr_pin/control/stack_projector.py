@@ -59,6 +59,8 @@ from ivr_pin.control.task_level import LinearInequalities, TaskLevel, check_stac
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
 
+IntArray = npt.NDArray[np.int64]
+
 DEFAULT_RANK_TOLERANCE = 1e-10
 """Singular values of a projected level below this fraction of its rows' size count as zero."""
 
@@ -122,6 +124,9 @@ class StackProjector:
         """How many steps fell back to ResolvedRate's limited first level."""
         self._limits = limits_array(limits)
         self._fixed = np.zeros(self.nq, dtype=bool)
+        self._buffers: dict[
+            tuple[int, ...], tuple[FloatArray, FloatArray, IntArray, FloatArray]
+        ] = {}
 
     def step(
         self,
@@ -147,18 +152,7 @@ class StackProjector:
         check_stack(levels, n)
         qs = float_array(q, (n,), "q")
         dt = time_step(dt)
-        rows = (
-            np.concatenate([level.matrix for level in levels])
-            if len(levels) > 1
-            else (levels[0].matrix)
-        )
-        targets = (
-            np.concatenate([level.target for level in levels])
-            if len(levels) > 1
-            else levels[0].target
-        )
-        ends = np.cumsum([level.rows for level in levels]).astype(np.int64)
-        dampings = np.array([level.damping for level in levels])
+        rows, targets, ends, dampings = self._packed(levels)
         count = len(levels)
         out = np.empty(2 * n + count * n + 2 * count)
         status, sigma_min, lam2 = stack_step(
@@ -183,3 +177,24 @@ class StackProjector:
             float(sigma_min),
             fallback,
         )
+
+    def _packed(
+        self, levels: Sequence[TaskLevel]
+    ) -> tuple[FloatArray, FloatArray, IntArray, FloatArray]:
+        """The levels' rows, targets, row ends and dampings, in buffers kept per stack shape."""
+        shape = tuple(level.matrix.shape[0] for level in levels)
+        buffers = self._buffers.get(shape)
+        if buffers is None:
+            total = sum(shape)
+            ends = np.cumsum(shape).astype(np.int64)
+            buffers = (np.empty((total, self.nq)), np.empty(total), ends, np.empty(len(shape)))
+            self._buffers[shape] = buffers
+        rows, targets, ends, dampings = buffers
+        start = 0
+        for k, level in enumerate(levels):
+            end = int(ends[k])
+            rows[start:end] = level.matrix
+            targets[start:end] = level.target
+            dampings[k] = level.damping
+            start = end
+        return buffers

@@ -28,6 +28,8 @@ from ivr_pin.control.inputs import float_array, require_finite
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray, real_array
 
+_FLOAT64 = np.dtype(np.float64)
+
 
 @dataclass(frozen=True, eq=False)
 class TaskLevel:
@@ -51,9 +53,35 @@ class TaskLevel:
     name: str = ""
 
     def __post_init__(self) -> None:
-        matrix = real_array(self.matrix) if not isinstance(self.matrix, np.ndarray) else self.matrix
-        target = real_array(self.target) if not isinstance(self.target, np.ndarray) else self.target
+        matrix, target, damping = self.matrix, self.target, self.damping
+        # the usual inputs (float64 arrays, a float damping) pass after type and shape tests and
+        # one sum, which a NaN, an infinity or an overflow makes non-finite
+        if not (
+            type(matrix) is np.ndarray
+            and matrix.dtype is _FLOAT64
+            and matrix.ndim == 2
+            and type(target) is np.ndarray
+            and target.dtype is _FLOAT64
+            and target.shape == (matrix.shape[0],)
+            and matrix.shape[0] >= 1
+            and matrix.shape[1] >= 1
+            and type(damping) is float
+            and 0.0 <= damping < math.inf
+            and math.isfinite(float(matrix.sum()) + float(target.sum()))
+        ):
+            self._convert()
+
+    def _convert(self) -> None:
+        """Check and convert what the fast path of ``__post_init__`` did not take."""
         label = f"TaskLevel {self.name!r}" if self.name else "TaskLevel"
+        try:
+            matrix = np.asarray(real_array(self.matrix), dtype=np.float64)
+            target = np.asarray(real_array(self.target), dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InputError(
+                f"{label}: matrix and target must be arrays of numbers; got {self.matrix!r} and "
+                f"{self.target!r}"
+            ) from None
         if matrix.ndim != 2 or matrix.shape[0] < 1 or matrix.shape[1] < 1:
             raise InputError(f"{label}: matrix must be an (m, n) array; got shape {matrix.shape}")
         if target.shape != (matrix.shape[0],):
@@ -61,8 +89,6 @@ class TaskLevel:
                 f"{label}: target must have shape ({matrix.shape[0]},) for a matrix of shape "
                 f"{matrix.shape}; got {target.shape}"
             )
-        matrix = np.asarray(matrix, dtype=np.float64)
-        target = np.asarray(target, dtype=np.float64)
         require_finite(matrix, f"{label} matrix")
         require_finite(target, f"{label} target")
         damping = self.damping
