@@ -1,49 +1,39 @@
-"""Speed of one null-space control step, ours against pink's differential IK on the same problem.
+"""Speed of one task-stack step, the three formulations and their solvers, against pink.
 
-Run: ``ivr-pin bench`` (all of them), or ``python -m ivr_pin.runs.benchmarks.nullspace [--repeats N]
-[--steps N] [--variant NAME]``. Replays the states of a kinematic closed loop (the arm follows
-each command exactly) that tracks the original sphere with the green joint kept from the box
-(:class:`TargetTracker` with ``null_space=null_space_controller(variant, ...)``, from q = 0,
-recorded after a 5 s approach, one state every 1/30 s). Each state is the estimated joints
-:math:`q` (rad), the PID's task velocity :math:`v` (m/s) and the box's centre (m, base frame).
+Run: ``ivr-pin bench`` (all of them), or ``python -m ivr_pin.runs.benchmarks.nullspace
+[--repeats N] [--steps N]``. Replays the states of a kinematic closed loop (the arm follows each
+command exactly) with the strict QP on ``sim/scenarios/box-sweep.toml``: the sphere circles within
+reach in front of the arm while the box sweeps through the elbow's space, so that the clearance
+level and its damper are active much of the time. States are recorded after a 3 s approach, one
+every 1/30 s; each holds the joints :math:`q` (rad) and the shipped three-level stack at
+:math:`q` as the tracker builds it (:class:`~ivr_pin.control.tracker.TargetTracker`): (1) the end
+effector at the PID's velocity, (2) the whole arm's clearance from the box (a row per collision
+geometry) with its velocity damper, (3) the joints' margins.
 
-Every method times **one controller step from** :math:`(q, v, p_{box})` **to** :math:`\\dot q`:
+Every method times **one controller step from the stack to** :math:`\\dot q` (the rows are
+built once per state, outside the timing; what building them costs is the row
+``"clearance rows"``: the arm–box distances of every geometry by coal, their gradients and the
+damper, :meth:`BoxClearanceTask.rows <ivr_pin.control.box_clearance_task.BoxClearanceTask.rows>`):
 
-- ours (the projector; the weighted and the strict QP with the default solver, which answers a
-  stage by the active-set method from the previous tick's answer and by a persistent OSQP
-  problem where that fails (:mod:`ivr_pin.control.hierarchical_qp`); and the same QPs through
-  ``qpsolvers`` with ``"osqp"`` and ``"daqp"``, rebuilt each tick): Pinocchio's
-  position Jacobian of the end effector (frame ``red``), the clearance task at the green frame
-  (its own Pinocchio kinematics, the distance, the gradient, the secondary velocity
-  :math:`\\dot q_0`), and the controller's ``step`` (bounds, solve, polish, checks, the command);
-- pink: ``Configuration.update(q)`` (forward kinematics, every joint Jacobian, the frame
-  placements), the clearance velocity :math:`\\dot q_0` as ours (pink has no such task), the
-  targets set (a ``FrameTask("red", position_cost=1, orientation_cost=0)`` at
-  :math:`p + v\\,\\Delta t` with the frame's own orientation, a ``PostureTask`` of cost
-  :math:`\\sqrt{w_2/w_1} = 0.01` at :math:`q + \\dot q_0\\Delta t`), and
-  ``pink.solve_ik(..., solver="daqp" | "osqp")`` (its limit check, the QP's assembly, qpsolvers,
-  the solver).
+- the projector stack (:class:`~ivr_pin.control.stack_projector.StackProjector`, one compiled
+  kernel);
+- the strict QP (one stage per level) and the weighted QP, each with the persistent daqp model and
+  the persistent OSQP problem (:mod:`ivr_pin.control.stage_solvers`);
+- pink, the reference: ``pink.solve_ik`` with daqp and with OSQP on a two-task weighted problem of
+  the same size, the end effector (``FrameTask("red", position_cost=1, orientation_cost=0)`` at
+  :math:`p + v\\,\\Delta t`) and a posture (``PostureTask``, cost :math:`\\sqrt{w_2}`), within the
+  same step bounds (its configuration limit with gain 1 and the URDF's velocity limits), timed
+  with its ``Configuration.update(q)``. pink has no clearance task or damper, so its problem is
+  the stack's first level and a posture: the speed of a maintained differential-IK library on a
+  problem of this size, not the same answer.
 
-So pink solves our *weighted* QP, :math:`\\min \\lVert J\\dot q - v\\rVert^2 + (w_2/w_1)
-\\lVert\\dot q - \\dot q_0\\rVert^2 + (\\rho/w_1)\\lVert\\dot q\\rVert^2` (its damping set to
-:math:`\\rho\\,\\Delta t^2`, its cost being on :math:`\\Delta q = \\dot q\\,\\Delta t`), within
-the same step bounds (its configuration limit with gain 1, so that a joint may reach its limit
-in one step as ours may, and the URDF's velocity limits). Two differences remain: our damping
-near singularities, :math:`\\lambda^2\\lVert\\dot q\\rVert^2` for :math:`\\sigma_{min} < 1` m/rad,
-is not in pink's problem; and pink's frame task is the SE(3) logarithm of the pose error, whose
-linear rows' Jacobian (through ``Jlog6``) couples the frame's rotation in by
-:math:`O(\\lVert v\\rVert\\Delta t)`, so pink's :math:`\\dot q` differs from our weighted QP's by
-that order (the end effector's direction agrees to a cosine above 0.9999, which
-``tests/unit/test_benchmarks.py`` checks). ``qpsolvers``' OSQP runs at pink's (loose) defaults
-inside pink and at 1e-10 in ours.
-
-Every call is timed on its own with ``perf_counter_ns``; the methods take turns pass by pass
-(a pass is one method over every state, in order, so a persistent solver warm-starts from the
+Every call is timed on its own with ``perf_counter_ns``; the methods take turns pass by pass (a
+pass is one method over every state, in order, so a persistent solver warm-starts from the
 previous tick as in the loop); the first pass is dropped and the medians are over all
-``repeats × steps`` calls, in this one process. Printed: each method's median, its ratio to
-pink with daqp, and whether the goals hold.
-Goals: the projector within 15 µs, each QP with the default solver (the methods labelled
-"persistent OSQP") within 30 µs (median per step).
+``repeats × steps`` calls, in this one process. Printed: each method's median, its ratio to pink
+with daqp, and whether the goals hold.
+Goals (issue 14): the three-level projector within 20 µs, the three-level strict QP with daqp
+within 40 µs (median per step); OSQP's figures beside them.
 """
 
 import argparse
@@ -63,28 +53,35 @@ from qpsolvers.warnings import SparseConversionWarning
 
 from ivr_pin import ArmModel
 from ivr_pin.control import (
-    PERSISTENT_OSQP,
-    Clearance,
+    BoxClearanceTask,
     JointLimits,
-    NullSpaceProjector,
+    JointMarginTask,
+    LinearInequalities,
     PinocchioEndEffector,
-    QPWeights,
-    StrictQP,
+    StackProjector,
+    StrictStackQP,
     TargetTracker,
-    WeightedQP,
+    TaskLevel,
+    WeightedStackQP,
 )
 from ivr_pin.control.variants import null_space_controller
 from ivr_pin.joint_vectors import FloatArray
-from ivr_pin.trajectories import original_box, original_sphere
+from ivr_pin.resources import data_dir
+from ivr_pin.scenario import load_scenario
 
 DT = 1.0 / 30.0
-PROJECTOR = "projector"
-WEIGHTED = "weighted QP, persistent OSQP"
-STRICT = "strict QP, persistent OSQP"
-PINK_DAQP = "pink, daqp"
-PINK_OSQP = "pink, osqp"
-GOALS_US = {PROJECTOR: 15.0, WEIGHTED: 30.0, STRICT: 30.0}
-APPROACH = 5.0  # s from q = 0 before recording
+PROJECTOR = "projector, 3 levels"
+STRICT_DAQP = "strict QP, daqp, 3 levels"
+STRICT_OSQP = "strict QP, osqp, 3 levels"
+WEIGHTED_DAQP = "weighted QP, daqp, 3 levels"
+WEIGHTED_OSQP = "weighted QP, osqp, 3 levels"
+ROWS = "clearance rows"
+PINK_DAQP = "pink, daqp, 2 tasks"
+PINK_OSQP = "pink, osqp, 2 tasks"
+GOALS_US = {PROJECTOR: 20.0, STRICT_DAQP: 40.0}
+APPROACH = 3.0  # s before recording
+SCENARIO = "box-sweep"
+POSTURE_WEIGHT = 1e-4  # pink's posture task's w₂
 
 
 @dataclass(frozen=True, eq=False)
@@ -93,63 +90,62 @@ class State:
 
     Attributes:
         q: the joints, ``(4,)`` rad.
-        v: the primary task velocity (the tracker's PID command), ``(3,)`` m/s.
-        obstacle: the box's centre, ``(3,)`` m, base frame.
+        v: the end effector's task velocity (the tracker's PID command), ``(3,)`` m/s.
+        box: the box's centre, ``(3,)`` m, base frame.
+        box_velocity: its velocity, ``(3,)`` m/s.
+        levels: the stack at ``q``: end effector, clearance, margins.
+        damper: the clearance damper's inequalities at ``q``.
     """
 
     q: FloatArray
     v: FloatArray
-    obstacle: FloatArray
+    box: FloatArray
+    box_velocity: FloatArray
+    levels: tuple[TaskLevel, ...]
+    damper: LinearInequalities
 
 
 Method = Callable[[State], FloatArray]
 """One controller step: a state to the joint velocities :math:`\\dot q`, ``(4,)`` rad/s."""
 
 
-def closed_loop_states(steps: int, arm: ArmModel, variant: str = "qp-strict") -> list[State]:
-    """``steps`` states of a kinematic closed loop with ``variant``'s null-space controller on
-    the original sphere and box, from the end of a 5 s approach from q = 0."""
-    sphere, box = original_sphere(), original_box()
-    tracker = TargetTracker(
-        arm, null_space=null_space_controller(variant, JointLimits.from_arm(arm))
-    )
+def closed_loop_states(steps: int, arm: ArmModel) -> list[State]:
+    """``steps`` states of a kinematic closed loop with the strict QP on the box-sweep scenario,
+    from the end of a 3 s approach from q = 0."""
+    scenario = load_scenario(data_dir("sim") / "scenarios" / f"{SCENARIO}.toml")
+    limits = JointLimits.from_arm(arm)
+    tracker = TargetTracker(arm, null_space=null_space_controller("qp-strict", limits))
+    clearance = BoxClearanceTask(arm)
+    margins = JointMarginTask(limits)
+    kinematics = PinocchioEndEffector(arm)
     q = np.zeros(arm.nq)
+    tracker.reset(q)
     states: list[State] = []
     start = round(APPROACH / DT)
+    h = 1e-4
     for k in range(start + steps):
         t = k * DT
-        velocity = (sphere(t + 1e-4) - sphere(t - 1e-4)) / 2e-4
-        obstacle = np.asarray(box(t), dtype=np.float64)
-        command = tracker.step(q, sphere(t), velocity, DT, obstacle=obstacle)
+        sphere = scenario.sphere(t)
+        sphere_velocity = (scenario.sphere(t + h) - scenario.sphere(t - h)) / (2 * h)
+        box = np.asarray(scenario.box(t), dtype=np.float64)
+        box_velocity = (np.asarray(scenario.box(t + h)) - np.asarray(scenario.box(t - h))) / (2 * h)
+        command = tracker.step(q, sphere, sphere_velocity, DT, box, box_velocity)
         if k >= start:
-            states.append(State(q, command.task_velocity.copy(), obstacle))
+            _, jacobian = kinematics(q)
+            v = command.task_velocity.copy()
+            rows = clearance.rows(q, box, box_velocity)
+            levels = (
+                TaskLevel(jacobian.copy(), v, name="end effector"),
+                rows.level,
+                margins.level(q),
+            )
+            states.append(State(q, v, box, box_velocity, levels, rows.damper))
         q = command.q.copy()
     return states
 
 
-class OurStep:
-    """Ours: the end effector's Jacobian, the clearance velocity, the controller's step.
-
-    Args:
-        arm: the model (its ``Data`` is this method's workspace).
-        controller: a :class:`NullSpaceProjector`, :class:`WeightedQP` or :class:`StrictQP`.
-    """
-
-    def __init__(self, arm: ArmModel, controller: NullSpaceProjector | WeightedQP | StrictQP):
-        self.kinematics = PinocchioEndEffector(arm)
-        self.clearance = Clearance(arm)
-        self.controller = controller
-
-    def __call__(self, state: State) -> FloatArray:
-        """:math:`\\dot q` for ``state``, rad/s."""
-        q = state.q
-        _, jacobian = self.kinematics(q)  # a fresh array: the clearance's kinematics keep it
-        dq0 = self.clearance.evaluate(q, state.obstacle).velocity
-        return self.controller.step(jacobian, state.v, dq0, q, DT).dq
-
-
 class PinkStep:
-    """pink's differential IK on our weighted QP's problem (see the module docstring).
+    """pink's differential IK on the end effector and a posture (see the module docstring).
 
     Args:
         arm: the model (pink's ``Configuration`` gets its own ``Data``).
@@ -157,62 +153,59 @@ class PinkStep:
     """
 
     def __init__(self, arm: ArmModel, solver: str) -> None:
-        weights = QPWeights()
         model = arm.model
         self.solver = solver
         self.configuration = pink.Configuration(model, model.createData(), np.zeros(arm.nq))
         self.frame = "red"
         self.task = FrameTask(self.frame, position_cost=1.0, orientation_cost=0.0)
-        self.posture = PostureTask(cost=math.sqrt(weights.secondary / weights.primary))
+        self.posture = PostureTask(cost=math.sqrt(POSTURE_WEIGHT))
         self.tasks = [self.task, self.posture]
         self.limits = [ConfigurationLimit(model, config_limit_gain=1.0), VelocityLimit(model)]
-        self.damping = weights.regularisation / weights.primary * DT * DT
-        # the clearance on a model Data of its own: pink reads its Data after update()
-        self.clearance = Clearance(ArmModel.from_pinocchio(model))
 
     def __call__(self, state: State) -> FloatArray:
         """:math:`\\dot q` for ``state``, rad/s."""
-        q = state.q
         configuration = self.configuration
-        dq0 = self.clearance.evaluate(q, state.obstacle).velocity
-        configuration.update(q)
+        configuration.update(state.q)
         pose = configuration.get_transform_frame_to_world(self.frame)
         self.task.set_target(pin.SE3(pose.rotation, pose.translation + state.v * DT))
-        self.posture.set_target(q + dq0 * DT)
+        self.posture.set_target(state.q)
         with warnings.catch_warnings():
-            # qpsolvers' OSQP backend warns on every call with osqp 1.1 (see qp_by_name),
-            # and again for pink's dense matrices, which it converts to sparse ones (timed)
+            # qpsolvers' OSQP backend warns on every call with osqp 1.1, and again for pink's
+            # dense matrices, which it converts to sparse ones (timed)
             warnings.simplefilter("ignore", PendingDeprecationWarning)
             warnings.simplefilter("ignore", SparseConversionWarning)
             velocity: FloatArray = pink.solve_ik(
-                configuration,
-                self.tasks,
-                DT,
-                solver=self.solver,
-                damping=self.damping,
-                limits=self.limits,
+                configuration, self.tasks, DT, solver=self.solver, limits=self.limits
             )
         return velocity
 
 
 def methods(arm: ArmModel) -> dict[str, Method]:
-    """Every method timed, by name, each with its own model ``Data`` and solver state."""
+    """Every method timed, by name, each with its own solver state."""
     limits = JointLimits.from_arm(arm)
-
-    def ours(kind: type[WeightedQP | StrictQP], solver: str) -> OurStep:
-        return OurStep(ArmModel.from_pinocchio(arm.model), kind(limits, solver=solver))
-
-    return {
-        PROJECTOR: OurStep(ArmModel.from_pinocchio(arm.model), NullSpaceProjector(limits)),
-        WEIGHTED: ours(WeightedQP, PERSISTENT_OSQP),
-        STRICT: ours(StrictQP, PERSISTENT_OSQP),
-        "weighted QP, qpsolvers osqp": ours(WeightedQP, "osqp"),
-        "strict QP, qpsolvers osqp": ours(StrictQP, "osqp"),
-        "weighted QP, qpsolvers daqp": ours(WeightedQP, "daqp"),
-        "strict QP, qpsolvers daqp": ours(StrictQP, "daqp"),
-        PINK_DAQP: PinkStep(arm, "daqp"),
-        PINK_OSQP: PinkStep(arm, "osqp"),
+    projector = StackProjector(limits)
+    stacks: dict[str, StrictStackQP | WeightedStackQP] = {
+        STRICT_DAQP: StrictStackQP(limits, solver="daqp"),
+        STRICT_OSQP: StrictStackQP(limits, solver="osqp"),
+        WEIGHTED_DAQP: WeightedStackQP(limits, solver="daqp"),
+        WEIGHTED_OSQP: WeightedStackQP(limits, solver="osqp"),
     }
+    clearance = BoxClearanceTask(arm)
+
+    def rows(state: State) -> FloatArray:
+        return clearance.rows(state.q, state.box, state.box_velocity).level.target
+
+    def qp(controller: StrictStackQP | WeightedStackQP) -> Method:
+        return lambda state: controller.step(state.levels, state.q, DT, state.damper).dq
+
+    compared: dict[str, Method] = {
+        PROJECTOR: lambda state: projector.step(state.levels, state.q, DT).dq,
+    }
+    compared.update({name: qp(controller) for name, controller in stacks.items()})
+    compared[ROWS] = rows
+    compared[PINK_DAQP] = PinkStep(arm, "daqp")
+    compared[PINK_OSQP] = PinkStep(arm, "osqp")
+    return compared
 
 
 @dataclass(frozen=True)
@@ -230,11 +223,11 @@ class Timing:
     p90_us: float
 
 
-def run(repeats: int = 5, steps: int = 900, variant: str = "qp-strict") -> list[Timing]:
+def run(repeats: int = 5, steps: int = 900) -> list[Timing]:
     """Time every method on ``steps`` recorded states, ``repeats`` passes each after a warm-up
     pass (see the module docstring)."""
     arm = ArmModel()
-    states = closed_loop_states(steps, arm, variant)
+    states = closed_loop_states(steps, arm)
     compared = methods(arm)
     samples: dict[str, list[float]] = {name: [] for name in compared}
     clock = time.perf_counter_ns
@@ -272,11 +265,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5, help="timed passes per method")
     parser.add_argument("--steps", type=int, default=900, help="recorded states per pass")
-    parser.add_argument(
-        "--variant", default="qp-strict", help="the controller of the recorded closed loop"
-    )
     args = parser.parse_args()
-    print(report(run(args.repeats, args.steps, args.variant)))
+    print(report(run(args.repeats, args.steps)))
 
 
 if __name__ == "__main__":

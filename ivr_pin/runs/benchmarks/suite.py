@@ -91,7 +91,7 @@ def control_rows(quick: bool) -> list[BenchRow]:
 
 
 def nullspace_rows(quick: bool) -> list[BenchRow]:
-    """The projector and the QPs, ours and through qpsolvers, against pink with daqp."""
+    """The task stack by projectors and by the QPs with each solver, against pink with daqp."""
     try:
         from ivr_pin.runs.benchmarks import nullspace
     except ImportError as error:  # pink is the bench extra
