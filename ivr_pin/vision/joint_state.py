@@ -70,6 +70,22 @@ from starts across the range, and the best kept."""
 COLD_ANGLE_STD = 10.0
 """The prior's standard deviation (rad) on a cold fit's starts: guesses, not beliefs, so they
 hardly pull (0.03 px/rad at σ_px = 0.3 px)."""
+GATE_MODEL_PX = 0.7
+"""px: the model's own error in a sphere's predicted pixel beyond the pixel noise (the servos'
+lag behind a command, the prediction's linearisation), added to the outlier gate's spread."""
+GATE_CHI2 = 20.0
+r"""The outlier gate's bound on :math:`r_i^T S_i^{-1} r_i` (χ² with 2 degrees of freedom: a
+consistent pixel passes it with probability :math:`1 - e^{-10} pprox 0.99995`)."""
+GATE_PRIOR_STD = 0.05
+"""rad: the gate runs only where every prediction is this sure; a looser prediction's pixels
+are not where its linearisation says (0.2 rad off moves a sphere's image by pixels across its
+Jacobian's columns), and the gate would throw out good ones (after a reset, for one)."""
+RESIDUAL_GATE_PX = 3.0
+"""px: after the fit, a pixel left this far from its sphere's fitted image (10 σ_px) while the
+others, refitted without it, all come within this, is an outlier (see
+:class:`JointStateEstimator`)."""
+MAX_REJECTED = 2
+"""The most pixels the residual gate leaves out in one frame."""
 FRAME_INTERVAL = 1 / 30
 """Seconds between frames that :meth:`JointStateEstimator.update` assumes when given no time
 (the World's camera rate)."""
@@ -77,7 +93,7 @@ FRAME_INTERVAL = 1 / 30
 
 @dataclass(frozen=True, eq=False)
 class JointStateEstimate:
-    """One frame's fit of the joint angles to the sphere blobs.
+    r"""One frame's fit of the joint angles to the sphere blobs.
 
     Attributes:
         q: (4,) joint angles, rad, inside the joint limits.
@@ -92,6 +108,12 @@ class JointStateEstimate:
         converged: the steps shrank below the tolerance within the iteration budget. False when
             there was nothing to fit (no observation of a moving sphere): q is then the
             previous estimate unchanged.
+        covariance: (4, 4) rad², how sure the fit is: :math:`\sigma_{px}^2 (J^T J)^{-1}` with
+            J the Jacobian of every residual at q, the pixels' and the prior's (the
+            linearised posterior of the MAP fit); where joint 1 was held, its row and column
+            are its prediction's variance alone; with nothing fitted, the filters' variances.
+        rejected: the (camera, sphere) pairs the outlier gate left out (see
+            :class:`JointStateEstimator`).
     """
 
     q: FloatArray
@@ -100,6 +122,16 @@ class JointStateEstimate:
     observations: int
     joint1_observable: bool
     converged: bool
+    covariance: FloatArray = dataclasses.field(
+        default_factory=lambda: np.full((4, 4), np.nan), repr=False
+    )
+    rejected: tuple[tuple[str, str], ...] = ()
+
+    @property
+    def std(self) -> FloatArray:
+        """(4,) rad: each joint's standard deviation, from :attr:`covariance`."""
+        std: FloatArray = np.sqrt(np.diagonal(self.covariance))
+        return std
 
 
 @dataclass(frozen=True, eq=False)
@@ -155,6 +187,23 @@ class JointStateEstimator:
     track lost) is tried again from the closed-form pose of the triangulated green and red
     spheres (the mirror twin nearer the warm start) with the filters started afresh there, and
     the one that explains the pixels better is kept.
+
+    **Outliers.** Before the fit every pixel is gated against the prior: with :math:`r_i` its
+    residual (2,) at the prediction, :math:`J_i` its rows of the Jacobian and
+    :math:`P = \mathrm{diag}(P_1 \ldots P_4)` the predictions' variances, a pixel whose
+    Mahalanobis distance :math:`r_i^T S_i^{-1} r_i`, :math:`S_i = J_i P J_i^T +
+    (\sigma_{px}^2 + \sigma_m^2) I` (:data:`GATE_MODEL_PX` for σ_m), exceeds
+    :data:`GATE_CHI2` is left out (a blob cut by something unforeseen, a sliver, a stray blob of
+    the sphere's colour) and reported in ``rejected``. Where that would leave out more than half
+    the pixels, or every one of a sphere the joints move, the prediction rather than the pixels
+    is what is wrong (a lost track, a cold start): nothing is gated, and the restart below does
+    its work. Nor is anything gated unless every prediction's standard deviation is within
+    :data:`GATE_PRIOR_STD` (after a reset, say): the linearisation would not hold. After the
+    fit a second gate looks at the residuals: where the worst pixel is more than
+    :data:`RESIDUAL_GATE_PX` from its sphere's fitted image, the fit is redone without it, and
+    kept (the pixel reported in ``rejected``) if every other pixel then comes within that bound;
+    at most :data:`MAX_REJECTED` pixels a frame. Neither gate runs before the first fit of a
+    cold start.
 
     Hidden spheres leave fewer residuals; the fit uses what remains. A sphere that only one
     camera sees lies on a ray, which meets the sphere its link sweeps at two points: two exact
@@ -273,6 +322,12 @@ class JointStateEstimator:
         self.joint_filter.reset(self._q, angle_std=COLD_ANGLE_STD if self._cold else None)
 
     @property
+    def cold(self) -> bool:
+        """Whether the estimator has no idea of the pose yet (reset without one, not updated
+        since)."""
+        return self._cold
+
+    @property
     def q(self) -> FloatArray:
         """The current estimate (the next warm start), (4,) rad; a copy."""
         return self._q.copy()
@@ -328,7 +383,8 @@ class JointStateEstimator:
             # nothing the joints move is visible: keep q, and let the next frame's prediction
             # span the gap
             rms = self._reprojection_rms(previous, observed) if count else math.nan
-            return JointStateEstimate(previous.copy(), rms, 0, count, False, False)
+            covariance = np.diag(self.joint_filter.angle_variance)
+            return JointStateEstimate(previous.copy(), rms, 0, count, False, False, covariance)
         interval = FRAME_INTERVAL if t is None or self._t is None else t - self._t
         if t is not None:
             self._t = t
@@ -336,8 +392,21 @@ class JointStateEstimator:
         towards = None if command is None else self._project(command)
         start = self._project(joints.predict(interval, towards))
         self._prior_cache = None
+        rejected: tuple[tuple[str, str], ...] = ()
+        if not self._cold and float(joints.angle_variance.max()) <= GATE_PRIOR_STD**2:
+            observed, rejected = self._gate(start, observed)
+            count = len(observed.sphere)
         fit = self._fit(start, observed)
         iterations = fit.iterations
+        if not self._cold:
+            for _ in range(MAX_REJECTED):
+                retried = self._without_worst(start, observed, fit)
+                if retried is None:
+                    break
+                observed, fit, pair = retried
+                iterations += fit.iterations
+                rejected += (pair,)
+            count = len(observed.sphere)
         rms = fit.reprojection_rms(count)
         guesses: list[FloatArray] = []
         if rms > self.restart_rms_px:
@@ -370,6 +439,7 @@ class JointStateEstimator:
             variances = (self.pixel_noise_px / sensitivities) ** 2
         if fit.held:
             variances[0] = math.inf  # joint 1 coasts on its prediction
+        covariance = self._covariance(fit)
         joints.correct_to(fit.q, variances)
         self._q = fit.q
         return JointStateEstimate(
@@ -379,6 +449,8 @@ class JointStateEstimator:
             observations=count,
             joint1_observable=not fit.held,
             converged=fit.converged,
+            covariance=covariance,
+            rejected=rejected,
         )
 
     def residual_and_jacobian(
@@ -396,6 +468,89 @@ class JointStateEstimator:
         return self._evaluate(q_checked, self._stacker.stack(observations), with_prior=False)
 
     # -- internals ------------------------------------------------------------------------
+
+    def _gate(
+        self, start: FloatArray, observed: StackedPixels
+    ) -> tuple[StackedPixels, tuple[tuple[str, str], ...]]:
+        """The pixels that pass the outlier gate against the prediction ``start`` (see the
+        class), and the (camera, sphere) pairs left out."""
+        residual, jacobian = self._evaluate(start, observed, with_prior=False)
+        count = len(observed.sphere)
+        if not np.isfinite(residual).all():
+            return observed, ()  # a sphere behind a camera: the fit says so
+        r = residual.reshape(count, 2)
+        rows = jacobian.reshape(count, 2, -1)
+        variance = self.joint_filter.angle_variance
+        spread = self.pixel_noise_px**2 + GATE_MODEL_PX**2
+        s = np.einsum("mij,j,mkj->mik", rows, variance, rows)
+        a, b, d = s[:, 0, 0] + spread, s[:, 0, 1], s[:, 1, 1] + spread
+        # rᵀ S⁻¹ r for the 2 × 2 S = [[a, b], [b, d]]
+        distance = (d * r[:, 0] ** 2 - 2 * b * r[:, 0] * r[:, 1] + a * r[:, 1] ** 2) / (
+            a * d - b * b
+        )
+        outliers = distance > GATE_CHI2
+        if not outliers.any() or 2 * int(outliers.sum()) > count:
+            return observed, ()
+        gated = self._kept(observed, ~outliers)
+        if gated is None:
+            return observed, ()  # every pixel of a moving sphere: the prediction is off
+        rejected = tuple(
+            (observed.cameras[i], observed.spheres[observed.sphere[i]])
+            for i in np.flatnonzero(outliers)
+        )
+        return gated, rejected
+
+    def _kept(self, observed: StackedPixels, keep: npt.NDArray[np.bool_]) -> StackedPixels | None:
+        """The observations where ``keep``, or None if that leaves out every pixel of some
+        sphere the joints move."""
+        kept_spheres = {observed.spheres[i] for i in observed.sphere[keep]}
+        moving = {name for name in observed.spheres if name not in self.fixed_spheres}
+        if not moving <= kept_spheres:
+            return None
+        names = tuple(name for name in observed.spheres if name in kept_spheres)
+        index = np.array([names.index(name) if name in names else -1 for name in observed.spheres])
+        return StackedPixels(
+            names,
+            index[observed.sphere[keep]],
+            tuple(c for c, k in zip(observed.cameras, keep.tolist(), strict=True) if k),
+            observed.rotation[keep],
+            observed.translation[keep],
+            observed.pixels[keep],
+        )
+
+    def _without_worst(
+        self, start: FloatArray, observed: StackedPixels, fit: _Fit
+    ) -> tuple[StackedPixels, _Fit, tuple[str, str]] | None:
+        """The fit redone without the pixel farthest from its sphere's fitted image, when that
+        one is beyond :data:`RESIDUAL_GATE_PX` and every other then comes within it (with the
+        observations kept and the pixel left out); otherwise None."""
+        count = len(observed.sphere)
+        errors = np.hypot(*fit.residual[: 2 * count].reshape(count, 2).T)
+        worst = int(np.argmax(errors))
+        if not errors[worst] > RESIDUAL_GATE_PX or count <= 2:
+            return None
+        keep = np.ones(count, dtype=bool)
+        keep[worst] = False
+        kept = self._kept(observed, keep)
+        if kept is None:
+            return None
+        retry = self._fit(start, kept)
+        rest = len(kept.sphere)
+        if not np.all(np.hypot(*retry.residual[: 2 * rest].reshape(rest, 2).T) <= RESIDUAL_GATE_PX):
+            return None
+        return kept, retry, (observed.cameras[worst], observed.spheres[observed.sphere[worst]])
+
+    def _covariance(self, fit: _Fit) -> FloatArray:
+        """The fit's covariance σ_px² (JᵀJ)⁻¹, rad², over every residual (pixels and prior);
+        joint 1 its prediction's variance alone where it was held."""
+        normal = fit.jacobian.T @ fit.jacobian
+        ridge = 1e-12 * max(float(np.trace(normal)), 1e-12)
+        inverse = np.asarray(np.linalg.inv(normal + ridge * self._eye), dtype=np.float64)
+        covariance: FloatArray = self.pixel_noise_px**2 * inverse
+        if fit.held:
+            covariance[0, :] = covariance[:, 0] = 0.0
+            covariance[0, 0] = float(self.joint_filter.angle_variance[0])
+        return covariance
 
     def _fit(self, start: FloatArray, observed: StackedPixels) -> _Fit:
         """The MAP fit from ``start`` (the predictions); joint 1 held there where it is weak.

@@ -34,6 +34,14 @@ from ivr_pin.vision.sphere_observation import SphereObservation, observe_spheres
 from ivr_pin.vision.target_filter import ConstantVelocityFilter, FilteredTarget
 from ivr_pin.vision.targets import TargetObservation, classify_targets
 from ivr_pin.vision.triangulation import orthographic_fusion, triangulate
+from ivr_pin.vision.visibility import (
+    Body,
+    BoxBody,
+    LinkBody,
+    SphereBody,
+    SphereVisibility,
+    predict_views,
+)
 
 SPHERE_RADII = {"yellow": 0.7, "blue": 0.6, "green": 0.4, "red": 0.3}
 """Radii of the arm's joint spheres, m (urdf/ivr_arm.urdf)."""
@@ -56,8 +64,24 @@ at once): that takes them out of the searched area of most frames."""
 ROI_MARGIN_PX = 12.0
 """Margin around a predicted blob's circle, px: a frame's motion and the prediction's error."""
 OVERLAP_MARGIN_PX = 1.0
-"""How close (px, beyond touching) a joint sphere's image may come to a target's and still be
+"""How close (px, beyond touching) a joint sphere's image may come to the orange sphere's seen
+image (or, before the box's filter has a position, to the box's enclosing circle) and still be
 used in the joint fit."""
+CONFIDENT_STD = 0.02
+"""rad: :attr:`Estimate.confident` holds where every joint's standard deviation is within this
+(the joint fit's target error)."""
+LINK_RADII = {("yellow", "blue"): 0.35, ("blue", "green"): 0.2, ("green", "red"): 0.1}
+"""The links between the joint spheres and their radii, m (urdf/ivr_arm.urdf): what, besides
+the spheres and the targets, can stand in front of a joint sphere."""
+MIN_VISIBLE_FRACTION = 0.4
+"""A joint sphere is used in the joint fit only where at least this share of its image is
+predicted to show (:mod:`~ivr_pin.vision.visibility`): a smaller part has too short an outline
+to place the centre to a fraction of a pixel."""
+CONTAMINATING = frozenset({"sphere", "box"})
+"""The bodies that, standing in front of a joint sphere and touching its image, take it out of
+the joint fit however much of it shows: the orange targets, which are not part of the arm
+model (a joint sphere behind another joint sphere or a link keeps its cut outline, which the
+trimmed circle fit handles)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -75,9 +99,22 @@ class Estimate:
         reprojection_rms_px: how well the fitted arm explains the sphere blobs, px.
         sphere: the orange sphere's filtered position and velocity.
         box: the orange box's filtered position and velocity.
-        hidden: (camera, object) pairs not seen in this frame pair.
+        hidden: (camera, object) pairs not seen in this frame pair, or left out of the joint
+            fit: a joint sphere predicted hidden or touched by a target in front of it
+            (:attr:`occluded`), one gated out as an outlier (:attr:`rejected`), or whose blob
+            was not found.
         views: each camera's target observation (which blob is the sphere, which the box).
         dropped: the cameras whose frame was dropped (given as ``None``).
+        q_covariance: (4, 4) rad², the joint fit's covariance (see
+            :attr:`JointStateEstimate.covariance`): how sure the estimate is. Its diagonal's
+            square roots are :attr:`q_std`; :attr:`confident` sums it up.
+        visibility: what each camera was predicted to show of each joint sphere, by camera
+            and sphere, before the images were looked at (from the last joint estimate or the
+            command, and the targets' filters; :mod:`~ivr_pin.vision.visibility`).
+        occluded: the (camera, sphere) pairs the prediction left out of the joint fit (less
+            than :data:`MIN_VISIBLE_FRACTION` showing, or a target in front touching it).
+        rejected: the (camera, sphere) pairs the joint fit's outlier gate left out
+            (:attr:`JointStateEstimate.rejected`).
     """
 
     t: float
@@ -92,9 +129,27 @@ class Estimate:
     """Works out the report's baseline figures (what :attr:`q_baseline` and
     :attr:`sphere_baseline` return)."""
     dropped: tuple[str, ...] = ()
+    q_covariance: FloatArray = field(default_factory=lambda: np.full((4, 4), np.nan), repr=False)
+    visibility: Mapping[str, Mapping[str, SphereVisibility]] = field(
+        default_factory=dict, repr=False
+    )
+    occluded: tuple[tuple[str, str], ...] = ()
+    rejected: tuple[tuple[str, str], ...] = ()
     _report: list[tuple[FloatArray, FloatArray]] = field(
         repr=False, init=False, default_factory=list
     )
+
+    @property
+    def q_std(self) -> FloatArray:
+        """(4,) rad: each joint angle's standard deviation, from :attr:`q_covariance`."""
+        std: FloatArray = np.sqrt(np.diagonal(self.q_covariance))
+        return std
+
+    @property
+    def confident(self) -> bool:
+        """Whether every joint's standard deviation is within :data:`CONFIDENT_STD` rad (False
+        where it is unknown)."""
+        return bool(np.all(self.q_std <= CONFIDENT_STD))
 
     @property
     def q_baseline(self) -> FloatArray:
@@ -254,6 +309,8 @@ class Perception:
         views: dict[str, TargetObservation] = {}
         hidden: list[tuple[str, str]] = []
         geometry = self._frame_geometry(t)
+        visibility = self._visibility(t, q_command)
+        occluded: list[tuple[str, str]] = []
         refresh = self._frame % STATIC_EVERY == 0  # look for the still spheres this frame
         self._frame += 1
         for name, frame in geometry.items():
@@ -307,10 +364,16 @@ class Perception:
             view = views[name] = classify_targets(
                 blobs.get("orange", []), frame.target_pixels, frame.target_radii
             )
+            predicted = visibility.get(name, {})
+            blocked = [s for s, seen in predicted.items() if not _usable(seen)]
+            occluded += [(name, s) for s in blocked]
+            check_box = not self.box_filter.initialised  # no box position to predict with
             sphere_pixels[name] = {
                 sphere: (
                     obs.centroid
-                    if obs.visible and not _overlaps_a_target(obs, frame, view)
+                    if obs.visible
+                    and sphere not in blocked
+                    and not _overlaps_a_target(obs, frame, view, check_box)
                     else None
                 )
                 for sphere, obs in spheres.items()
@@ -331,6 +394,7 @@ class Perception:
             q_command=q_command,
         )
         self._q = fit.q
+        hidden += [pair for pair in fit.rejected if pair not in hidden]
         sphere = self.sphere_filter.update(t, *self._target_measurement(views, "sphere"))
         box = self.box_filter.update(t, *self._target_measurement(views, "box"))
         return Estimate(
@@ -343,10 +407,46 @@ class Perception:
             hidden=tuple(hidden),
             views=views,
             dropped=dropped,
+            q_covariance=fit.covariance,
+            visibility=visibility,
+            occluded=tuple(occluded),
+            rejected=fit.rejected,
             report=lambda: self._baselines(sphere_pixels, views),
         )
 
     # -- internals ------------------------------------------------------------------------
+
+    def _visibility(
+        self, t: float, q_command: npt.ArrayLike | None
+    ) -> dict[str, dict[str, SphereVisibility]]:
+        """What each camera should show of each joint sphere at ``t``
+        (:func:`~ivr_pin.vision.visibility.predict_visibility`): the arm at the command it
+        follows (else at the last estimate), the targets at their filters' predictions.
+
+        Empty before the first estimate has a pose, and after a cold reset (no idea of the
+        pose: nothing can be predicted)."""
+        q = self._q
+        if q_command is not None:
+            command = np.asarray(q_command, dtype=np.float64)
+            if command.shape == q.shape and np.isfinite(command).all():
+                q = command
+        if self.joint_state.cold:
+            return {}
+        positions = self.arm.frame_positions(q)
+        # yellow is left out of the joint fit: it only stands in front of the others
+        spheres = [SphereBody(s, positions[s], r) for s, r in SPHERE_RADII.items() if s != "yellow"]
+        scene: list[Body] = [
+            SphereBody("yellow", positions["yellow"], SPHERE_RADII["yellow"]),
+            *(
+                LinkBody(f"{a}-{b}", positions[a], positions[b], r, (a, b))
+                for (a, b), r in LINK_RADII.items()
+            ),
+        ]
+        if self.sphere_filter.initialised:
+            scene.append(SphereBody("sphere", self.sphere_filter.predict(t), TARGET_RADIUS))
+        if self.box_filter.initialised:
+            scene.append(BoxBody("box", self.box_filter.predict(t), np.array(BOX_HALF_SIZES)))
+        return predict_views(self.cameras, spheres, scene)
 
     def _still_there(self, image: Image, before: Mapping[str, SphereObservation]) -> bool:
         """Whether every still sphere seen last frame still shows its colour at its centre (a
@@ -537,10 +637,25 @@ class Perception:
         return q, sphere
 
 
+def _usable(seen: SphereVisibility) -> bool:
+    """Whether a joint sphere predicted to look as ``seen`` may be used in the joint fit: at
+    least :data:`MIN_VISIBLE_FRACTION` of it shows, and no orange target in front touches it."""
+    return seen.visible_fraction >= MIN_VISIBLE_FRACTION and not (
+        CONTAMINATING.intersection(seen.touched_by)
+    )
+
+
 def _overlaps_a_target(
-    sphere: SphereObservation, frame: _FrameGeometry, view: TargetObservation
+    sphere: SphereObservation, frame: _FrameGeometry, view: TargetObservation, check_box: bool
 ) -> bool:
-    """Whether a joint sphere's image overlaps either target's in this view.
+    """Whether a joint sphere's seen image overlaps the orange sphere's seen image (and, with
+    ``check_box``, the box's enclosing circle) in this view.
+
+    The predicted visibility (:func:`_usable`) already leaves out a joint sphere that a target in
+    front touches; this check, on what the images show, also catches a prediction gone wrong.
+    For the box it is made only while the box's filter has no position (``check_box``): its
+    enclosing circle is much wider than the box's image (58 px against 24 × 48 px, 4 m from a
+    camera) and would leave out spheres in plain view.
 
     An orange target in front of a joint sphere cuts its outline with its own, and one that
     swallows it whole (the end effector tracking the sphere sits inside it: 0.3 m in 0.4 m) can
@@ -555,10 +670,10 @@ def _overlaps_a_target(
         return False
     u, v = sphere.centroid.tolist()
     targets = frame.target_radii or {}
-    for centre, target_radius in (
-        (view.sphere_centre, view.sphere_radius),
-        (view.box_centre, targets.get("box", math.nan)),
-    ):
+    checks = [(view.sphere_centre, view.sphere_radius)]
+    if check_box:
+        checks.append((view.box_centre, targets.get("box", math.nan)))
+    for centre, target_radius in checks:
         if centre is None or not math.isfinite(target_radius):
             continue
         if math.dist((u, v), centre.tolist()) < radius + target_radius + OVERLAP_MARGIN_PX:
