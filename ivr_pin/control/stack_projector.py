@@ -50,6 +50,7 @@ import numpy.typing as npt
 from ivr_pin.control.damping import Damping
 from ivr_pin.control.inputs import float_array, require_finite, time_step
 from ivr_pin.control.limits import JointLimits, limits_array
+from ivr_pin.control.stack_packing import StackPacking
 from ivr_pin.control.stack_projector_kernels import (
     STACK_FIRST_OUTSIDE,
     STACK_NOT_FINITE,
@@ -58,8 +59,6 @@ from ivr_pin.control.stack_projector_kernels import (
 from ivr_pin.control.task_level import LinearInequalities, TaskLevel, check_stack
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
-
-IntArray = npt.NDArray[np.int64]
 
 DEFAULT_RANK_TOLERANCE = 1e-10
 """Singular values of a projected level below this fraction of its rows' size count as zero."""
@@ -124,9 +123,7 @@ class StackProjector:
         """How many steps fell back to ResolvedRate's limited first level."""
         self._limits = limits_array(limits)
         self._fixed = np.zeros(self.nq, dtype=bool)
-        self._buffers: dict[
-            tuple[int, ...], tuple[FloatArray, FloatArray, IntArray, FloatArray]
-        ] = {}
+        self._packing = StackPacking(self.nq)
 
     def step(
         self,
@@ -152,7 +149,7 @@ class StackProjector:
         check_stack(levels, n)
         qs = float_array(q, (n,), "q")
         dt = time_step(dt)
-        rows, targets, ends, dampings = self._packed(levels)
+        rows, targets, ends, dampings = self._packing.pack(levels)
         count = len(levels)
         out = np.empty(2 * n + count * n + 2 * count)
         status, sigma_min, lam2 = stack_step(
@@ -177,24 +174,3 @@ class StackProjector:
             float(sigma_min),
             fallback,
         )
-
-    def _packed(
-        self, levels: Sequence[TaskLevel]
-    ) -> tuple[FloatArray, FloatArray, IntArray, FloatArray]:
-        """The levels' rows, targets, row ends and dampings, in buffers kept per stack shape."""
-        shape = tuple(level.matrix.shape[0] for level in levels)
-        buffers = self._buffers.get(shape)
-        if buffers is None:
-            total = sum(shape)
-            ends = np.cumsum(shape).astype(np.int64)
-            buffers = (np.empty((total, self.nq)), np.empty(total), ends, np.empty(len(shape)))
-            self._buffers[shape] = buffers
-        rows, targets, ends, dampings = buffers
-        start = 0
-        for k, level in enumerate(levels):
-            end = int(ends[k])
-            rows[start:end] = level.matrix
-            targets[start:end] = level.target
-            dampings[k] = level.damping
-            start = end
-        return buffers

@@ -69,6 +69,8 @@ from ivr_pin.control.inputs import float_array, time_step
 from ivr_pin.control.limit_kernels import finish, step_bounds_kernel
 from ivr_pin.control.limits import JointLimits, limits_array
 from ivr_pin.control.resolved_rate import ResolvedRate
+from ivr_pin.control.stack_packing import StackPacking
+from ivr_pin.control.stack_qp_kernels import SKIP, strict_stage, weighted_problem
 from ivr_pin.control.stage_solvers import STAGE_SOLVERS, StageSolver, stage_solver
 from ivr_pin.control.task_level import LinearInequalities, TaskLevel, check_stack
 from ivr_pin.errors import InputError
@@ -159,6 +161,18 @@ class _StackQP:
         """Steps whose solved output exceeded a bound by more than ``bound_tolerance``."""
         self._limits = limits_array(limits)
         self._solvers: dict[tuple[int, int], StageSolver] = {}
+        self._packing = StackPacking(self.nq)
+        self._p = np.empty((self.nq, self.nq))
+        self._f = np.empty(self.nq)
+        self._rows: dict[int, tuple[FloatArray, FloatArray, FloatArray]] = {}
+
+    def _stage_rows(self, m: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Buffers for up to ``m`` rows of a stage's ``A`` and their bounds."""
+        found = self._rows.get(m)
+        if found is None:
+            found = (np.empty((m, self.nq)), np.empty(m), np.empty(m))
+            self._rows[m] = found
+        return found
 
     def _stage_solver(self, stage: int, m: int) -> StageSolver:
         key = (stage, m)
@@ -322,56 +336,44 @@ class StrictStackQP(_StackQP):
         qs, dt, lower, upper, c, d, relaxed, sigma_min, lam2 = self._prepare(
             levels, q, dt, inequalities
         )
+        rows, targets, ends, dampings = self._packing.pack(levels)
+        k = c.shape[0]
+        p, f = self._p, self._f
+        a, a_lower, a_upper = self._stage_rows(n + k)
         x = np.zeros(n)
         answers: list[FloatArray] = []
         iterations = 0
         status = "solved"
-        above = np.zeros((0, n))
-        identity = np.eye(n)
-        for k, level in enumerate(levels):
-            a, b = level.matrix, level.target
-            basis = self._basis(above)
-            if basis.shape[0] < n and np.any(a):
-                mu2 = lam2 if k == 0 else level.damping * level.damping
-                weight = mu2 + self.regularisation
-                p = a.T @ a + weight * identity
-                linear = -(a.T @ b + weight * x)
-                rows = np.concatenate([basis, c])
-                fixed = basis @ x
-                rows_lower = np.concatenate([fixed, np.full(c.shape[0], -np.inf)])
-                rows_upper = np.concatenate([fixed, d])
-                found, status, used = self._solve(k, p, linear, lower, upper, rows, rows_lower,
-                                                  rows_upper)  # fmt: skip
+        for level in range(len(levels)):
+            mu2 = lam2 if level == 0 else float(dampings[level]) ** 2
+            rank = strict_stage(
+                rows, targets, ends, level, mu2 + self.regularisation, self.rank_tolerance, x,
+                c, d, p, f, a, a_lower, a_upper,
+            )  # fmt: skip
+            if rank != SKIP:
+                m = rank + k
+                found, status, used = self._solve(
+                    level, p, f, lower, upper, a[:m], a_lower[:m], a_upper[:m]
+                )
                 iterations += used
                 if found is None:
                     return self._result(
-                        None, f"level {k + 1}: {status}", levels, qs, dt, lower, upper,
+                        None, f"level {level + 1}: {status}", levels, qs, dt, lower, upper,
                         np.empty(0), relaxed, sigma_min, lam2, iterations,
                     )  # fmt: skip
                 # within the bounds, so that the next stage's equalities are feasible with them
                 x = np.minimum(upper, np.maximum(lower, found))
             answers.append(x)
-            above = np.concatenate([above, a])
-        disturbance = np.array(
-            [
-                np.linalg.norm(level.matrix @ (x - xk))
-                for level, xk in zip(levels, answers, strict=True)
-            ]
-        )
+        disturbance = np.empty(len(levels))
+        start = 0
+        for level, answer in enumerate(answers):
+            end = int(ends[level])
+            disturbance[level] = float(np.linalg.norm(rows[start:end] @ (x - answer)))
+            start = end
         return self._result(
             x, status, levels, qs, dt, lower, upper, disturbance, relaxed, sigma_min, lam2,
             iterations,
         )  # fmt: skip
-
-    def _basis(self, rows: FloatArray) -> FloatArray:
-        """An orthonormal basis of the row space of ``rows`` (``(r, n)``)."""
-        if rows.shape[0] == 0:
-            return rows
-        _, sigma, vt = np.linalg.svd(rows, full_matrices=False)
-        if sigma[0] == 0.0:
-            return rows[:0]
-        rank = int(np.count_nonzero(sigma > self.rank_tolerance * sigma[0]))
-        return vt[:rank]
 
 
 class WeightedStackQP(_StackQP):
@@ -410,6 +412,7 @@ class WeightedStackQP(_StackQP):
         ):
             raise InputError(f"weights must be finite numbers > 0, one per level; got {weights!r}")
         self.weights = tuple(float(w) for w in values)
+        self._weights = np.array(self.weights)
         self.measure_disturbance = bool(measure_disturbance)
 
     def step(
@@ -457,10 +460,14 @@ class WeightedStackQP(_StackQP):
         d: FloatArray,
         stage: int,
     ) -> tuple[FloatArray | None, str, int]:
-        n = self.nq
-        p = (self.weights[0] * lam2 + self.regularisation) * np.eye(n)
-        linear = np.zeros(n)
-        for weight, level in zip(self.weights, levels, strict=False):
-            p += weight * (level.matrix.T @ level.matrix)
-            linear -= weight * (level.matrix.T @ level.target)
-        return self._solve(stage, p, linear, lower, upper, c, np.full(c.shape[0], -np.inf), d)
+        rows, targets, ends, _ = self._packing.pack(levels)
+        weighted_problem(
+            rows, targets, ends, self._weights, len(levels),
+            self.weights[0] * lam2 + self.regularisation, self._p, self._f,
+        )  # fmt: skip
+        k = c.shape[0]
+        a, a_lower, a_upper = self._stage_rows(k)
+        a[:] = c
+        a_lower[:] = -np.inf
+        a_upper[:] = d
+        return self._solve(stage, self._p, self._f, lower, upper, a, a_lower, a_upper)

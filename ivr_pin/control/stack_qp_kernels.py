@@ -1,0 +1,142 @@
+r"""Compiled kernels that build the stack QPs' stages (:mod:`ivr_pin.control.stack_qp`).
+
+The maths are in :mod:`ivr_pin.control.stack_qp`; the levels come packed as in
+:mod:`ivr_pin.control.stack_projector_kernels` (``rows`` ``(M, n)``, ``targets`` ``(M,)``,
+``ends`` the row after each level's last, ``dampings``). The orthonormal basis of the rows above a
+level is the one-sided Jacobi SVD of :mod:`ivr_pin.control.projector_kernels`: its rotated
+columns :math:`b_i = \sigma_i\tilde v_i` give the right singular vectors :math:`\tilde v_i` of
+the singular values above the rank floor.
+"""
+
+import math
+
+import numba
+import numpy as np
+import numpy.typing as npt
+
+from ivr_pin.control.kernel_support import F8_1D, F8_1D_IN, F8_2D, F8_2D_IN, compiled
+from ivr_pin.control.projector_kernels import jacobi_svd
+from ivr_pin.control.stack_projector_kernels import I8_1D_IN
+from ivr_pin.joint_vectors import FloatArray
+
+SKIP = -1
+""":func:`strict_stage`'s answer for a level that has nothing to do: no rows left to it (the
+levels above span every joint) or only zero rows."""
+
+
+def _strict_stage_py(
+    rows: FloatArray,
+    targets: FloatArray,
+    ends: npt.NDArray[np.int64],
+    level: int,
+    weight: float,
+    rank_tolerance: float,
+    x: FloatArray,
+    c: FloatArray,
+    d: FloatArray,
+    p: FloatArray,
+    f: FloatArray,
+    a: FloatArray,
+    a_lower: FloatArray,
+    a_upper: FloatArray,
+) -> int:
+    """Level ``level``'s stage into ``p``, ``f`` and the first ``r + k`` rows of ``a``,
+    ``a_lower``, ``a_upper`` (``r`` equalities keeping the levels above at ``x``, then the ``k``
+    rows of ``c x <= d``); returns ``r``, or :data:`SKIP`.
+
+    ``weight`` is :math:`\\mu^2 + \\rho`, the pull towards ``x`` (the previous stage's answer).
+    """
+    n = rows.shape[1]
+    start = ends[level - 1] if level > 0 else 0
+    end = ends[level]
+    nonzero = False
+    for i in range(start, end):
+        for j in range(n):
+            if rows[i, j] != 0.0:
+                nonzero = True
+    if not nonzero:
+        return SKIP
+    rank = 0
+    if start > 0:
+        above = rows[:start]
+        b = np.empty((n, start))
+        w = np.empty((start, start))
+        sigma = np.empty(start)
+        jacobi_svd(above, b, w, sigma)
+        largest = 0.0
+        for s in sigma:
+            largest = max(largest, s)
+        floor = max(rank_tolerance * largest, 1e-300)
+        for i in range(start):
+            if sigma[i] > floor:
+                kept = 0.0
+                for j in range(n):
+                    value = b[j, i] / sigma[i]
+                    a[rank, j] = value
+                    kept += value * x[j]
+                a_lower[rank] = kept
+                a_upper[rank] = kept
+                rank += 1
+        if rank >= n:
+            return SKIP
+    for i in range(c.shape[0]):
+        for j in range(n):
+            a[rank + i, j] = c[i, j]
+        a_lower[rank + i] = -math.inf
+        a_upper[rank + i] = d[i]
+    for r in range(n):
+        total = 0.0
+        for i in range(start, end):
+            total += rows[i, r] * targets[i]
+        f[r] = -(total + weight * x[r])
+        for col in range(n):
+            total = 0.0
+            for i in range(start, end):
+                total += rows[i, r] * rows[i, col]
+            p[r, col] = total + (weight if r == col else 0.0)
+    return rank
+
+
+strict_stage = compiled(
+    numba.int64(
+        F8_2D_IN, F8_1D_IN, I8_1D_IN, numba.int64, numba.float64, numba.float64, F8_1D_IN,
+        F8_2D_IN, F8_1D_IN, F8_2D, F8_1D, F8_2D, F8_1D, F8_1D,
+    ),
+    _strict_stage_py,
+)  # fmt: skip
+
+
+def _weighted_problem_py(
+    rows: FloatArray,
+    targets: FloatArray,
+    ends: npt.NDArray[np.int64],
+    weights: FloatArray,
+    levels: int,
+    diagonal: float,
+    p: FloatArray,
+    f: FloatArray,
+) -> None:
+    """``p`` ← :math:`\\sum_k w_k A_k^\\top A_k + \\text{diagonal}\\,I`, ``f`` ←
+    :math:`-\\sum_k w_k A_k^\\top b_k`, over the first ``levels`` levels."""
+    n = rows.shape[1]
+    for r in range(n):
+        f[r] = 0.0
+        for col in range(n):
+            p[r, col] = diagonal if r == col else 0.0
+    start = 0
+    for level in range(levels):
+        end = ends[level]
+        w = weights[level]
+        for i in range(start, end):
+            for r in range(n):
+                value = w * rows[i, r]
+                f[r] -= value * targets[i]
+                for col in range(n):
+                    p[r, col] += value * rows[i, col]
+        start = end
+
+
+weighted_problem = compiled(
+    numba.void(F8_2D_IN, F8_1D_IN, I8_1D_IN, F8_1D_IN, numba.int64, numba.float64, F8_2D, F8_1D),
+    _weighted_problem_py,
+)
