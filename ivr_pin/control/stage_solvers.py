@@ -34,6 +34,7 @@ answer beyond that is reported ``solved=False`` with the excess in its status. `
 answer is a fresh array, the caller's to keep.
 """
 
+import math
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -41,6 +42,7 @@ from typing import Any, Protocol
 
 import daqp  # type: ignore[import-not-found]
 import numpy as np
+import numpy.typing as npt
 import osqp  # type: ignore[import-untyped]
 import qpsolvers
 import scipy.sparse as sp  # type: ignore[import-untyped]
@@ -185,7 +187,8 @@ def stage_solver(
 
 @dataclass(frozen=True, eq=False)
 class _Stage:
-    """A stage's data, checked: float64 arrays of the right shapes."""
+    r"""A stage's data, checked: float64 arrays of the right shapes, and derived from them the
+    bounds of :math:`[I; A]\,x` (``low``, ``high``, ``(n + m,)``) and the zero rows of ``a``."""
 
     p: FloatArray
     q: FloatArray
@@ -194,19 +197,33 @@ class _Stage:
     a: FloatArray
     a_lower: FloatArray
     a_upper: FloatArray
+    low: FloatArray
+    high: FloatArray
+    zero_rows: npt.NDArray[np.bool_]
+
+
+_FLOAT64 = np.dtype(np.float64)
 
 
 def _array(value: Any, shape: tuple[int, ...], name: str, finite: bool) -> FloatArray:
-    try:
-        array = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a float array of shape {shape}; got {value!r}") from None
+    if type(value) is np.ndarray and value.dtype is _FLOAT64:
+        array = value
+    else:
+        try:
+            array = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InputError(
+                f"{name} must be a float array of shape {shape}; got {value!r}"
+            ) from None
     if array.shape != shape:
         raise InputError(f"{name} must have shape {shape}; got an array of shape {array.shape}")
+    # one sum answers for the usual array (finite, or with infinities of one sign); the full
+    # test runs only when the sum is not finite
+    total = float(array.sum())
     if finite:
-        if not np.isfinite(array).all():
+        if not math.isfinite(total) and not np.isfinite(array).all():
             raise InputError(f"{name} must be finite; got {array!r}")
-    elif np.isnan(array).any():
+    elif math.isnan(total) and np.isnan(array).any():
         raise InputError(f"{name} must not contain NaN; got {array!r}")
     return array
 
@@ -226,35 +243,41 @@ def checked_stage(
     shapes, non-finite ``p``, ``q``, ``a``, NaN bounds, or ``p`` not symmetric (to 1e-10 of its
     largest entry; it is symmetrised)."""
     p = _array(p, (n, n), "p", True)
-    scale = float(np.abs(p).max())
-    if float(np.abs(p - p.T).max()) > 1e-10 * scale:
+    asymmetry = p - p.T
+    if float(np.abs(asymmetry).max()) > 1e-10 * float(np.abs(p).max()):
         raise InputError(f"p must be symmetric; got {p!r}")
+    lower = _array(lower, (n,), "lower", False)
+    upper = _array(upper, (n,), "upper", False)
+    a = _array(a, (m, n), "a", True)
+    a_lower = _array(a_lower, (m,), "a_lower", False)
+    a_upper = _array(a_upper, (m,), "a_upper", False)
     return _Stage(
-        p=0.5 * (p + p.T),
+        p=p - 0.5 * asymmetry,
         q=_array(q, (n,), "q", True),
-        lower=_array(lower, (n,), "lower", False),
-        upper=_array(upper, (n,), "upper", False),
-        a=_array(a, (m, n), "a", True),
-        a_lower=_array(a_lower, (m,), "a_lower", False),
-        a_upper=_array(a_upper, (m,), "a_upper", False),
+        lower=lower,
+        upper=upper,
+        a=a,
+        a_lower=a_lower,
+        a_upper=a_upper,
+        low=np.concatenate((lower, a_lower)),
+        high=np.concatenate((upper, a_upper)),
+        zero_rows=np.abs(a).max(axis=1, initial=0.0) <= ZERO_ROW,
     )
 
 
-def _tolerance(bound: FloatArray) -> FloatArray:
-    tolerance: FloatArray = FEASIBILITY_TOLERANCE * np.maximum(1.0, np.abs(bound))
-    return tolerance
-
-
-def contradiction(stage: _Stage, zero_rows: np.ndarray) -> str | None:
+def contradiction(stage: _Stage) -> str | None:
     """Why the stage's bounds cannot all hold, whatever ``x`` (``None`` if they can at a
-    glance): a lower bound above its upper, or a zero row whose bounds exclude 0."""
-    if (stage.lower > stage.upper).any() or (stage.a_lower > stage.a_upper).any():
+    glance): a lower bound above its upper, an infinite bound of the wrong sign, or a zero row
+    whose bounds exclude 0 (by more than :data:`FEASIBILITY_TOLERANCE`)."""
+    if (stage.low > stage.high).any():
         return "infeasible bounds (a lower bound above its upper)"
-    if (stage.lower == np.inf).any() or (stage.upper == -np.inf).any():
+    if (stage.low == np.inf).any() or (stage.high == -np.inf).any():
         return "infeasible bounds (an infinite lower or upper bound of the wrong sign)"
-    if zero_rows.any():
-        low, high = stage.a_lower[zero_rows], stage.a_upper[zero_rows]
-        if (low > _tolerance(low)).any() or (high < -_tolerance(high)).any():
+    if stage.zero_rows.any():
+        low, high = stage.a_lower[stage.zero_rows], stage.a_upper[stage.zero_rows]
+        if (low > FEASIBILITY_TOLERANCE * np.maximum(1.0, np.abs(low))).any() or (
+            high < -FEASIBILITY_TOLERANCE * np.maximum(1.0, np.abs(high))
+        ).any():
             return "infeasible bounds (a zero row of A whose bounds exclude 0)"
     return None
 
@@ -262,15 +285,12 @@ def contradiction(stage: _Stage, zero_rows: np.ndarray) -> str | None:
 def excess(stage: _Stage, x: FloatArray) -> float:
     """The largest amount by which ``x`` exceeds a bound, each relative to ``max(1, |bound|)``
     (0 within every bound)."""
-    ax = stage.a @ x
-    worst = 0.0
-    for value, low, high in ((x, stage.lower, stage.upper), (ax, stage.a_lower, stage.a_upper)):
-        for gap, bound in ((low - value, low), (value - high, high)):
-            finite = np.isfinite(bound)
-            if finite.any():
-                relative = gap[finite] / np.maximum(1.0, np.abs(bound[finite]))
-                worst = max(worst, float(relative.max()))
-    return worst
+    values = np.concatenate((x, stage.a @ x))
+    low = np.maximum(stage.low, -1e300)  # an infinite bound as a finite one no x reaches
+    high = np.minimum(stage.high, 1e300)
+    below = (low - values) / np.maximum(1.0, np.abs(low))
+    above = (values - high) / np.maximum(1.0, np.abs(high))
+    return max(0.0, float(np.maximum(below, above).max()))
 
 
 def answer(stage: _Stage, x: Any, solved: bool, status: str, iterations: int) -> StageAnswer:
@@ -347,15 +367,16 @@ class DaqpStage:
     ) -> StageAnswer:
         """See :class:`StageSolver`."""
         stage = checked_stage(self.n, self.m, p, q, lower, upper, a, a_lower, a_upper)
-        zero_rows = np.abs(stage.a).max(axis=1, initial=0.0) <= ZERO_ROW
-        why = contradiction(stage, zero_rows)
+        zero_rows = stage.zero_rows
+        why = contradiction(stage)
         if why is not None:
             return StageAnswer(None, False, why, 0)
-        # daqp reads a zero row's bounds all the same: make them harmless
-        a_low = np.where(zero_rows, -np.inf, stage.a_lower)
-        a_high = np.where(zero_rows, np.inf, stage.a_upper)
-        blower = np.concatenate((stage.lower, a_low))
-        bupper = np.concatenate((stage.upper, a_high))
+        blower, bupper = stage.low, stage.high
+        if zero_rows.any():
+            # daqp reads a zero row's bounds all the same: make them harmless
+            blower, bupper = blower.copy(), bupper.copy()
+            blower[self.n :][zero_rows] = -np.inf
+            bupper[self.n :][zero_rows] = np.inf
         sense = self._base_sense(stage, zero_rows)
         try:
             if self._model is None:
@@ -453,8 +474,7 @@ class OsqpStage:
     ) -> StageAnswer:
         """See :class:`StageSolver`."""
         stage = checked_stage(self.n, self.m, p, q, lower, upper, a, a_lower, a_upper)
-        zero_rows = np.abs(stage.a).max(axis=1, initial=0.0) <= ZERO_ROW
-        why = contradiction(stage, zero_rows)
+        why = contradiction(stage)
         if why is not None:
             return StageAnswer(None, False, why, 0)
         n, m = self.n, self.m
@@ -470,8 +490,8 @@ class OsqpStage:
         c[:n, :n] = t
         c[n : n + m, :n] = stage.a @ t
         c[n + m, n] = 1.0
-        low = np.concatenate((stage.lower, stage.a_lower, [0.0]))
-        high = np.concatenate((stage.upper, stage.a_upper, [0.0]))
+        low = np.append(stage.low, 0.0)
+        high = np.append(stage.high, 0.0)
         try:
             if self._problem is None:
                 self._problem = osqp.OSQP()
@@ -535,8 +555,8 @@ class QpsolversStage:
     ) -> StageAnswer:
         """See :class:`StageSolver`."""
         stage = checked_stage(self.n, self.m, p, q, lower, upper, a, a_lower, a_upper)
-        zero_rows = np.abs(stage.a).max(axis=1, initial=0.0) <= ZERO_ROW
-        why = contradiction(stage, zero_rows)
+        zero_rows = stage.zero_rows
+        why = contradiction(stage)
         if why is not None:
             return StageAnswer(None, False, why, 0)
         rows = ~zero_rows
