@@ -429,11 +429,12 @@ class OsqpStage:
       :math:`P` is fine): the cost becomes :math:`\tfrac12 y^\top \Lambda^{1-2\gamma} y +
       (T^\top q)^\top y` and the constraints :math:`l \le [T; AT]\,y \le u`, the condition
       number :math:`\kappa(P)` shared out as :math:`\kappa^{1/2}` in the cost and
-      :math:`\kappa^{1/4}` in the rows. On the stress set (tests/unit/test_stage_solvers.py)
-      :math:`\gamma = 0` (OSQP on :math:`P` as given) left 3.1 % of the stages unsolved or
-      more than 1e-6 off, :math:`\gamma = 1/4` 0.9 %, :math:`\gamma = 1/2` 1.1 % (more
-      ADMM stalls). Solving in the least-squares form instead (auxiliary variables
-      :math:`r = Rx`, :math:`P = R^\top R`) left 2.5 %.
+      :math:`\kappa^{1/4}` in the rows. On 1000 stages of the stress set
+      (tests/unit/test_stage_solvers.py) :math:`\gamma = 0` (OSQP on :math:`P` as given) left
+      3.1 % unsolved or more than 1e-6 off, :math:`\gamma = 1/4` 0.9 %; with the equalities
+      eliminated as well, :math:`\gamma = 1/2` left 1.1 % (more ADMM stalls). The
+      least-squares form (auxiliary variables :math:`r = Rx`, :math:`P = R^\top R`) left 4 %
+      of 500 where the direct form left 5.2 %.
     - **A dummy variable** :math:`s` with cost :math:`\tfrac12 s^2 + s` and the row
       :math:`0 \le s \le 0`, whose multiplier is always 1: OSQP skips polishing when it sees no
       active constraint (and prints a line on stdout from C, whatever ``verbose`` says), and on
