@@ -330,17 +330,34 @@ def build_parser() -> argparse.ArgumentParser:
 
     compare = commands.add_parser(
         "compare",
-        help="run the loop once per null-space variant and compare them, scored",
+        help="run the loop once per null-space variant and compare them, scored; --suite: "
+        "on every scenario of the suite",
         description=(
             "The closed loop of `ivr-pin track`, once per variant of null-space control (none, "
             "projector, qp-weighted, qp-strict) on the same scenario: a table of each one's "
             "tracking error, green-joint-to-box distance, joint-limit violations, step time and "
             "solver failures, and the goals met or missed; DIR/metrics.json, DIR/green_box.png "
             "(the green joint's distance from the box over time, every variant) and each run's "
-            "own files in DIR/<variant>/; with --video DIR/<variant>.mp4."
+            "own files in DIR/<variant>/; with --video DIR/<variant>.mp4. With --suite (the "
+            "scenarios of ivr_pin.runs.scenario_suite: box-sweep, joint-limits, gimbal-lock, "
+            "out-of-reach and the occlusion ones), or several --scenario files: every scenario "
+            "× variant, one table (tracking RMS and its excess over none's, arm-box minimum and "
+            "penetration frames, limit violations, frames near the gimbal lock, solver "
+            "failures, step times), the goals on each scenario where the sphere stays within "
+            "reach; DIR/suite.json, DIR/suite.png and per scenario DIR/<scenario>/metrics.json, "
+            "DIR/<scenario>/runs.png and its runs' files."
         ),
     )
-    _add_run_options(compare)
+    compare.add_argument(
+        "--out", required=True, metavar="DIR", help="output directory (created if need be)"
+    )
+    compare.add_argument(
+        "--duration",
+        type=_positive_float,
+        metavar="S",
+        default=None,
+        help="seconds per run (default 30; with --suite each scenario's own, 12-18 s)",
+    )
     compare.add_argument(
         "--variants",
         nargs="+",
@@ -353,7 +370,19 @@ def build_parser() -> argparse.ArgumentParser:
         "--gains", choices=("default", "report"), default="default", help="the PID preset"
     )
     compare.add_argument(
-        "--scenario", metavar="FILE", default=None, help="TOML file of the targets' trajectories"
+        "--scenario",
+        metavar="FILE",
+        nargs="+",
+        action="extend",
+        default=None,
+        help="TOML file(s) of the targets' trajectories (default: the original orbits); "
+        "several (or the flag repeated) run as a suite",
+    )
+    compare.add_argument(
+        "--suite",
+        action="store_true",
+        help="run the scenario suite (sim/scenarios: box-sweep, joint-limits, gimbal-lock, "
+        "out-of-reach, occlusion-camera1/2 where present)",
     )
     compare.add_argument("--video", action="store_true", help="also write each run's two views")
     compare.set_defaults(run=compare_command)

@@ -280,14 +280,26 @@ def soak_command(args: argparse.Namespace) -> int:
 
 
 def compare_command(args: argparse.Namespace) -> int:
+    """``compare``: the variants on one scenario, or with ``--suite`` / several ``--scenario``
+    files every scenario × variant."""
     from ivr_pin.runs.compare import comparison_table, run_comparison, write_comparison_outputs
     from ivr_pin.runs.loop import CAMERA_RATE
     from ivr_pin.runs.track import GAINS
     from ivr_pin.scenario import load_scenario
 
-    scenario = None if args.scenario is None else load_scenario(args.scenario)
+    files = list(args.scenario or [])
+    if args.suite and files:
+        raise InputError(
+            "--suite runs the suite's own scenarios; give either --suite or --scenario FILE ..."
+        )
+    if args.suite or len(files) > 1:
+        return _compare_suite(args, files)
+    if files and not Path(files[0]).is_file():
+        raise InputError(f"no scenario file {files[0]!r}")
+    scenario = None if not files else load_scenario(files[0])
+    duration = 30.0 if args.duration is None else args.duration
     out = _output_dir(args.out)
-    frames = max(1, round(args.duration * CAMERA_RATE))
+    frames = max(1, round(duration * CAMERA_RATE))
     variants = args.variants
     with Progress(frames * len(variants), "compare", "frame") as bar:
         done_before = {name: index * frames for index, name in enumerate(variants)}
@@ -296,7 +308,7 @@ def compare_command(args: argparse.Namespace) -> int:
             bar.update_to(done_before[name] + done, note=name)
 
         logs = run_comparison(
-            args.duration,
+            duration,
             variants,
             GAINS[args.gains](),
             scenario=scenario,
@@ -312,6 +324,50 @@ def compare_command(args: argparse.Namespace) -> int:
     if args.video:
         for path in sorted(out.glob("*.mp4")) + sorted(out.glob("*.gif")):
             print(path)
+    return 0
+
+
+def _compare_suite(args: argparse.Namespace, files: list[str]) -> int:
+    """``compare --suite`` or ``compare --scenario A B ...``: one table of scenario × variant."""
+    from ivr_pin.runs.compare import run_suite, suite_table
+    from ivr_pin.runs.loop import CAMERA_RATE
+    from ivr_pin.runs.scenario_suite import scenarios_from_files, suite_scenarios
+    from ivr_pin.runs.track import GAINS
+
+    scenarios = suite_scenarios() if args.suite else scenarios_from_files(files)
+    out = _output_dir(args.out)
+    variants = args.variants
+    frames = {
+        s.name: max(
+            1, round((s.duration_s if args.duration is None else args.duration) * CAMERA_RATE)
+        )
+        for s in scenarios
+    }
+    order = [(s.name, v) for s in scenarios for v in variants]
+    done_before: dict[tuple[str, str], int] = {}
+    total = 0
+    for scenario, variant in order:
+        done_before[scenario, variant] = total
+        total += frames[scenario]
+    with Progress(total, "compare", "frame") as bar:
+
+        def progress(scenario: str, variant: str, done: int, _: int) -> None:
+            bar.update_to(done_before[scenario, variant] + done, note=f"{scenario} {variant}")
+
+        summary = run_suite(
+            scenarios,
+            out,
+            variants,
+            GAINS[args.gains](),
+            duration=args.duration,
+            video=args.video,
+            progress=progress,
+        )
+    print(suite_table(summary))
+    print(out / "suite.json")
+    print(out / "suite.png")
+    for entry in scenarios:
+        print(out / entry.name, "(metrics.json, runs.png, and each variant's run files)")
     return 0
 
 

@@ -11,9 +11,15 @@ geometry: ``arm_box_min_m``, ``arm_box_penetration_frames``), at what cost to th
 
 Goals (issue 6): each null-space variant keeps ``tracking_rms_m`` within 10 % of ``none``'s and
 raises ``green_box_min_m`` above it; the QP variants have no joint-limit violations.
+
+The suite (``ivr-pin compare --suite``, or several ``--scenario`` files): :func:`run_suite` runs
+every scenario (:mod:`ivr_pin.runs.scenario_suite`) × variant, writes each scenario's files as it
+finishes, and :func:`suite_table` prints one table of scenario × variant; the goals of issue 14
+(point 6) are :func:`suite_goals`, on the scenarios where the sphere stays within reach.
 """
 
 import json
+import math
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -22,12 +28,13 @@ import numpy as np
 from ivr_pin.control import PIDGains
 from ivr_pin.control.variants import VARIANTS
 from ivr_pin.errors import InputError
-from ivr_pin.runs.plots import plot_distances
+from ivr_pin.runs.plots import plot_distances, plot_scenario_runs, plot_suite
+from ivr_pin.runs.scenario_suite import SuiteScenario
 from ivr_pin.runs.track import run_tracking
 from ivr_pin.runs.tracking_log import TrackingLog
-from ivr_pin.runs.tracking_metrics import SETTLE_S
+from ivr_pin.runs.tracking_metrics import GIMBAL_LOCK_JOINT, GIMBAL_LOCK_MARGIN_RAD, SETTLE_S
 from ivr_pin.runs.tracking_outputs import write_tracking_outputs
-from ivr_pin.scenario import Scenario
+from ivr_pin.scenario import Scenario, load_scenario
 
 TABLE_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("tracking_rms_m", "tracking RMS m", ".4f"),
@@ -52,6 +59,7 @@ def run_comparison(
     scenario: Scenario | None = None,
     video_dir: Path | None = None,
     progress: Callable[[str, int, int], None] | None = None,
+    q0: Sequence[float] | None = None,
 ) -> dict[str, TrackingLog]:
     """Run the closed loop once per variant.
 
@@ -62,6 +70,7 @@ def run_comparison(
         scenario: the targets' trajectories (default the original orbits).
         video_dir: write ``<variant>.mp4`` there for each variant (both views, detections drawn).
         progress: called with (variant, frames done, frames in all) after every frame.
+        q0: the arm's start pose, rad, the same for every variant (default upright, q = 0).
 
     Raises:
         InputError: an unknown or repeated variant.
@@ -80,6 +89,7 @@ def run_comparison(
             video=None if video_dir is None else video_dir / variant,
             progress=None if progress is None else _named(progress, variant),
             variant=variant,
+            q0=None if q0 is None else np.asarray(q0, dtype=np.float64),
         )
     return logs
 
@@ -152,3 +162,351 @@ def _number(metrics: dict[str, object], key: str) -> float:
     value = metrics[key]
     assert isinstance(value, int | float), f"{key} is not a number: {value!r}"
     return float(value)
+
+
+# ---------------------------------------------------------------------------------------------
+# The scenario suite: every scenario × variant, one table, goals per scenario (issue 14, 5–6)
+
+TRACKING_GOAL_M = 0.02
+"""Suite goal: every variant tracks the sphere within this RMS, m, on a scenario where the sphere
+stays within reach (after the approach, ``SETTLE_S``)."""
+BOX_NEAR_M = 1.0
+"""Where a scenario does not say whether the box comes near the arm, it does when ``none``'s
+arm–box minimum is under this, m: then the clearance goal applies."""
+REACHABLE_FRACTION = 1.0
+"""Where a scenario does not say whether the sphere stays within reach, it does when this
+fraction of the scored frames has it within 1 mm of the reach (``reachable_fraction``)."""
+
+SUITE_COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("tracking_rms_m", "RMS m", ".4f"),
+    ("over_none_m", "over none m", "+.4f"),
+    ("tracking_excess_rms_m", "above reach m", ".4f"),
+    ("arm_box_min_m", "arm-box min m", ".3f"),
+    ("arm_box_penetration_frames", "penetration", "d"),
+    ("joint_limit_violations", "limit viol.", "d"),
+    ("gimbal_lock_frames", "gimbal", "d"),
+    ("solver_failures", "solver fail.", "d"),
+    ("step_median_us", "step med µs", ".1f"),
+    ("step_p99_us", "step p99 µs", ".1f"),
+)
+"""The suite table's columns after scenario and variant: metric key, heading, format.
+``over_none_m`` is the variant's tracking RMS minus ``none``'s on the same scenario; the rest
+are :func:`~ivr_pin.runs.tracking_metrics.tracking_metrics`' (``penetration``: frames with the
+arm inside the box; ``gimbal``: frames with |q2| within ``GIMBAL_LOCK_MARGIN_RAD`` of π/2).
+When any run logged ``level_disturbance``, a column per level follows: its largest figure."""
+
+SuiteProgress = Callable[[str, str, int, int], None]
+"""Called with (scenario, variant, frames done in that run, frames in that run)."""
+
+
+def run_suite(
+    scenarios: Sequence[SuiteScenario],
+    out: Path,
+    variants: Sequence[str] = VARIANTS,
+    gains: PIDGains | None = None,
+    duration: float | None = None,
+    video: bool = False,
+    progress: SuiteProgress | None = None,
+) -> dict[str, object]:
+    """Run every scenario × variant, write each scenario's files and the suite's, return the
+    suite summary (:func:`suite_summary`).
+
+    Writes ``<out>/<scenario>/``: ``metrics.json`` (the scenario, every variant's metrics, the
+    goals), ``runs.png`` (tracking error, arm–box clearance and |q2| over time, every variant) and
+    each variant's own run files in ``<variant>/`` (and ``<variant>.mp4`` with ``video``); and
+    ``<out>/suite.json`` (the summary) and ``<out>/suite.png`` (every scenario × variant).
+    A scenario is written as soon as it has run.
+
+    Args:
+        scenarios: the scenarios (:func:`~ivr_pin.runs.scenario_suite.suite_scenarios`).
+        out: the output folder (created).
+        variants: names from :data:`VARIANTS`, each at most once.
+        gains: the PID's gains (default :meth:`PIDGains.default`).
+        duration: s for every scenario; ``None``: each scenario's own ``duration_s``.
+        video: also write each run's two views.
+        progress: called after every frame (:data:`SuiteProgress`).
+
+    Raises:
+        InputError: no scenario, two with the same name, a bad variant or a duration ≤ 0.
+        TrajectoryError: a scenario file that is not a valid scenario (before anything runs).
+    """
+    names = [s.name for s in scenarios]
+    if not scenarios or len(set(names)) != len(names):
+        raise InputError(f"the suite needs scenarios with distinct names; got {names!r}")
+    if duration is not None and not (math.isfinite(duration) and duration > 0.0):
+        raise InputError(f"duration must be a finite number of seconds > 0; got {duration!r}")
+    loaded = [load_scenario(s.path) for s in scenarios]  # every file read before any run
+    out.mkdir(parents=True, exist_ok=True)
+    results = []
+    for entry, scenario in zip(scenarios, loaded, strict=True):
+        logs = run_comparison(
+            entry.duration_s if duration is None else duration,
+            variants,
+            gains,
+            scenario=scenario,
+            video_dir=out / entry.name if video else None,
+            progress=None if progress is None else _for_scenario(progress, entry.name),
+            q0=entry.start_q,
+        )
+        results.append(write_scenario_outputs(entry, logs, out / entry.name))
+    summary = suite_summary(results, duration)
+    (out / "suite.json").write_text(json.dumps(summary, indent=2, allow_nan=True) + "\n")
+    plot_suite(
+        out / "suite.png",
+        [str(r["name"]) for r in results],
+        list(variants),
+        {str(r["name"]): _variants_of(r) for r in results},
+        "The suite: every scenario × variant",
+    )
+    return summary
+
+
+def _for_scenario(progress: SuiteProgress, name: str) -> Callable[[str, int, int], None]:
+    return lambda variant, done, total: progress(name, variant, done, total)
+
+
+def write_scenario_outputs(
+    entry: SuiteScenario, logs: dict[str, TrackingLog], out: Path
+) -> dict[str, object]:
+    """Write one suite scenario's files (see :func:`run_suite`) and return its result
+    (:func:`scenario_result`)."""
+    out.mkdir(parents=True, exist_ok=True)
+    per_variant = {name: write_tracking_outputs(log, out / name) for name, log in logs.items()}
+    result = scenario_result(entry, per_variant)
+    (out / "metrics.json").write_text(json.dumps(result, indent=2, allow_nan=True) + "\n")
+    first = next(iter(logs.values()))
+    plot_scenario_runs(
+        out / "runs.png",
+        first.t,
+        {
+            name: np.linalg.norm(log.end_effector - log.sphere_true, axis=1)
+            for name, log in logs.items()
+        },
+        {name: log.arm_box_clearance for name, log in logs.items()},
+        {name: log.q_true[:, GIMBAL_LOCK_JOINT] for name, log in logs.items()},
+        first.reach_gap,
+        SETTLE_S,
+        GIMBAL_LOCK_MARGIN_RAD,
+        f"{entry.name}: {entry.purpose}",
+    )
+    return result
+
+
+def scenario_result(
+    entry: SuiteScenario, per_variant: dict[str, dict[str, object]]
+) -> dict[str, object]:
+    """One scenario's metrics, what it was judged to be, and its goals (:func:`suite_goals`).
+
+    ``within_reach`` and ``box_near`` are the scenario's own (:class:`SuiteScenario`) where it
+    says, else measured: the sphere within reach on :data:`REACHABLE_FRACTION` of the scored
+    frames (the true sphere: the same for every variant), the box near when ``none``'s arm–box
+    minimum is under :data:`BOX_NEAR_M` (every variant's if ``none`` did not run). ``notes``
+    says where a measurement contradicts what the scenario says.
+
+    Args:
+        entry: the scenario.
+        per_variant: variant → :func:`~ivr_pin.runs.tracking_metrics.tracking_metrics`, with
+            at least ``tracking_rms_m``, ``reachable_fraction``, ``arm_box_min_m`` and
+            ``arm_box_penetration_frames``.
+    """
+    if not per_variant:
+        raise InputError(f"scenario {entry.name!r}: no variant's metrics to judge")
+    reach_measured = all(
+        _number(m, "reachable_fraction") >= REACHABLE_FRACTION for m in per_variant.values()
+    )
+    baseline = [per_variant["none"]] if "none" in per_variant else list(per_variant.values())
+    near_measured = min(_number(m, "arm_box_min_m") for m in baseline) < BOX_NEAR_M
+    within_reach = reach_measured if entry.within_reach is None else entry.within_reach
+    box_near = near_measured if entry.box_near is None else entry.box_near
+    notes = []
+    if entry.within_reach is not None and entry.within_reach != reach_measured:
+        notes.append(
+            f"said {'within' if entry.within_reach else 'out of'} reach, but the run had the "
+            f"sphere {'within' if reach_measured else 'out of'} reach"
+        )
+    return {
+        "name": entry.name,
+        "scenario": entry.as_json(),
+        "within_reach": within_reach,
+        "within_reach_measured": reach_measured,
+        "box_near": box_near,
+        "box_near_measured": near_measured,
+        "notes": notes,
+        "variants": {
+            name: {**metrics, "over_none_m": _over_none(metrics, per_variant)}
+            for name, metrics in per_variant.items()
+        },
+        "goals": suite_goals(per_variant, within_reach, box_near),
+    }
+
+
+def _over_none(metrics: dict[str, object], per_variant: dict[str, dict[str, object]]) -> float:
+    if "none" not in per_variant:
+        return math.nan
+    return _number(metrics, "tracking_rms_m") - _number(per_variant["none"], "tracking_rms_m")
+
+
+def suite_goals(
+    per_variant: dict[str, dict[str, object]], within_reach: bool, box_near: bool
+) -> dict[str, dict[str, dict[str, object]]]:
+    """The goals of one suite scenario (issue 14, point 6), judged.
+
+    Only where the sphere stays within reach (``within_reach``; else no goal: ``{}``):
+
+    - ``tracking_rms_at_most_2cm``, every variant: ``tracking_rms_m`` ≤ :data:`TRACKING_GOAL_M`;
+    - ``no_penetration``, the QP variants (``qp-…``): ``arm_box_penetration_frames`` = 0;
+    - ``arm_box_min_above_none``, every null-space variant, where the box comes near
+      (``box_near``) and ``none`` ran: ``arm_box_min_m`` > ``none``'s.
+
+    Returns:
+        variant → goal → ``{"met": bool, "value": the figure, "target": the bound, "text": the
+        goal in words}``; a variant with no goal that applies is left out.
+    """
+    if not within_reach:
+        return {}
+    none_min = (
+        _number(per_variant["none"], "arm_box_min_m")
+        if box_near and "none" in per_variant
+        else None
+    )
+    goals: dict[str, dict[str, dict[str, object]]] = {}
+    for name, metrics in per_variant.items():
+        rms = _number(metrics, "tracking_rms_m")
+        goal: dict[str, dict[str, object]] = {
+            "tracking_rms_at_most_2cm": _goal(
+                rms <= TRACKING_GOAL_M, rms, TRACKING_GOAL_M, "tracking RMS ≤ 0.02 m"
+            )
+        }
+        if name.startswith("qp"):
+            frames = _number(metrics, "arm_box_penetration_frames")
+            goal["no_penetration"] = _goal(frames == 0, frames, 0, "no penetration frames")
+        if name != "none" and none_min is not None:
+            closest = _number(metrics, "arm_box_min_m")
+            goal["arm_box_min_above_none"] = _goal(
+                closest > none_min, closest, none_min, "arm-box min above none's"
+            )
+        goals[name] = goal
+    return goals
+
+
+def _goal(met: bool, value: float, target: float, text: str) -> dict[str, object]:
+    return {"met": bool(met), "value": value, "target": target, "text": text}
+
+
+def suite_summary(
+    results: Sequence[dict[str, object]], duration: float | None = None
+) -> dict[str, object]:
+    """The suite's summary: every scenario's result (:func:`scenario_result`) and the goals
+    counted (``goals_met`` of ``goals_judged``; ``goals_missed`` lists each miss as
+    ``scenario/variant/goal``)."""
+    missed: list[str] = []
+    judged = 0
+    for result in results:
+        goals = result["goals"]
+        assert isinstance(goals, dict)
+        for variant, goal in goals.items():
+            for key, verdict in goal.items():
+                judged += 1
+                if not verdict["met"]:
+                    missed.append(f"{result['name']}/{variant}/{key}")
+    return {
+        "scenarios": list(results),
+        "duration_override_s": duration,
+        "goals_judged": judged,
+        "goals_met": judged - len(missed),
+        "goals_missed": missed,
+    }
+
+
+def suite_table(summary: dict[str, object]) -> str:
+    """The suite as one text table (a row per scenario × variant, :data:`SUITE_COLUMNS`, the
+    goals' verdict last), then each scenario's goals met or missed and the count."""
+    results = summary["scenarios"]
+    assert isinstance(results, list)
+    levels = max((len(_levels(m)) for r in results for m in _variants_of(r).values()), default=0)
+    headings = [h for _, h, _ in SUITE_COLUMNS] + [f"L{k + 1} disturb. max" for k in range(levels)]
+    formats = [f for _, _, f in SUITE_COLUMNS] + [".3g"] * levels
+    scenario_width = max(len("scenario"), *(len(str(r["name"])) for r in results))
+    variant_width = max(len("variant"), *(len(v) for r in results for v in _variants_of(r)))
+    header = [f"{'scenario':<{scenario_width}}  {'variant':<{variant_width}}"]
+    header += [f"  {h}" for h in headings] + ["  goals"]
+    lines = ["".join(header)]
+    for result in results:
+        goals = result["goals"]
+        assert isinstance(goals, dict)
+        for name, metrics in _variants_of(result).items():
+            cells = [f"{result['name']!s:<{scenario_width}}  {name:<{variant_width}}"]
+            values = [
+                math.nan if (key, name) == ("over_none_m", "none") else metrics.get(key, math.nan)
+                for key, _, _ in SUITE_COLUMNS
+            ]
+            found = _levels(metrics)
+            values += [found[k] if k < len(found) else math.nan for k in range(levels)]
+            for value, heading, fmt in zip(values, headings, formats, strict=True):
+                cells.append(f"  {_cell(value, fmt):>{len(heading)}}")
+            cells.append(f"  {_verdict(goals.get(name))}")
+            lines.append("".join(cells))
+    lines.append("")
+    for result in results:
+        lines.extend(_goal_lines(result))
+    met, judged, missed = summary["goals_met"], summary["goals_judged"], summary["goals_missed"]
+    assert isinstance(missed, list)
+    lines.append(
+        f"goals: {met} of {judged} met" + (f"; {len(missed)} MISSED (above)" if missed else "")
+    )
+    return "\n".join(lines)
+
+
+def _variants_of(result: dict[str, object]) -> dict[str, dict[str, object]]:
+    variants = result["variants"]
+    assert isinstance(variants, dict)
+    return variants
+
+
+def _levels(metrics: dict[str, object]) -> list[float]:
+    value = metrics.get("level_disturbance_max")
+    return [float(v) for v in value] if isinstance(value, list) else []
+
+
+def _cell(value: object, fmt: str) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "–"
+    assert isinstance(value, int | float), f"not a number: {value!r}"
+    return f"{int(value):{fmt}}" if fmt.endswith("d") else f"{float(value):{fmt}}"
+
+
+def _verdict(goals: object) -> str:
+    if not isinstance(goals, dict) or not goals:
+        return "–"
+    missed = sum(not verdict["met"] for verdict in goals.values())
+    return "met" if not missed else f"MISSED {missed} of {len(goals)}"
+
+
+def _goal_lines(result: dict[str, object]) -> list[str]:
+    """The goals of one scenario in words, a line per variant."""
+    name = result["name"]
+    given = result.get("notes", [])
+    notes = [f"{name}: note: {note}" for note in (given if isinstance(given, list) else [])]
+    if not result["within_reach"]:
+        return [f"{name}: no goals (the sphere leaves the reach)", *notes]
+    goals = result["goals"]
+    assert isinstance(goals, dict)
+    lines = []
+    for variant, goal in goals.items():
+        missed = [
+            f"{v['text']} ({_figure(v['value'])} against {_figure(v['target'])})"
+            for v in goal.values()
+            if not v["met"]
+        ]
+        met = [v["text"] for v in goal.values() if v["met"]]
+        text = "MISSES " + "; ".join(missed) if missed else "every goal met"
+        if missed and met:
+            text += f" (meets {'; '.join(met)})"
+        lines.append(f"{name} / {variant}: {text}")
+    return [*lines, *notes]
+
+
+def _figure(value: object) -> str:
+    if isinstance(value, float) and not value.is_integer():
+        return f"{value:.4f}"
+    return f"{value:g}" if isinstance(value, float) else str(value)

@@ -171,3 +171,127 @@ def plot_distances(
     path.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(path, dpi=100)
     return path
+
+
+def plot_scenario_runs(
+    path: Path,
+    times: npt.ArrayLike,
+    errors: Mapping[str, npt.ArrayLike],
+    clearances: Mapping[str, npt.ArrayLike],
+    q2: Mapping[str, npt.ArrayLike],
+    reach_gap: npt.ArrayLike,
+    settle_s: float,
+    gimbal_margin: float,
+    title: str,
+) -> Path:
+    """One scenario's runs, every variant on the same three panels over time: the tracking
+    error (the part no controller could remove, the sphere's distance from the reach, shaded),
+    the whole arm's signed distance from the box (below 0: inside it) and |q2| against the
+    gimbal lock (π/2, with the band within ``gimbal_margin`` of it). The first ``settle_s``
+    seconds, which the tracking metrics leave out, are hatched.
+
+    Args:
+        path: the PNG to write.
+        times: (N,) s, shared by every run.
+        errors: run name → (N,) tracking error, m.
+        clearances: run name → (N,) arm–box signed distance, m.
+        q2: run name → (N,) joint 2's angle, rad.
+        reach_gap: (N,) the sphere's distance from the reach, m (the same in every run).
+        settle_s: the settling time the metrics leave out, s.
+        gimbal_margin: rad.
+        title: the figure's title.
+    """
+    t = np.asarray(times, dtype=np.float64)
+    gap = np.asarray(reach_gap, dtype=np.float64)
+    figure = Figure(figsize=(10, 9))
+    error_axis, clearance_axis, q2_axis = figure.subplots(3, 1, sharex=True)
+    error_axis.fill_between(t, 0.0, gap, color="0.8", label="out of reach: the floor")
+    for index, name in enumerate(errors):
+        style = _STYLES[index % len(_STYLES)]
+        error_axis.plot(t, np.asarray(errors[name], dtype=np.float64), style, lw=1.2, label=name)
+        clearance_axis.plot(t, np.asarray(clearances[name], dtype=np.float64), style, lw=1.2)
+        q2_axis.plot(t, np.abs(np.asarray(q2[name], dtype=np.float64)), style, lw=1.2)
+    error_axis.set_yscale("symlog", linthresh=0.01)
+    error_axis.set_ylim(bottom=0.0)
+    error_axis.set_ylabel("tracking error (m)")
+    clearance_axis.axhline(0.0, color="C3", lw=1.0, label="touching the box")
+    clearance_axis.set_ylabel("arm to box (m)")
+    band = f"within {gimbal_margin:g} rad of the gimbal lock"
+    q2_axis.axhspan(
+        math.pi / 2 - gimbal_margin, math.pi / 2, color="C3", alpha=0.15, lw=0, label=band
+    )
+    q2_axis.set_ylabel("|q2| (rad)")
+    q2_axis.set_ylim(0.0, math.pi / 2 + 0.05)
+    q2_axis.set_xlabel("t (s)")
+    for axis in (error_axis, clearance_axis, q2_axis):
+        axis.grid(alpha=0.3)
+        axis.axvspan(t[0], t[0] + settle_s, facecolor="none", edgecolor="0.7", hatch="//", lw=0)
+    error_axis.legend(loc="upper right", ncols=3, fontsize="small")
+    clearance_axis.legend(loc="upper right", fontsize="small")
+    q2_axis.legend(loc="lower right", fontsize="small")
+    figure.suptitle(title)
+    figure.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=100)
+    return path
+
+
+def plot_suite(
+    path: Path,
+    scenarios: Sequence[str],
+    variants: Sequence[str],
+    metrics: Mapping[str, Mapping[str, Mapping[str, object]]],
+    title: str,
+) -> Path:
+    """The suite at a glance: per scenario a group of bars, one per variant, for the tracking
+    RMS (m, log scale, the 2 cm goal drawn) and the arm–box minimum (m, below 0: inside the
+    box; a bar's label gives its penetration frames where there were any).
+
+    Args:
+        path: the PNG to write.
+        scenarios: the scenarios, in order.
+        variants: the variants, in order (a missing one is left out of its group).
+        metrics: scenario → variant → its metrics (``tracking_rms_m``, ``arm_box_min_m``,
+            ``arm_box_penetration_frames``).
+        title: the figure's title.
+    """
+    figure = Figure(figsize=(max(8.0, 1.6 * len(scenarios) + 3.0), 7))
+    rms_axis, clearance_axis = figure.subplots(2, 1, sharex=True)
+    width = 0.8 / max(1, len(variants))
+    centres = np.arange(len(scenarios), dtype=np.float64)
+    for index, variant in enumerate(variants):
+        offset = centres - 0.4 + width * (index + 0.5)
+        rms, closest, frames = [], [], []
+        for scenario in scenarios:
+            row = metrics.get(scenario, {}).get(variant)
+            rms.append(_as_float(row, "tracking_rms_m"))
+            closest.append(_as_float(row, "arm_box_min_m"))
+            frames.append(_as_float(row, "arm_box_penetration_frames"))
+        rms_axis.bar(offset, rms, width, label=variant, color=f"C{index}")
+        bars = clearance_axis.bar(offset, closest, width, color=f"C{index}")
+        for bar, count in zip(bars, frames, strict=True):
+            if count > 0:
+                where = (bar.get_x() + bar.get_width() / 2, 0.0)
+                clearance_axis.annotate(
+                    f"{count:.0f}", where, ha="center", va="bottom", fontsize="x-small", color="C3"
+                )
+    rms_axis.axhline(0.02, color="C3", lw=1.0, ls="--", label="goal: 2 cm")
+    rms_axis.set_yscale("log")
+    rms_axis.set_ylabel("tracking RMS (m)")
+    rms_axis.legend(loc="upper left", ncols=len(variants) + 1, fontsize="small")
+    clearance_axis.axhline(0.0, color="C3", lw=1.0)
+    clearance_axis.set_yscale("symlog", linthresh=1.0)
+    clearance_axis.set_ylabel("arm–box min (m)\n(red: frames inside)")
+    clearance_axis.set_xticks(centres, list(scenarios), rotation=15)
+    for axis in (rms_axis, clearance_axis):
+        axis.grid(alpha=0.3, axis="y")
+    figure.suptitle(title)
+    figure.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=100)
+    return path
+
+
+def _as_float(row: Mapping[str, object] | None, key: str) -> float:
+    value = None if row is None else row.get(key)
+    return float(value) if isinstance(value, int | float) else math.nan

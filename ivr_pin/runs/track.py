@@ -14,13 +14,14 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 
 from ivr_pin.arm_clearance import ArmBoxClearance
 from ivr_pin.control import PIDGains
 from ivr_pin.faults import FaultInjector
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.runs.loop import CAMERA_RATE, FrameFault, closed_loop, start_loop
-from ivr_pin.runs.tracking_log import LIMIT_TOLERANCE, TrackingLog
+from ivr_pin.runs.tracking_log import LIMIT_TOLERANCE, TrackingLog, level_disturbance_array
 from ivr_pin.runs.tracking_metrics import tracking_metrics
 from ivr_pin.runs.tracking_outputs import open_tracking_video, tracking_video_frame
 from ivr_pin.scenario import Scenario
@@ -77,6 +78,9 @@ def run_tracking(
         clearance = ArmBoxClearance(world.arm)
         box_half_sizes = tuple(float(h) for h in world.box_half_sizes)
         closest: list[str] = []
+        # a controller that reports how much each lower level disturbed the one above gives it
+        # as JointCommand.level_disturbance, (levels,); none does yet (the log then has None)
+        levels: list[npt.ArrayLike | None] = []
         writer = open_tracking_video(video, world)
         try:
             for index, frame in enumerate(
@@ -85,6 +89,7 @@ def run_tracking(
                 truth, estimate, command = frame.truth, frame.estimate, frame.command
                 arm_box = clearance.evaluate(truth.q, truth.box, box_half_sizes)
                 closest.append(arm_box.geometry)
+                levels.append(getattr(command, "level_disturbance", None))
                 rows.append(
                     {
                         "t": truth.t,
@@ -131,4 +136,5 @@ def run_tracking(
                 dict(fault.frames_by_kind) if isinstance(fault, FaultInjector) else {}
             ),
             arm_box_closest=tuple(closest),
+            level_disturbance=level_disturbance_array(levels),
         )

@@ -1,7 +1,12 @@
 """The log of a closed-loop run: per-frame arrays of what was true, estimated and commanded."""
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+import numpy as np
+import numpy.typing as npt
+
+from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
 
 LIMIT_TOLERANCE = 1e-3
@@ -43,6 +48,11 @@ class TrackingLog:
         variant: how the spare degree of freedom was spent (``none``: it was not).
         fault_frames_by_kind: frame pairs each kind of injected fault touched.
         arm_box_closest: (N,) names of the arm's geometry closest to the box, frame by frame.
+        level_disturbance: (N, L) or ``None``: how much each lower level of the controller's
+            task hierarchy disturbed the level above it, frame by frame (level 1 the first
+            below the primary), in the controller's units; NaN in a frame it gave no figure
+            for. ``None`` when the controller gives none at all (every controller today):
+            see :func:`level_disturbance_array`.
     """
 
     t: FloatArray
@@ -73,3 +83,48 @@ class TrackingLog:
     variant: str = "none"
     fault_frames_by_kind: dict[str, int] = field(default_factory=dict)
     arm_box_closest: tuple[str, ...] = ()
+    level_disturbance: FloatArray | None = None
+
+
+def level_disturbance_array(
+    per_frame: Sequence[npt.ArrayLike | None],
+) -> FloatArray | None:
+    """The (N, L) :attr:`TrackingLog.level_disturbance` from one entry per frame.
+
+    Args:
+        per_frame: for each of the N frames, the controller's per-level figures (a sequence of
+            L numbers, level 1 first) or ``None`` where it gave none.
+
+    Returns:
+        ``None`` if no frame has figures; else (N, L) float64 with the frames' figures, NaN in
+        the rows of the frames without (and in the trailing columns of a frame that gave fewer
+        levels than the most any frame gave).
+
+    Raises:
+        InputError: an entry that is not a flat sequence of numbers.
+    """
+    rows: list[FloatArray | None] = []
+    for index, entry in enumerate(per_frame):
+        if entry is None:
+            rows.append(None)
+            continue
+        try:
+            row: FloatArray = np.asarray(entry, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InputError(
+                f"level_disturbance of frame {index} must be numbers, one per level; got {entry!r}"
+            ) from None
+        if row.ndim != 1:
+            raise InputError(
+                f"level_disturbance of frame {index} must be 1-D (one number per level); got "
+                f"shape {row.shape}"
+            )
+        rows.append(row)
+    levels = max((row.shape[0] for row in rows if row is not None), default=0)
+    if not any(row is not None for row in rows):
+        return None
+    table = np.full((len(rows), levels), np.nan)
+    for index, given in enumerate(rows):
+        if given is not None:
+            table[index, : given.shape[0]] = given
+    return table

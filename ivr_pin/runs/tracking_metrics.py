@@ -12,6 +12,7 @@ import math
 import numpy as np
 import numpy.typing as npt
 
+from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.runs.tracking_log import TrackingLog
 
@@ -19,6 +20,12 @@ SETTLE_S = 5.0
 """Seconds at the start that the tracking metrics leave out (the approach from the start pose)."""
 RECOVERY_S = 1.0
 """Seconds after a fault that still count as its frames in the degradation figures."""
+GIMBAL_LOCK_JOINT = 1
+"""Index of joint 2 in q: at q2 = ±π/2 the upper arm is horizontal and the axes
+of joints 1 and 3 coincide (the gimbal lock of the shoulder's z-x-y angles)."""
+GIMBAL_LOCK_MARGIN_RAD = 0.1
+"""A frame is near the gimbal lock when the true |q2| is within this of π/2,
+rad."""
 
 
 def tracking_metrics(log: TrackingLog, settle_s: float = SETTLE_S) -> dict[str, object]:
@@ -36,7 +43,13 @@ def tracking_metrics(log: TrackingLog, settle_s: float = SETTLE_S) -> dict[str, 
     geometry that came closest, and ``arm_box_penetration_frames`` the frames where the signed
     distance was below zero: the world has no contacts, so the arm passes through the box and
     the run counts it. These three are over every frame, the approach included (a collision
-    while settling is still one).
+    while settling is still one), as are ``joint_limit_violations`` and
+    ``gimbal_lock_frames`` (:func:`gimbal_lock_frames`, the true |q2| within
+    :data:`GIMBAL_LOCK_MARGIN_RAD` of π/2).
+
+    ``level_disturbance_max`` is, for each lower level of the controller's hierarchy, the
+    largest figure it logged (NaN-skipping; NaN for a level with no figure), over the scored
+    frames; ``None`` when the log has none (:attr:`TrackingLog.level_disturbance`).
     """
     error = np.linalg.norm(log.end_effector - log.sphere_true, axis=1)
     settled = log.t >= log.t[0] + settle_s
@@ -58,6 +71,9 @@ def tracking_metrics(log: TrackingLog, settle_s: float = SETTLE_S) -> dict[str, 
         "green_box_mean_m": float(green_box.mean()),
         **_arm_box_metrics(log),
         "joint_limit_violations": log.joint_limit_violations,
+        "gimbal_lock_frames": gimbal_lock_frames(log.q_true),
+        "gimbal_lock_margin_rad": GIMBAL_LOCK_MARGIN_RAD,
+        "level_disturbance_max": _level_disturbance_max(log, settled),
         "solver_failures": log.solver_failures,
         "clipped_commands": log.clipped_commands,
         "velocity_limit_exceeded_steps": log.velocity_limit_exceeded_steps,
@@ -71,6 +87,44 @@ def tracking_metrics(log: TrackingLog, settle_s: float = SETTLE_S) -> dict[str, 
         "frames": len(log.t),
         "settle_s": settle_s,
     }
+
+
+def gimbal_lock_frames(
+    q: npt.ArrayLike,
+    margin: float = GIMBAL_LOCK_MARGIN_RAD,
+    joint: int = GIMBAL_LOCK_JOINT,
+) -> int:
+    """How many frames have ``|q[:, joint]|`` within ``margin`` of π/2.
+
+    Args:
+        q: (N, nq) joint angles, rad, one row per frame.
+        margin: rad, ≥ 0.
+        joint: the index of the joint whose ±π/2 is the gimbal lock (joint 2).
+
+    Raises:
+        InputError: ``q`` not (N, nq) with ``joint`` < nq, or ``margin`` negative or not finite.
+    """
+    angles = np.asarray(q, dtype=np.float64)
+    if angles.ndim != 2 or not 0 <= joint < angles.shape[1]:
+        raise InputError(
+            f"q must be (N, nq) joint angles with joint {joint} among them; got shape "
+            f"{angles.shape}"
+        )
+    if not (math.isfinite(margin) and margin >= 0.0):
+        raise InputError(f"margin must be a finite angle ≥ 0 rad; got {margin!r}")
+    return int(np.count_nonzero(np.abs(angles[:, joint]) >= math.pi / 2 - margin))
+
+
+def _level_disturbance_max(log: TrackingLog, settled: npt.NDArray[np.bool_]) -> list[float] | None:
+    """The largest disturbance each lower level logged over the scored frames, or ``None``."""
+    if log.level_disturbance is None:
+        return None
+    scored = log.level_disturbance[settled]
+    maxima = []
+    for column in scored.T:
+        finite = column[~np.isnan(column)]
+        maxima.append(float(finite.max()) if finite.size else math.nan)
+    return maxima
 
 
 def _arm_box_metrics(log: TrackingLog) -> dict[str, object]:

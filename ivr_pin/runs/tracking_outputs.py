@@ -25,6 +25,7 @@ def write_tracking_outputs(log: TrackingLog, out: Path) -> dict[str, object]:
     metrics = tracking_metrics(log)
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2, allow_nan=True) + "\n")
     # every per-frame array of the log, in its order: positions as _x, _y, _z, joints _1.._4
+    # (and the levels of level_disturbance, when there is one, _1.._L)
     columns: dict[str, FloatArray] = {}
     for entry in fields(log):
         values = getattr(log, entry.name)
@@ -33,7 +34,8 @@ def write_tracking_outputs(log: TrackingLog, out: Path) -> dict[str, object]:
         if values.ndim == 1:
             columns[entry.name] = values[:, None]
             continue
-        suffixes = "xyz" if values.shape[1] == 3 else [str(j + 1) for j in range(values.shape[1])]
+        positions = values.shape[1] == 3 and entry.name != "level_disturbance"
+        suffixes = "xyz" if positions else [str(j + 1) for j in range(values.shape[1])]
         for i, suffix in enumerate(suffixes):
             columns[f"{entry.name}_{suffix}"] = values[:, i : i + 1]
     with (out / "log.csv").open("w", newline="") as file:
