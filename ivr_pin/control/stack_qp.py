@@ -70,7 +70,14 @@ from ivr_pin.control.limit_kernels import finish, step_bounds_kernel
 from ivr_pin.control.limits import JointLimits, limits_array
 from ivr_pin.control.resolved_rate import ResolvedRate
 from ivr_pin.control.stack_packing import StackPacking
-from ivr_pin.control.stack_qp_kernels import SKIP, strict_stage, weighted_problem
+from ivr_pin.control.stack_qp_kernels import (
+    SKIP,
+    clip_into,
+    disturbance,
+    prepare,
+    strict_stage,
+    weighted_problem,
+)
 from ivr_pin.control.stage_solvers import STAGE_SOLVERS, StageSolver, stage_solver
 from ivr_pin.control.task_level import LinearInequalities, TaskLevel, check_stack
 from ivr_pin.errors import InputError
@@ -165,6 +172,8 @@ class _StackQP:
         self._p = np.empty((self.nq, self.nq))
         self._f = np.empty(self.nq)
         self._rows: dict[int, tuple[FloatArray, FloatArray, FloatArray]] = {}
+        self._no_rows = np.zeros((0, self.nq))
+        self._no_bound = np.zeros(0)
 
     def _stage_rows(self, m: int) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Buffers for up to ``m`` rows of a stage's ``A`` and their bounds."""
@@ -202,22 +211,16 @@ class _StackQP:
         upper = np.empty(n)
         step_bounds_kernel(self._limits, qs, dt, lower, upper)
         if inequalities is None:
-            c = np.zeros((0, n))
-            d = np.zeros(0)
-            relaxed = 0
+            c, bound = self._no_rows, self._no_bound
         else:
             if inequalities.matrix.shape[1] != n:
                 raise InputError(
                     f"inequalities have {inequalities.matrix.shape[1]} columns; the controller "
                     f"has {n} joints"
                 )
-            c = inequalities.matrix
-            least = np.minimum(c * lower, c * upper).sum(axis=1)
-            d = np.maximum(inequalities.bound, least)
-            relaxed = int(np.count_nonzero(d > inequalities.bound))
-        first = levels[0].matrix
-        sigma = np.linalg.svd(first, compute_uv=False)
-        sigma_min = float(sigma[-1]) if first.shape[0] <= n else 0.0
+            c, bound = inequalities.matrix, inequalities.bound
+        d = np.empty(c.shape[0])
+        sigma_min, relaxed = prepare(levels[0].matrix, c, bound, lower, upper, d)
         lam2 = self.damping.squared(sigma_min)
         return qs, dt, lower, upper, c, d, relaxed, sigma_min, lam2
 
@@ -340,11 +343,12 @@ class StrictStackQP(_StackQP):
         k = c.shape[0]
         p, f = self._p, self._f
         a, a_lower, a_upper = self._stage_rows(n + k)
+        count = len(levels)
+        answers = np.zeros((count, n))  # each stage's answer; row k is x_k
         x = np.zeros(n)
-        answers: list[FloatArray] = []
         iterations = 0
         status = "solved"
-        for level in range(len(levels)):
+        for level in range(count):
             mu2 = lam2 if level == 0 else float(dampings[level]) ** 2
             rank = strict_stage(
                 rows, targets, ends, level, mu2 + self.regularisation, self.rank_tolerance, x,
@@ -359,19 +363,18 @@ class StrictStackQP(_StackQP):
                 if found is None:
                     return self._result(
                         None, f"level {level + 1}: {status}", levels, qs, dt, lower, upper,
-                        np.empty(0), relaxed, sigma_min, lam2, iterations,
+                        self._no_bound, relaxed, sigma_min, lam2, iterations,
                     )  # fmt: skip
                 # within the bounds, so that the next stage's equalities are feasible with them
-                x = np.minimum(upper, np.maximum(lower, found))
-            answers.append(x)
-        disturbance = np.empty(len(levels))
-        start = 0
-        for level, answer in enumerate(answers):
-            end = int(ends[level])
-            disturbance[level] = float(np.linalg.norm(rows[start:end] @ (x - answer)))
-            start = end
+                x = answers[level]
+                clip_into(found, lower, upper, x)
+            else:
+                answers[level] = x
+                x = answers[level]
+        spread = np.empty(count)
+        disturbance(rows, ends, answers, x, spread)
         return self._result(
-            x, status, levels, qs, dt, lower, upper, disturbance, relaxed, sigma_min, lam2,
+            x, status, levels, qs, dt, lower, upper, spread, relaxed, sigma_min, lam2,
             iterations,
         )  # fmt: skip
 

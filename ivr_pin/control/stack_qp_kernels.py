@@ -140,3 +140,79 @@ weighted_problem = compiled(
     numba.void(F8_2D_IN, F8_1D_IN, I8_1D_IN, F8_1D_IN, numba.int64, numba.float64, F8_2D, F8_1D),
     _weighted_problem_py,
 )
+
+
+def _prepare_py(
+    first: FloatArray,
+    c: FloatArray,
+    bound: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+    d: FloatArray,
+) -> tuple[float, int]:
+    """``d`` ← each inequality's bound relaxed to the least :math:`C_i\\dot q` the step bounds
+    allow; returns ``(σ_min of the first level, how many rows were relaxed)``."""
+    m, n = first.shape
+    b = np.empty((n, m))
+    w = np.empty((m, m))
+    sigma = np.empty(m)
+    jacobi_svd(first, b, w, sigma)
+    smallest = math.inf
+    for s in sigma:
+        smallest = min(smallest, s)
+    if m > n:
+        smallest = 0.0  # fewer joints than rows: some row direction has σ = 0
+    relaxed = 0
+    for i in range(c.shape[0]):
+        least = 0.0
+        for j in range(n):
+            least += min(c[i, j] * lower[j], c[i, j] * upper[j])
+        if bound[i] < least:
+            d[i] = least
+            relaxed += 1
+        else:
+            d[i] = bound[i]
+    return smallest, relaxed
+
+
+prepare = compiled(
+    numba.types.Tuple((numba.float64, numba.int64))(  # type: ignore[no-untyped-call]
+        F8_2D_IN, F8_2D_IN, F8_1D_IN, F8_1D_IN, F8_1D_IN, F8_1D
+    ),
+    _prepare_py,
+)
+
+
+def _clip_into_py(found: FloatArray, lower: FloatArray, upper: FloatArray, x: FloatArray) -> None:
+    """``x`` ← ``found`` clipped into ``[lower, upper]``."""
+    for j in range(found.shape[0]):
+        x[j] = min(upper[j], max(lower[j], found[j]))
+
+
+clip_into = compiled(numba.void(F8_1D_IN, F8_1D_IN, F8_1D_IN, F8_1D), _clip_into_py)
+
+
+def _disturbance_py(
+    rows: FloatArray,
+    ends: npt.NDArray[np.int64],
+    answers: FloatArray,
+    x: FloatArray,
+    out: FloatArray,
+) -> None:
+    """``out[k]`` ← :math:`\\lVert A_k(\\dot q - \\dot q_k)\\rVert`, ``answers[k]`` being
+    :math:`\\dot q_k`."""
+    start = 0
+    n = x.shape[0]
+    for level in range(ends.shape[0]):
+        end = ends[level]
+        total = 0.0
+        for i in range(start, end):
+            change = 0.0
+            for j in range(n):
+                change += rows[i, j] * (x[j] - answers[level, j])
+            total += change * change
+        out[level] = math.sqrt(total)
+        start = end
+
+
+disturbance = compiled(numba.void(F8_2D_IN, I8_1D_IN, F8_2D_IN, F8_1D_IN, F8_1D), _disturbance_py)

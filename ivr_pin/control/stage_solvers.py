@@ -48,6 +48,12 @@ import qpsolvers
 import scipy.sparse as sp  # type: ignore[import-untyped]
 
 from ivr_pin.control.osqp_problem import dense_csc
+from ivr_pin.control.stage_kernels import (
+    STAGE_BAD_INPUT,
+    STAGE_OK,
+    daqp_stage,
+    stage_excess,
+)
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
 
@@ -205,6 +211,11 @@ class _Stage:
 _FLOAT64 = np.dtype(np.float64)
 
 
+def _usual(value: Any, shape: tuple[int, ...]) -> bool:
+    """``value`` is a float64 array of ``shape``, taken as it is."""
+    return type(value) is np.ndarray and value.dtype is _FLOAT64 and value.shape == shape
+
+
 def _array(value: Any, shape: tuple[int, ...], name: str, finite: bool) -> FloatArray:
     if type(value) is np.ndarray and value.dtype is _FLOAT64:
         array = value
@@ -346,14 +357,11 @@ class DaqpStage:
         self.m = m
         self.settings = {**DAQP_SETTINGS, **settings}
         self._model: Any = None
-        self._sense: np.ndarray | None = None
-
-    def _base_sense(self, stage: _Stage, zero_rows: np.ndarray) -> np.ndarray:
-        sense = np.zeros(self.n + self.m, dtype=np.int32)
-        sense[: self.n][stage.lower == stage.upper] = _EQUALITY
-        sense[self.n :][stage.a_lower == stage.a_upper] = _EQUALITY
-        sense[self.n :][zero_rows] = _IMMUTABLE
-        return sense
+        self._last_sense: bytes | None = None
+        self._h = np.empty((n, n))
+        self._blower = np.empty(n + m)
+        self._bupper = np.empty(n + m)
+        self._sense = np.empty(n + m, dtype=np.int32)
 
     def solve(
         self,
@@ -366,33 +374,50 @@ class DaqpStage:
         a_upper: FloatArray,
     ) -> StageAnswer:
         """See :class:`StageSolver`."""
-        stage = checked_stage(self.n, self.m, p, q, lower, upper, a, a_lower, a_upper)
-        zero_rows = stage.zero_rows
-        why = contradiction(stage)
-        if why is not None:
+        n, m = self.n, self.m
+        if not (
+            _usual(p, (n, n))
+            and _usual(q, (n,))
+            and _usual(lower, (n,))
+            and _usual(upper, (n,))
+            and _usual(a, (m, n))
+            and _usual(a_lower, (m,))
+            and _usual(a_upper, (m,))
+        ):
+            # converts, or raises naming the argument
+            stage = checked_stage(n, m, p, q, lower, upper, a, a_lower, a_upper)
+            p, q, lower, upper = stage.p, stage.q, stage.lower, stage.upper
+            a, a_lower, a_upper = stage.a, stage.a_lower, stage.a_upper
+        # the checks in one compiled loop; a flagged stage is checked again in numpy, which
+        # names what is wrong
+        found = daqp_stage(
+            p, q, lower, upper, a, a_lower, a_upper, FEASIBILITY_TOLERANCE, self._h,
+            self._blower, self._bupper, self._sense,
+        )  # fmt: skip
+        if found != STAGE_OK:
+            stage = checked_stage(n, m, p, q, lower, upper, a, a_lower, a_upper)  # may raise
+            why = contradiction(stage)
+            if found == STAGE_BAD_INPUT or why is None:  # pragma: no cover - the two agree
+                raise InputError("the stage's data were refused, but pass numpy's checks")
             return StageAnswer(None, False, why, 0)
-        blower, bupper = stage.low, stage.high
-        if zero_rows.any():
-            # daqp reads a zero row's bounds all the same: make them harmless
-            blower, bupper = blower.copy(), bupper.copy()
-            blower[self.n :][zero_rows] = -np.inf
-            bupper[self.n :][zero_rows] = np.inf
-        sense = self._base_sense(stage, zero_rows)
+        h, blower, bupper, sense = self._h, self._blower, self._bupper, self._sense
+        pattern = sense.tobytes()
         try:
             if self._model is None:
                 self._model = daqp.Model()
                 self._model.settings = self.settings
-                self._model.setup(stage.p, stage.q, stage.a, bupper, blower, sense)
+                self._model.setup(h, q, a, bupper, blower, sense)
                 warm = False
-            elif self._sense is not None and np.array_equal(sense, self._sense):
-                self._model.update(H=stage.p, f=stage.q, A=stage.a, bupper=bupper, blower=blower)
+            elif pattern == self._last_sense:
+                # daqp's update fails on an A of no rows (an IndexError): leave it out then
+                self._model.update(H=h, f=q, A=a if m else None, bupper=bupper, blower=blower)
                 warm = True
             else:
                 self._model.update(
-                    H=stage.p, f=stage.q, A=stage.a, bupper=bupper, blower=blower, sense=sense
+                    H=h, f=q, A=a if m else None, bupper=bupper, blower=blower, sense=sense
                 )
                 warm = False
-            self._sense = sense
+            self._last_sense = pattern
             x, _, flag, info = self._model.solve()
             iterations = int(info["iterations"])
             if flag < 0 and warm:
@@ -403,7 +428,19 @@ class DaqpStage:
             self._model = None
             return StageAnswer(None, False, f"{type(error).__name__}: {error}", 0)
         status = _DAQP_EXIT.get(int(flag), f"exit flag {flag}")
-        return answer(stage, x, flag > 0, status, iterations)
+        if flag <= 0 or x is None:
+            return StageAnswer(None, False, status, iterations)
+        x = np.array(x, dtype=np.float64)  # a fresh copy
+        if x.shape != (n,):
+            return StageAnswer(None, False, f"{status}, but not a finite answer", iterations)
+        worst = stage_excess(x, lower, upper, a, a_lower, a_upper)
+        if worst != worst:
+            return StageAnswer(None, False, f"{status}, but not a finite answer", iterations)
+        if worst > FEASIBILITY_TOLERANCE:
+            return StageAnswer(
+                None, False, f"{status}, but outside the bounds by {worst:.3g}", iterations
+            )
+        return StageAnswer(x, True, status, iterations)
 
 
 # --- OSQP ---------------------------------------------------------------------------------------
