@@ -50,6 +50,8 @@ from ivr_pin.joint_vectors import FloatArray, real_array
 from ivr_pin.model import ArmModel
 
 _FLOAT64 = np.dtype(np.float64)
+STACK_LEVELS = ("end effector", "box clearance", "joint margins")
+"""The levels of the stack the tracker builds, highest first."""
 _MAX_TASK_SPEED = 1e150
 """m/s: a task velocity beyond this (an overflowed or absurd estimate) is refused: the
 resolved-rate step would overflow in turn."""
@@ -68,6 +70,10 @@ class JointCommand:
             fast, or damped near a singularity); the integrator did not wind up.
         refused: the estimate was not finite and the previous command is held.
         damping: the damped-least-squares :math:`\\lambda`, m/rad (0 away from singularities).
+        level_disturbance: with a null-space controller, ``(3,)``: how much the lower levels
+            changed each level of the stack's task velocity (:data:`STACK_LEVELS`: the end
+            effector, the clearance, the margins; NaN for a level the stack did not have this
+            step, or that the controller does not measure); ``None`` without one.
     """
 
     q: FloatArray
@@ -77,6 +83,7 @@ class JointCommand:
     saturated: bool
     refused: bool
     damping: float
+    level_disturbance: FloatArray | None = None
 
 
 class TargetTracker:
@@ -151,6 +158,7 @@ class TargetTracker:
         self.margins = (
             JointMarginTask(self.limits) if margins is None and null_space is not None else margins
         )
+        self._disturbance: FloatArray | None = None
         self.last_clearance: float = math.nan
         """The arm's clearance from the box as the last step's stack saw it, m (NaN: no box)."""
         self.refusals = 0
@@ -246,15 +254,17 @@ class TargetTracker:
             return self._refuse(q, dt)
         self._unmeasured_time = 0.0
         values = np.empty(self._command_size)
+        disturbance = None
         if self.null_space is None:
             _, lam, saturated = self.rate.solve(jacobian, v, q_array, dt, values)
         else:
             lam, saturated = self._null_space_step(
                 jacobian, v, q_array, dt, obstacle, obstacle_velocity, values
             )
+            disturbance = self._disturbance
         values[self._error_at :] = (*error, *v)
         pid.integrate(error, dt, saturated)
-        command = _command(values, self.nq, saturated, lam)
+        command = _command(values, self.nq, saturated, lam, disturbance)
         self.last_command = command
         return command
 
@@ -273,6 +283,7 @@ class TargetTracker:
         assert self.null_space is not None
         n = self.nq
         levels = [TaskLevel(jacobian, np.array(v), name="end effector")]
+        places = [0]
         damper: LinearInequalities | None = None
         point = None if obstacle is None else _floats(obstacle, 3, "obstacle")
         self.last_clearance = math.nan
@@ -288,11 +299,17 @@ class TargetTracker:
                 q, np.array(point), None if speed is None else np.array(speed)
             )
             levels.append(rows.level)
+            places.append(1)
             damper = rows.damper
             self.last_clearance = rows.distance
         if self.margins is not None:
             levels.append(self.margins.level(q))
+            places.append(2)
         result = self.null_space.step(levels, q, dt, damper)
+        # each level's disturbance at its place in STACK_LEVELS (NaN: not in the stack)
+        spread = np.full(len(STACK_LEVELS), np.nan)
+        spread[places] = result.disturbance
+        self._disturbance = spread
         values[:n] = result.q
         values[n : 2 * n] = result.dq
         # an estimate far beyond a limit is brought back at a speed that can overflow here: a
@@ -362,7 +379,13 @@ def _floats(value: npt.ArrayLike, n: int, name: str) -> list[float]:
     return floats
 
 
-def _command(values: FloatArray, n: int, saturated: bool, damping: float) -> JointCommand:
+def _command(
+    values: FloatArray,
+    n: int,
+    saturated: bool,
+    damping: float,
+    level_disturbance: FloatArray | None,
+) -> JointCommand:
     """A JointCommand whose four arrays are views of ``values`` (``q``, ``dq``, the error and the
     task velocity, end to end): one allocation for the four."""
     # the fields in their order, positionally: the hot path's cheapest call of __init__
@@ -374,4 +397,5 @@ def _command(values: FloatArray, n: int, saturated: bool, damping: float) -> Joi
         saturated,
         False,  # refused
         damping,
+        level_disturbance,
     )
