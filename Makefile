@@ -10,9 +10,12 @@ export MUJOCO_GL ?= egl
 
 .PHONY: demo test quick lint typecheck unit bench pictures install system lock clean
 
-# The main job: the closed loop once per null-space variant, compared (about 3 minutes).
+# The main job: the scenario suite (box-sweep, joint-limits, gimbal-lock, out-of-reach and the
+# occlusion ones, 12-18 s each), the closed loop once per scenario and null-space variant, one
+# table and the goals (about 5 minutes on an idle 2-core machine; longer while it is busy). The
+# original orbits' comparison is in `make pictures`.
 demo: install
-	$(BIN)/ivr-pin compare --duration 30 --out out/demo
+	$(BIN)/ivr-pin compare --suite --out out/demo
 
 test: install lint typecheck unit
 

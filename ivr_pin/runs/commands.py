@@ -284,6 +284,7 @@ def compare_command(args: argparse.Namespace) -> int:
     files every scenario × variant."""
     from ivr_pin.runs.compare import comparison_table, run_comparison, write_comparison_outputs
     from ivr_pin.runs.loop import CAMERA_RATE
+    from ivr_pin.runs.scenario_suite import scenarios_from_files
     from ivr_pin.runs.track import GAINS
     from ivr_pin.scenario import load_scenario
 
@@ -294,9 +295,9 @@ def compare_command(args: argparse.Namespace) -> int:
         )
     if args.suite or len(files) > 1:
         return _compare_suite(args, files)
-    if files and not Path(files[0]).is_file():
-        raise InputError(f"no scenario file {files[0]!r}")
-    scenario = None if not files else load_scenario(files[0])
+    # one of the suite's files keeps its start pose (box-sweep's elbow on the box's side)
+    entry = scenarios_from_files(files)[0] if files else None
+    scenario = None if entry is None else load_scenario(entry.path)
     duration = 30.0 if args.duration is None else args.duration
     out = _output_dir(args.out)
     frames = max(1, round(duration * CAMERA_RATE))
@@ -314,6 +315,7 @@ def compare_command(args: argparse.Namespace) -> int:
             scenario=scenario,
             video_dir=out if args.video else None,
             progress=progress,
+            q0=None if entry is None else entry.start_q,
         )
     metrics = write_comparison_outputs(logs, out)
     print(comparison_table(metrics))
