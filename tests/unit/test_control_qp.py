@@ -2,8 +2,7 @@
 written here), agreement with the projector stack, the weighted QP tending to the strict one,
 bounds and inequalities, failures, any solver by name, and any robot (the 7-DOF Panda).
 
-Every random case builds fresh controllers: a reused one hits the stage solver's bug on stages
-without rows (see ``test_a_reused_qp_solves_every_step``)."""
+Every random case builds fresh controllers, so that each answer depends on its case alone."""
 
 import example_robot_data
 import numpy as np
@@ -186,14 +185,10 @@ def test_every_stage_of_a_feasible_stack_is_solved() -> None:
     assert not failed, failed
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="DaqpStage with no rows (m = 0: the first stage without inequalities, the weighted "
-    "QP without inequalities) raises 'IndexError: Out of bounds on buffer access' on its warm "
-    "update: every second step of a reused controller fails and sends the safe command",
-)
 @pytest.mark.parametrize("kind", [StrictStackQP, WeightedStackQP])
 def test_a_reused_qp_solves_every_step(kind: type[StrictStackQP | WeightedStackQP]) -> None:
+    # a regression test: DaqpStage's warm update with no rows (a first level without
+    # inequalities) raised IndexError every second step until da47e9b
     rng = np.random.default_rng(1410)
     limits = random_limits(4, rng)
     controller = kind(limits)
