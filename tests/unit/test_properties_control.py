@@ -4,6 +4,7 @@ argument, or returns finite numbers; a command is always finite and within the j
 
 import functools
 import math
+import warnings
 from collections.abc import Callable
 from typing import Any
 
@@ -13,7 +14,7 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from ivr_pin import ArmModel, IvrPinError, UnknownFrameError, analytic
+from ivr_pin import ArmModel, InputError, IvrPinError, UnknownFrameError, analytic
 from ivr_pin.control import (
     ClearanceParameters,
     Damping,
@@ -236,6 +237,27 @@ targets = st.one_of(
 )
 
 
+obstacles = st.one_of(
+    vectors(3, st.floats(-1e6, 1e6)),
+    vectors(3, any_float).filter(lambda v: not np.isfinite(np.asarray(v, dtype=float)).all()),
+    bad_arrays(3),
+)
+"""Box centres: finite up to 1e6 m (farther: the xfail below), non-finite, bad."""
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=IvrPinError,
+    reason="a finite box centre ~1e100 m away: coal answers a distance >= 1e100, which "
+    "ArmBoxClearance takes for a failed EPA and raises IvrPinError (not naming the obstacle) "
+    "out of TargetTracker.step",
+)
+def test_a_box_absurdly_far_away_does_not_stop_the_tracker() -> None:
+    tracker = TargetTracker(ARM, null_space=StackProjector(LIMITS))
+    command = tracker.step(LOWER.copy(), np.zeros(3), np.zeros(3), 1 / 30, np.full(3, 5.8e99))
+    assert np.isfinite(command.q).all()
+
+
 @settings(
     max_examples=300,
     deadline=None,
@@ -243,7 +265,7 @@ targets = st.one_of(
 )
 @given(
     steps=st.lists(
-        st.tuples(any_q(), targets, targets, time_steps(), st.one_of(st.none(), targets)),
+        st.tuples(any_q(), targets, targets, time_steps(), st.one_of(st.none(), obstacles)),
         min_size=1,
         max_size=4,
     ),
@@ -407,17 +429,33 @@ def test_qp_steps_with_rows_too_large_to_square_name_the_rows(variant: str) -> N
     )
 
 
+@pytest.mark.xfail(
+    strict=True,
+    raises=RuntimeWarning,
+    reason="TaskLevel's fast path (72b405c) sums matrix and target to test finiteness; "
+    "infinities of both signs make numpy warn 'invalid value encountered in reduce' before the "
+    "InputError (an error under this suite's filterwarnings): np.errstate(invalid='ignore') "
+    "around the sum would do",
+)
+def test_a_level_with_infinities_of_both_signs_is_refused_without_a_warning() -> None:
+    with pytest.raises(InputError, match="target"):
+        TaskLevel(np.ones((3, 4)), np.array([-np.inf, np.inf, 0.0]))
+
+
 def check_null_space_steps(
     variant: str, steps: list[tuple[object, object, object, object]], dt: object
 ) -> None:
     controller: Any = NULL_SPACE[variant]()
     for j, v, dq0, q in steps:
-        # the old two-level call: the end effector, then a posture level at q̇₀
-        levels = call_or_clear(
-            lambda j=j, v=v, dq0=dq0: [TaskLevel(j, v), TaskLevel(np.eye(4), dq0, 0.05)],  # type: ignore[misc]
-            "matrix",
-            "target",
-        )
+        # the old two-level call: the end effector, then a posture level at q̇₀ (the spurious
+        # RuntimeWarning of infinities of both signs is the xfail below)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            levels = call_or_clear(
+                lambda j=j, v=v, dq0=dq0: [TaskLevel(j, v), TaskLevel(np.eye(4), dq0, 0.05)],  # type: ignore[misc]
+                "matrix",
+                "target",
+            )
         if levels is None:
             continue
         step = call_or_clear(
