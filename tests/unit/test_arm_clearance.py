@@ -1,17 +1,27 @@
-"""The whole arm's signed distance from a box (GeometryModel and coal) against hand-computed cases
-and an independent numpy reference: the box's exact signed distance field for the spheres, and
-support functions maximised over sampled directions for the cylinders."""
+"""The whole arm's signed distance from a box (GeometryModel and coal) against hand-computed cases,
+an independent numpy reference (the box's exact signed distance field for the spheres, support
+functions maximised over sampled directions for the cylinders) and the plain way of asking coal,
+Pinocchio's ``computeDistances`` over the GeometryModel with the box added: the broad phase
+(compiled placements, spheres in closed form, lower bounds that spare coal most shapes) must give
+coal's answers."""
 
 import math
 import xml.etree.ElementTree as ET
 
+import coal
 import numpy as np
 import pinocchio as pin
 import pytest
 
 from conftest import random_configurations
 from ivr_pin import ArmModel, InputError, UrdfError
-from ivr_pin.arm_clearance import ArmBoxClearance, BoxClearance
+from ivr_pin.arm_clearance import (
+    EPA_ITERATIONS,
+    EPA_TOLERANCE,
+    GJK_TOLERANCE,
+    ArmBoxClearance,
+    BoxClearance,
+)
 from ivr_pin.ground_truth import BOX_HALF_SIZES
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.resources import data_dir
@@ -401,6 +411,9 @@ def test_an_arm_without_a_urdf_needs_its_geometry_model(arm: ArmModel) -> None:
         ({"box_centre": "here"}, "box_centre must be 3 numbers"),
         ({"half_sizes": (0.2, 0.0, 0.4)}, "half_sizes must each be > 0"),
         ({"half_sizes": [0.2, math.nan, 0.4]}, "half_sizes must be finite"),
+        ({"half_sizes": (0.2, math.inf, 0.4)}, "half_sizes must be finite"),
+        ({"half_sizes": (0.2, 2e100, 0.4)}, "half_sizes must each be at most 1e"),
+        ({"box_centre": [1.0, -2e100, 6.0]}, "box_centre must be within 1e"),
         ({"half_sizes": np.ones((3, 1))}, r"half_sizes must have shape \(3,\)"),
         ({"rotation": np.eye(2)}, r"rotation must have shape \(3, 3\)"),
         ({"rotation": np.full((3, 3), math.nan)}, "rotation must be finite"),
@@ -440,3 +453,285 @@ def test_a_failed_epa_is_measured_again(arm: ArmModel, monkeypatch: pytest.Monke
                 assert tight[index].distance == pytest.approx(usual[index].distance, abs=1e-5)
                 measured += 1
     assert measured  # the fallback ran
+
+
+# -- the broad phase against the plain way: pin.computeDistances over the whole GeometryModel --
+
+SAME = 1e-9  # m: the fast path and the plain one agree to this (seen: 2e-12)
+# Touching (|d| < 1e-6 m, about EPA's tolerance), coal's normal for a cylinder is not
+# determined: moving the box by 1e-15 m moved the plain way's own normal by up to 7.5e-5, and at
+# d = -3e-11 m the two ways' placements, equal to 1e-14 m, gave normals 1.3 apart. There only
+# the distance and the witness points are compared.
+AT_CONTACT = 1e-6
+
+Answer = tuple[float, FloatArray, FloatArray, FloatArray]
+
+
+def computed_distances(
+    arm: ArmModel,
+    geometry: pin.GeometryModel,
+    q: FloatArray,
+    centre: FloatArray,
+    half: FloatArray,
+    rotation: FloatArray,
+) -> list[Answer]:
+    """Each geometry's (distance, arm point, box point, normal) from ``pin.computeDistances``
+    over ``geometry`` with the box added, fixed in the base frame, and paired with every
+    geometry (coal's requests as :class:`ArmBoxClearance` sets them)."""
+    model = geometry.clone()
+    box = model.addGeometryObject(
+        pin.GeometryObject("box", 0, pin.SE3(rotation, centre), coal.Box(*(2 * half)))
+    )
+    for index in range(box):
+        model.addCollisionPair(pin.CollisionPair(index, box))
+    data = model.createData()
+    for request in data.distanceRequests:
+        request.enable_signed_distance = True
+        request.gjk_tolerance = GJK_TOLERANCE
+        request.epa_tolerance = EPA_TOLERANCE
+        request.epa_max_iterations = EPA_ITERATIONS
+    pin.computeDistances(arm.model, arm.model.createData(), model, data, q)
+    return [
+        (r.min_distance, r.getNearestPoint1(), r.getNearestPoint2(), np.array(r.normal))
+        for r in data.distanceResults
+    ]
+
+
+def assert_same(found: BoxClearance, answer: Answer, where: object) -> None:
+    distance, arm_point, box_point, normal = answer
+    assert found.distance == pytest.approx(distance, abs=SAME), where
+    np.testing.assert_allclose(found.arm_point, arm_point, atol=SAME, err_msg=str(where))
+    np.testing.assert_allclose(found.box_point, box_point, atol=SAME, err_msg=str(where))
+    assert np.linalg.norm(found.normal) == pytest.approx(1.0, abs=1e-9), where
+    if abs(distance) >= AT_CONTACT or found.geometry in SPHERES:  # closed form: determined
+        np.testing.assert_allclose(found.normal, normal, atol=SAME, err_msg=str(where))
+
+
+def touching_boxes(
+    clearance: ArmBoxClearance, rng: np.random.Generator, n: int
+) -> list[tuple[FloatArray, FloatArray, FloatArray, FloatArray]]:
+    """``n`` boxes that touch a geometry (to rounding): a face of a turned box tangent to a
+    sphere, or to a link cylinder's side, at a random configuration."""
+    arm = clearance.arm
+    frames_of = {"blue_0": "blue", "green_0": "green", "red_0": "red", "yellow_0": "yellow"}
+    radius = {name: r for name, (_, r) in SPHERES.items()}
+    cases = []
+    for q in random_configurations(arm, rng, n):
+        frames = arm.frame_positions(q)
+        half = rng.uniform(0.05, 0.5, size=3)
+        rotation = random_rotation(rng)
+        axis = int(rng.integers(3))
+        if rng.uniform() < 0.5:
+            name = str(rng.choice(list(frames_of)))
+            # the box's face along its axis `axis` tangent to the sphere
+            centre = frames[frames_of[name]] + (radius[name] + half[axis]) * rotation[:, axis]
+        else:
+            name = str(rng.choice(list(CYLINDERS)))
+            start, end, r = CYLINDERS[name]
+            a, b = frames[start], frames[end]
+            along = (b - a) / np.linalg.norm(b - a)
+            side = np.cross(along, rng.normal(size=3))
+            side /= np.linalg.norm(side)
+            # a rotation whose axis `axis` is `side`: the face perpendicular to it is parallel
+            # to the cylinder's axis, and tangent to its side at the middle
+            other = np.cross(side, along)
+            columns = [side, along, other] if axis == 0 else [other, side, along]
+            if axis == 2:
+                columns = [along, other, side]
+            rotation = np.stack(columns, axis=1)
+            if np.linalg.det(rotation) < 0:
+                rotation[:, (axis + 1) % 3] *= -1
+            centre = (a + b) / 2 + (r + half[axis]) * side
+        cases.append((q, centre, half, rotation))
+    return cases
+
+
+def test_every_geometry_gets_coals_answer_penetrating_apart_and_touching(
+    clearance: ArmBoxClearance, rng: np.random.Generator
+) -> None:
+    arm, geometry = clearance.arm, clearance.geometry_model
+    cases = random_boxes(arm, rng, 300) + touching_boxes(clearance, rng, 100)
+    kinds = {"apart": 0, "penetrating": 0, "touching": 0}
+    for q, centre, half, rotation in cases:
+        answers = computed_distances(arm, geometry, q, centre, half, rotation)
+        every = clearance.evaluate_all(q, centre, half, rotation)
+        assert [c.geometry for c in every] == list(clearance.geometry_names)
+        for found, answer in zip(every, answers, strict=True):
+            if not abs(answer[0]) < 1e100:  # the plain way's EPA failed (the fast path's retries)
+                continue
+            assert_same(found, answer, (found.geometry, q.tolist(), centre.tolist()))
+            kind = (
+                "touching" if abs(answer[0]) < 1e-9 else "apart" if answer[0] > 0 else "penetrating"
+            )
+            kinds[kind] += 1
+        assert [c.joint for c in every] == [o.parentJoint for o in geometry.geometryObjects]
+    assert min(kinds.values()) >= 50, kinds
+
+
+def test_the_closest_and_those_within_reach_are_coals(
+    clearance: ArmBoxClearance, rng: np.random.Generator
+) -> None:
+    arm, geometry = clearance.arm, clearance.geometry_model
+    cylinder_closest = 0
+    for q, centre, half, rotation in random_boxes(arm, rng, 300) + touching_boxes(
+        clearance, rng, 60
+    ):
+        answers = computed_distances(arm, geometry, q, centre, half, rotation)
+        distances = [a[0] for a in answers]
+        least = int(np.argmin(distances))  # the first of a tie, as evaluate's
+        closest = clearance.evaluate(q, centre, half, rotation)
+        where = (q.tolist(), centre.tolist())
+        assert closest.geometry == clearance.geometry_names[least], where
+        assert_same(closest, answers[least], where)
+        cylinder_closest += closest.geometry not in SPHERES
+        # evaluate_all filtered, to the last bit (the bounds at the closest's own distance too)
+        own = [c.distance for c in clearance.evaluate_all(q, centre, half, rotation)]
+        for within in (closest.distance - 0.01, closest.distance, 0.3, 1.0, 3.0):
+            near = clearance.evaluate_within(q, centre, half, rotation, within=within)
+            expected = [i for i, d in enumerate(own) if d <= within]
+            assert [c.geometry for c in near] == [clearance.geometry_names[i] for i in expected]
+            for found, index in zip(near, expected, strict=True):
+                assert_same(found, answers[index], (*where, within))
+    assert cylinder_closest >= 30  # the pruned path was not the only one taken
+
+
+def test_the_placements_are_pinocchios(
+    clearance: ArmBoxClearance, rng: np.random.Generator
+) -> None:
+    arm, geometry = clearance.arm, clearance.geometry_model
+    data, geometry_data = arm.model.createData(), geometry.createData()
+    for q in random_configurations(arm, rng, 50):
+        clearance.evaluate_all(q, [1.0, 2.0, 3.0])
+        pin.updateGeometryPlacements(arm.model, data, geometry, geometry_data, q)
+        for index, placement in enumerate(geometry_data.oMg):
+            np.testing.assert_allclose(clearance._rotations[index], placement.rotation, atol=1e-14)
+            np.testing.assert_allclose(
+                clearance._translations[index], placement.translation, atol=1e-13
+            )
+
+
+def test_joints_the_kernel_does_not_place_are_placed_by_pinocchio(
+    arm: ArmModel, rng: np.random.Generator
+) -> None:
+    fast, slow = ArmBoxClearance(arm), ArmBoxClearance(arm)
+    slow._kinematics = False  # as for a joint type other than revolute or prismatic
+    for q, centre, half, rotation in random_boxes(arm, rng, 40):
+        for a, b in zip(
+            fast.evaluate_all(q, centre, half, rotation),
+            slow.evaluate_all(q, centre, half, rotation),
+            strict=True,
+        ):
+            assert_same(a, (b.distance, b.arm_point, b.box_point, b.normal), a.geometry)
+
+
+def other_shapes(arm: ArmModel) -> pin.GeometryModel:
+    """A GeometryModel of the arm's joints with other shapes: a capsule, a box, an ellipsoid and
+    a sphere off its joint's origin, on unaligned and prismatic joints too."""
+    model = pin.Model()
+    first = model.addJoint(0, pin.JointModelRZ(), pin.SE3.Identity(), "turn")
+    axis = np.array([0.0, 0.6, 0.8])
+    second = model.addJoint(
+        first,
+        pin.JointModelRevoluteUnaligned(axis),
+        pin.SE3(np.eye(3), np.array([0, 0, 2.5])),
+        "tilt",
+    )
+    third = model.addJoint(
+        second,
+        pin.JointModelPrismaticUnaligned(axis),
+        pin.SE3(pin.rpy.rpyToMatrix(0.3, 0, 0.2), np.array([0, 0.2, 1.0])),
+        "slide",
+    )
+    fourth = model.addJoint(third, pin.JointModelPY(), pin.SE3.Identity(), "shift")
+    geometry = pin.GeometryModel()
+    turned = pin.SE3(pin.rpy.rpyToMatrix(0.4, -0.2, 0.9), np.array([0.1, -0.2, 0.5]))
+    shapes = [
+        (first, coal.Capsule(0.3, 2.0)),
+        (second, coal.Box(0.4, 0.6, 1.2)),
+        (third, coal.Ellipsoid(0.2, 0.5, 0.3)),
+        (fourth, coal.Sphere(0.25)),
+        (fourth, coal.Cylinder(0.2, 1.5)),
+    ]
+    for index, (joint, shape) in enumerate(shapes):
+        name = f"shape_{index}"
+        if index < 4:  # with a frame of its own (the last without, as the reduced constructor)
+            frame = model.addFrame(pin.Frame(name, joint, 0, pin.SE3.Identity(), pin.BODY))
+            geometry.addGeometryObject(pin.GeometryObject(name, joint, frame, turned, shape))
+        else:
+            geometry.addGeometryObject(pin.GeometryObject(name, joint, turned, shape))
+    return model, geometry
+
+
+def test_other_shapes_and_joints_get_coals_answers(rng: np.random.Generator) -> None:
+    model, geometry = other_shapes(ArmModel())
+    arm = ArmModel.from_pinocchio(model)
+    clearance = ArmBoxClearance(arm, geometry)
+    assert clearance._kinematics  # every joint placed by the kernel
+    assert clearance.links == ("shape_0", "shape_1", "shape_2", "shape_3", "shift")
+    for _ in range(150):
+        q = rng.uniform(-2.0, 2.0, size=arm.nq)
+        centre = rng.uniform(-2.5, 2.5, size=3) + np.array([0.0, 0.0, 2.5])
+        half = rng.uniform(0.05, 0.8, size=3)
+        rotation = random_rotation(rng)
+        answers = computed_distances(arm, geometry, q, centre, half, rotation)
+        every = clearance.evaluate_all(q, centre, half, rotation)
+        for found, answer in zip(every, answers, strict=True):
+            if abs(answer[0]) < 1e100:
+                assert_same(found, answer, (found.geometry, q.tolist()))
+        distances = [a[0] for a in answers]
+        closest = clearance.evaluate(q, centre, half, rotation)
+        assert closest.geometry == f"shape_{int(np.argmin(distances))}"
+        near = clearance.evaluate_within(q, centre, half, rotation, within=0.5)
+        assert [c.geometry for c in near] == [c.geometry for c in every if c.distance <= 0.5]
+
+
+@pytest.mark.parametrize("within", [math.nan, math.inf, "1", None, True])
+def test_within_must_be_a_finite_distance(clearance: ArmBoxClearance, within: object) -> None:
+    with pytest.raises(InputError, match="within must be a finite number"):
+        clearance.evaluate_within(np.zeros(4), [2.0, 0.0, 6.0], within=within)  # type: ignore[arg-type]
+
+
+def test_a_new_box_size_is_measured_as_a_new_box(clearance: ArmBoxClearance) -> None:
+    # the coal box and its functors are kept between calls: a change of size must show
+    q, centre = np.array([0.3, 0.5, -0.4, 0.8]), np.array([1.0, 0.5, 3.0])
+    small = clearance.evaluate_all(q, centre, (0.1, 0.1, 0.1))
+    large = clearance.evaluate_all(q, centre, np.array([0.3, 0.3, 0.3]))
+    again = clearance.evaluate_all(q, centre, [0.1, 0.1, 0.1])
+    for a, b, c in zip(small, large, again, strict=True):
+        assert b.distance < a.distance and c.distance == a.distance
+
+
+def test_the_benchmarked_ways_give_the_same_answers(arm: ArmModel) -> None:
+    from ivr_pin.runs.benchmarks import arm_box
+
+    ticks = arm_box.world_ticks(90)[::3] + arm_box.near_ticks(arm, 30)
+    compared = arm_box.methods(arm, ticks)
+    for tick in ticks:
+        closest = compared[arm_box.EVALUATE](tick)
+        assert isinstance(closest, BoxClearance)
+        # Pinocchio's GeometryData keeps its coal functors between calls: 1.5e-9 m seen
+        plain = compared[arm_box.COMPUTE_DISTANCES](tick)
+        assert isinstance(plain, tuple)
+        assert closest.distance == pytest.approx(plain[0], abs=1e-8)
+        every = compared[arm_box.ALL](tick)
+        within = compared[arm_box.WITHIN](tick)
+        assert isinstance(every, tuple) and isinstance(within, tuple)
+        assert min(c.distance for c in every) == closest.distance
+        assert [c.geometry for c in within] == [
+            c.geometry for c in every if c.distance <= arm_box.INFLUENCE
+        ]
+        link3 = next(c for c in every if c.geometry == "link3_0")
+        assert compared[arm_box.ONE_PAIR](tick) == pytest.approx(link3.distance, abs=1e-8)
+
+
+def test_a_box_absurdly_far_away_is_measured_or_refused(clearance: ArmBoxClearance) -> None:
+    # coal answers 1e100 m, not a failed EPA (minus the largest double); farther than 1e100 m
+    # its GJK overflows (1e200 m gave 0), so the input is refused by name
+    q = np.zeros(4)
+    for found in clearance.evaluate_all(
+        q, np.full(3, 5.8e99), rotation=random_rotation(np.random.default_rng(1))
+    ):
+        assert found.distance == pytest.approx(math.sqrt(3) * 5.8e99, rel=1e-9)
+        assert np.isfinite(found.normal).all() and np.isfinite(found.arm_point).all()
+    with pytest.raises(InputError, match="box_centre must be within"):
+        clearance.evaluate(q, [0.0, 0.0, 1e200])

@@ -7,6 +7,8 @@ module also runs on its own: ``python -m ivr_pin.runs.benchmarks.control`` and s
   hand-written numpy K(q), J(q);
 - :mod:`~ivr_pin.runs.benchmarks.control`: the controller's step on Pinocchio against the same
   on the hand-written J(q);
+- :mod:`~ivr_pin.runs.benchmarks.arm_box`: the arm–box signed distance (ArmBoxClearance)
+  against Pinocchio's ``computeDistances`` over the same GeometryModel;
 - :mod:`~ivr_pin.runs.benchmarks.nullspace`: the projector and the persistent-OSQP QPs against pink
   (daqp, OSQP) and qpsolvers' OSQP and daqp on the same problems;
 - :mod:`~ivr_pin.runs.benchmarks.world`: rendering, physics and the real-time factor;

@@ -5,8 +5,8 @@ Each benchmark measures its methods and its baseline in the same run
 timed, its median, the baseline it is compared with, their ratio (median ÷ the baseline's
 median, so < 1 is faster) and the goal, if the issue set one, met or not. The baselines are the
 tools one would otherwise use: raw Pinocchio and the hand-written numpy K(q), J(q) (kinematics,
-control), pink with daqp and qpsolvers' OSQP (null space), a bare ``mj_step`` and a plain render
-(world), whole-frame search (vision).
+control), Pinocchio's ``computeDistances`` (the arm–box distance), pink with daqp and qpsolvers'
+OSQP (null space), a bare ``mj_step`` and a plain render (world), whole-frame search (vision).
 
 ``quick=True`` runs every benchmark with a fraction of its repeats and frames: the same table,
 noisier.
@@ -26,8 +26,8 @@ class BenchRow:
     """One measurement.
 
     Attributes:
-        benchmark: which benchmark (``kinematics``, ``control``, ``nullspace``, ``world``,
-            ``vision``).
+        benchmark: which benchmark (``kinematics``, ``control``, ``arm_box``, ``nullspace``,
+            ``world``, ``vision``).
         case: what was measured, where a benchmark has several kinds (``one q``, ``render
             800×800``, ...); the method's name otherwise.
         method: what was timed.
@@ -85,6 +85,27 @@ def control_rows(quick: bool) -> list[BenchRow]:
                 t.median_us / base.median_us,
                 f"≤ {control.GOAL_US:g} µs" if goal else "",
                 t.median_us <= control.GOAL_US if goal else None,
+            )
+        )  # fmt: skip
+    return rows
+
+
+def arm_box_rows(quick: bool) -> list[BenchRow]:
+    """The arm–box distance (ArmBoxClearance), against pin.computeDistances over the same
+    GeometryModel."""
+    from ivr_pin.runs.benchmarks import arm_box
+
+    timings = arm_box.run(repeats=1 if quick else 5, ticks=300 if quick else arm_box.TICKS)
+    base = {t.case: t for t in timings if t.method == arm_box.BASELINE}
+    rows = []
+    for t in timings:
+        goal = t.case == arm_box.WORLD and t.method == arm_box.EVALUATE
+        rows.append(
+            BenchRow(
+                "arm_box", t.case, t.method, t.median_us, "µs", base[t.case].method,
+                t.median_us / base[t.case].median_us,
+                f"≤ {arm_box.GOAL_US:g} µs" if goal else "",
+                t.median_us <= arm_box.GOAL_US if goal else None,
             )
         )  # fmt: skip
     return rows
@@ -162,6 +183,7 @@ def vision_rows(quick: bool) -> list[BenchRow]:
 BENCHMARKS: dict[str, Callable[[bool], list[BenchRow]]] = {
     "kinematics": kinematics_rows,
     "control": control_rows,
+    "arm_box": arm_box_rows,
     "nullspace": nullspace_rows,
     "world": world_rows,
     "vision": vision_rows,
