@@ -5,8 +5,6 @@ front of every kinematics call; everything else goes through one slow path that 
 exactly what was wrong.
 """
 
-import functools
-import math
 
 import numpy as np
 import numpy.typing as npt
@@ -24,10 +22,8 @@ def as_joint_vector(q: npt.ArrayLike, nq: int, name: str = "q") -> FloatArray:
         type(q) is np.ndarray
         and q.dtype is _FLOAT64
         and q.shape == (nq,)
-        # Weighted by 2^-1000 the sum of a finite q stays finite (no overflow, unlike q·q) and
-        # any NaN or infinite entry makes it non-finite; unlike q·0, an infinity raises no
-        # floating-point warning (only +inf meeting -inf does, an input refused anyway).
-        and math.isfinite(q.dot(_tiny_weights(nq)))
+        # (a weighted sum would be cheaper, but +inf meeting -inf in it warns)
+        and bool(np.isfinite(q).all())
     ):
         return q
     return _checked(q, (nq,), name)
@@ -45,13 +41,6 @@ def as_joint_batch(q: npt.ArrayLike, nq: int, name: str = "q") -> tuple[FloatArr
         )
     _require_finite(array, name)
     return (array[np.newaxis], True) if array.ndim == 1 else (array, False)
-
-
-@functools.cache
-def _tiny_weights(n: int) -> FloatArray:
-    weights = np.full(n, 2.0**-1000)
-    weights.flags.writeable = False
-    return weights
 
 
 def real_array(value: npt.ArrayLike) -> FloatArray:

@@ -13,9 +13,16 @@ what the levels above leave:
   for the first level with :class:`~ivr_pin.control.damping.Damping`'s law
   :math:`\lambda^2(\sigma_{min}(A_1))` (zero away from singularities), for the others with the
   level's own constant :math:`\mu_k` (``TaskLevel.damping``; 0 makes it the pseudo-inverse);
-- :math:`N_k` the orthogonal projector onto the null space of :math:`A_1 \dots A_k` stacked
-  (undamped pseudo-inverse; singular values of :math:`\hat A_k` below ``rank_tolerance`` ×
-  :math:`\lVert A_k\rVert_F` count as zero).
+- :math:`N_k` the orthogonal projector onto the null space of :math:`A_1 \dots A_k` stacked,
+  computed for each level from one SVD of the rows above, each level's block scaled to unit
+  Frobenius norm (singular values below ``rank_tolerance`` × the largest count as zero), rather
+  than updated level by level as :math:`N_{k-1} - \hat A_k^+\hat A_k`: the update compounds
+  the error of every nearly dependent direction (the tests found lower levels moving higher ones
+  by 1e-6 to 1e-4 that way), the SVD does not, and the scaling judges each level's rows against
+  their own size. Each step is projected through :math:`N_{k-1}` once more, since the SVD's
+  vectors stray from its range by rounding that the gain :math:`1/\sigma` would carry upwards;
+  singular values of :math:`\hat A_k` below ``rank_tolerance`` × :math:`\lVert A_k\rVert_F`
+  are no direction at all for a lower level.
 
 **Hierarchy.** Level :math:`k`'s step lies in the range of :math:`\hat A_k^\top = N_{k-1}A_k^\top`,
 inside the null space of every level above, so :math:`A_i\,(\dot q_k - \dot q_{k-1}) = 0` for

@@ -25,13 +25,14 @@ from ivr_pin.control.kernel_support import (
     B1_1D,
     F8_1D,
     F8_1D_IN,
+    F8_2D,
     F8_2D_IN,
     compiled,
     finite_1d,
     usable_2d,
 )
 from ivr_pin.control.limit_kernels import integrate, step_bounds_kernel
-from ivr_pin.control.projector_kernels import jacobi_svd, smallest
+from ivr_pin.control.projector_kernels import jacobi_svd, projector_matrix, smallest
 from ivr_pin.control.rate_kernels import damping_squared, resolved_rate
 from ivr_pin.joint_vectors import FloatArray
 
@@ -43,6 +44,28 @@ STACK_NOT_FINITE = -1
 """An input held a NaN or an infinity (or a Jacobian entry beyond the usable range)."""
 
 I8_1D_IN = numba.types.Array(numba.int64, 1, "A", readonly=True)
+
+
+def _unit_levels_py(rows: FloatArray, ends: npt.NDArray[np.int64], out: FloatArray) -> None:
+    """``out`` ← ``rows`` with each level's block divided by its Frobenius norm (a zero block
+    stays zero): the same row spaces, each level of unit size."""
+    n = rows.shape[1]
+    start = 0
+    for level in range(ends.shape[0]):
+        end = ends[level]
+        total = 0.0
+        for i in range(start, end):
+            for j in range(n):
+                total += rows[i, j] * rows[i, j]
+        inverse = 1.0 / math.sqrt(total) if total > 0.0 else 0.0
+        for i in range(start, end):
+            for j in range(n):
+                out[i, j] = rows[i, j] * inverse
+        start = end
+
+
+unit_levels = compiled(numba.void(F8_2D_IN, I8_1D_IN, F8_2D), _unit_levels_py)
+"""``unit_levels(rows, ends, out)``: each level's rows scaled to unit Frobenius norm."""
 
 
 def _stack_step_py(
@@ -80,6 +103,8 @@ def _stack_step_py(
         scales[k] = 0.0
         disturbance[k] = 0.0
     projector = np.eye(n)
+    unit = np.empty((rows.shape[0], n))
+    unit_levels(rows, ends, unit)
     sigma_min = math.nan
     lam2_first = 0.0
     start = 0
@@ -89,6 +114,12 @@ def _stack_step_py(
         if m <= 0:
             start = end
             continue
+        if start > 0:
+            # N_{k-1} from one SVD of every row above, stacked, each level scaled to unit size:
+            # accurate to rounding however nearly dependent the levels are (updating N level by
+            # level compounds the error of each nearly dependent direction), and each level's
+            # rows judged against their own size, not another level's
+            projector_matrix(unit[:start], rank_tolerance, projector)
         a = rows[start:end]
         projected = np.empty((m, n))
         for i in range(m):
@@ -119,7 +150,7 @@ def _stack_step_py(
             lam2 = dampings[level] * dampings[level]
         # a σ of the projected rows this far below the rows' own size is rounding: no direction
         floor = max(rank_tolerance * math.sqrt(scale), 1e-300)
-        step = steps[level * n : (level + 1) * n]
+        raw = np.zeros(n)
         for i in range(m):
             s2 = sigma[i] * sigma[i]
             # below the floor a lower level's direction is rounding, which would leak into the
@@ -131,7 +162,15 @@ def _stack_step_py(
                 wr += w[r, i] * residual[r]
             gain = wr / (s2 + lam2)
             for j in range(n):
-                step[j] += gain * b[j, i]
+                raw[j] += gain * b[j, i]
+        step = steps[level * n : (level + 1) * n]
+        # through N_{k-1} once more: the SVD's vectors stray from its range by rounding, which
+        # the gain 1/σ would otherwise carry into the levels above
+        for r in range(n):
+            total_r = 0.0
+            for c in range(n):
+                total_r += projector[r, c] * raw[c]
+            step[r] = total_r
         if level == 0:
             for j in range(n):
                 if not lower[j] <= step[j] <= upper[j]:
@@ -168,12 +207,6 @@ def _stack_step_py(
             step[j] *= alpha
             # the clamp only removes the rounding of the limiting joint's sum
             dq[j] = min(upper[j], max(lower[j], dq[j] + step[j]))
-        for i in range(m):
-            if sigma[i] > floor:
-                inverse = 1.0 / (sigma[i] * sigma[i])
-                for r in range(n):
-                    for c in range(n):
-                        projector[r, c] -= b[r, i] * b[c, i] * inverse
         start = end
     # each level's task velocity as the levels below changed it: A_k (dq - dq_{<=k})
     below = np.zeros(n)

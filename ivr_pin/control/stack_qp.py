@@ -12,21 +12,34 @@ box, :mod:`ivr_pin.control.box_clearance_task`).
 
 .. math::  \dot q_k = \arg\min_{\dot q}\; \lVert A_k\dot q - b_k\rVert^2
            + (\mu_k^2 + \rho)\,\lVert\dot q - \dot q_{k-1}\rVert^2
-           \quad\text{s.t.}\quad E_{k-1}\dot q = E_{k-1}\dot q_{k-1},\;
+           \quad\text{s.t.}\quad A_i\dot q = A_i\dot q_{k-1}\ (i < k),\;
            \dot q_{lo} \le \dot q \le \dot q_{hi},\; C\dot q \le d ,
 
 with :math:`\dot q_0 = 0`, :math:`\mu_1^2 = \lambda^2(\sigma_{min}(A_1))` the
 :class:`~ivr_pin.control.damping.Damping` law (0 away from singularities), :math:`\mu_k` the
-level's own damping for :math:`k > 1`, :math:`\rho` a tiny regularisation that keeps each stage
-strictly convex, and :math:`E_{k-1}` an orthonormal basis of the rows of :math:`A_1 \dots
-A_{k-1}` stacked (from their SVD; singular values below ``rank_tolerance`` × the largest count as
-zero). The image :math:`A_i\dot q_i` of each stage's optimum is unique (the cost is strictly
-convex in it), and every later stage keeps it as an equality: a lower level never changes a
-higher level's task velocity, to the solver's tolerance. :math:`\dot q_{k-1}` is feasible for
-stage :math:`k`, so each stage is feasible when the first is. A level with no rows left (the
-levels above span every joint) or only zero rows is skipped: :math:`\dot q_k = \dot q_{k-1}`.
+level's own damping for :math:`k > 1`, and :math:`\rho` a tiny regularisation that keeps each
+stage strictly convex. The image :math:`A_i\dot q_i` of each stage's optimum is unique (the cost
+is strictly convex in it), and every later stage keeps it.
+
+The first stage is a QP in :math:`\dot q` with the step interval as bounds. A later stage is
+solved in the null space of the levels above: :math:`\dot q = \dot q_{k-1} + Zz`, :math:`Z` an
+orthonormal basis of the null space of :math:`A_1 \dots A_{k-1}` stacked (from their SVD, each
+level's block scaled to unit size; singular values below ``rank_tolerance`` × the largest count
+as zero), so the levels above are kept by construction, to rounding, not to a solver's
+tolerance, and the QP in :math:`z` has only inequalities: the step interval and :math:`C\dot q
+\le d` as rows in :math:`z`. (Kept instead as equalities in :math:`\dot q`, the levels above and
+the active bounds are often linearly dependent, a degenerate vertex where daqp declared one
+random stage in sixteen infeasible.) :math:`z = 0` is feasible, so each stage is feasible; a
+level with no freedom left or only zero rows is skipped, :math:`\dot q_k = \dot q_{k-1}`.
 Where no bound and no inequality is active this is the projector stack's step
 (:class:`~ivr_pin.control.stack_projector.StackProjector`), to :math:`O(\rho)`.
+
+*The lower levels' band* (``lower_level_limits``): the levels below the first keep to limits of
+their own, narrower than the joints' (the margin band of
+:class:`~ivr_pin.control.joint_margin_task.JointMarginTask`), wherever the levels above left the
+joint inside them; where the levels above took it into the band, a lower level may not take it
+further. So a lower level (the clearance, swinging the elbow out of the box's way) never drives
+joint 2 into the gimbal lock or a joint into its stop, while the end effector may.
 
 **Weighted** (:class:`WeightedStackQP`): one QP,
 
@@ -49,11 +62,16 @@ daqp model, an exact active-set method), ``"osqp"`` (a persistent OSQP problem) 
 qpsolvers name. One solver per stage shape, set up the first time that shape is met and
 updated in place after.
 
-**Failures** never raise: a stage that does not report success sends the *safe command*: for a
-3-row first level :class:`~ivr_pin.control.resolved_rate.ResolvedRate`'s damped least-squares
-step within the limits, otherwise no motion; flagged ``solved=False`` and counted in
-``solver_failures``. A solved output is clipped into the step interval (an excess up to
-``bound_tolerance`` is rounding; more is flagged ``clipped`` and counted).
+**Failures** never raise. A later stage that does not solve is tried once more with its pull
+towards :math:`\dot q_{k-1}` raised to 1e-6 of the level's size (what fails there is an
+ill-conditioned cost: an undamped level of low rank, regularised by :math:`\rho` alone; counted
+in ``retried_stages``); if it fails again, the levels above it are sent, flagged
+``solved=False`` and counted in ``solver_failures`` and ``partial_steps``. A first stage that
+does not solve (or a weighted QP) sends the *safe command*: for a 3-row first level
+:class:`~ivr_pin.control.resolved_rate.ResolvedRate`'s damped least-squares step within the
+limits, otherwise no motion; flagged ``solved=False`` and counted in ``solver_failures``. A
+solved output is clipped into the step interval (an excess up to ``bound_tolerance`` is
+rounding; more is flagged ``clipped`` and counted).
 """
 
 import math
@@ -75,6 +93,7 @@ from ivr_pin.control.stack_qp_kernels import (
     clip_into,
     disturbance,
     prepare,
+    reduced_stage,
     strict_stage,
     weighted_problem,
 )
@@ -102,7 +121,8 @@ class QPStackStep:
     Attributes:
         dq: joint velocities, ``(n,)`` rad/s, within every step bound.
         q: the joint position command :math:`q + \dot q\,\Delta t`, ``(n,)`` rad.
-        solved: every stage solved; if not, ``dq`` is the safe command.
+        solved: every stage solved; if not, ``dq`` is the answer of the levels above the one
+            that failed, or the safe command when the first did (module docstring).
         status: the last solver status, prefixed ``"level k: "`` where a stage failed.
         disturbance: ``(L,)``, :math:`\lVert A_k(\dot q - \dot q_k)\rVert`, level :math:`k`'s task
             velocity as the levels below changed it (:math:`\dot q_k` the answer of the stack cut
@@ -141,6 +161,7 @@ class _StackQP:
         settings: Mapping[str, Any] | None,
         regularisation: float,
         bound_tolerance: float,
+        lower_level_limits: JointLimits | None = None,
     ) -> None:
         if solver not in STAGE_SOLVERS:
             raise InputError(
@@ -167,13 +188,30 @@ class _StackQP:
         self.clipped_steps = 0
         """Steps whose solved output exceeded a bound by more than ``bound_tolerance``."""
         self._limits = limits_array(limits)
-        self._solvers: dict[tuple[int, int], StageSolver] = {}
+        self.lower_level_limits = lower_level_limits
+        self._band = None if lower_level_limits is None else limits_array(lower_level_limits)
+        self._solvers: dict[tuple[int, int, int], StageSolver] = {}
         self._packing = StackPacking(self.nq)
         self._p = np.empty((self.nq, self.nq))
         self._f = np.empty(self.nq)
         self._rows: dict[int, tuple[FloatArray, FloatArray, FloatArray]] = {}
         self._no_rows = np.zeros((0, self.nq))
         self._no_bound = np.zeros(0)
+        self._basis = np.empty((self.nq, self.nq))
+        self._free: dict[int, tuple[FloatArray, FloatArray]] = {}
+        self.partial_steps = 0
+        """Steps whose lower level failed: the levels above it were sent (also counted in
+        ``solver_failures``)."""
+        self.retried_stages = 0
+        """Lower stages solved on the second try, with a stronger pull towards the level above."""
+
+    def _unbounded(self, free: int) -> tuple[FloatArray, FloatArray]:
+        """``(-inf, +inf)`` bounds for ``free`` variables."""
+        found = self._free.get(free)
+        if found is None:
+            found = (np.full(free, -np.inf), np.full(free, np.inf))
+            self._free[free] = found
+        return found
 
     def _stage_rows(self, m: int) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Buffers for up to ``m`` rows of a stage's ``A`` and their bounds."""
@@ -183,11 +221,11 @@ class _StackQP:
             self._rows[m] = found
         return found
 
-    def _stage_solver(self, stage: int, m: int) -> StageSolver:
-        key = (stage, m)
+    def _stage_solver(self, stage: int, n: int, m: int) -> StageSolver:
+        key = (stage, n, m)
         found = self._solvers.get(key)
         if found is None:
-            found = stage_solver(self.solver, self.nq, m, settings=self.settings)
+            found = stage_solver(self.solver, n, m, settings=self.settings)
             self._solvers[key] = found
         return found
 
@@ -235,8 +273,15 @@ class _StackQP:
         rows_lower: FloatArray,
         rows_upper: FloatArray,
     ) -> tuple[FloatArray | None, str, int]:
-        solver = self._stage_solver(stage, rows.shape[0])
-        answer = solver.solve(p, q, lower, upper, rows, rows_lower, rows_upper)
+        solver = self._stage_solver(stage, p.shape[0], rows.shape[0])
+        try:
+            answer = solver.solve(p, q, lower, upper, rows, rows_lower, rows_upper)
+        except InputError as error:
+            # the stack's own data were checked: what is left is a level too large to square
+            raise InputError(
+                f"the stack's level {stage + 1} makes a QP that cannot be solved ({error}): are "
+                "its rows or targets beyond 1e150 (their squares overflow)?"
+            ) from None
         return answer.x, answer.status, answer.iterations
 
     def _result(
@@ -280,6 +325,40 @@ class _StackQP:
             relaxed, lam, sigma_min, iterations,
         )  # fmt: skip
 
+    def _partial(
+        self,
+        x: FloatArray,
+        status: str,
+        qs: FloatArray,
+        dt: float,
+        lower: FloatArray,
+        upper: FloatArray,
+        disturbance: FloatArray,
+        relaxed: int,
+        sigma_min: float,
+        lam2: float,
+        iterations: int,
+    ) -> QPStackStep:
+        """The answer of the levels above a lower level that failed (``solved=False``)."""
+        n = self.nq
+        out = np.empty(2 * n)
+        violation = finish(x, lower, upper, qs, self._limits, dt, out)
+        return QPStackStep(
+            out[:n], out[n:], False, status, disturbance, violation, False, relaxed,
+            math.sqrt(lam2), sigma_min, iterations,
+        )  # fmt: skip
+
+    def _band_bounds(
+        self, qs: FloatArray, dt: float, lower: FloatArray, upper: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """The step interval of the lower levels' limits (the step's own without them)."""
+        if self._band is None:
+            return lower, upper
+        band_lower = np.empty(self.nq)
+        band_upper = np.empty(self.nq)
+        step_bounds_kernel(self._band, qs, dt, band_lower, band_upper)
+        return band_lower, band_upper
+
 
 class StrictStackQP(_StackQP):
     r"""A task stack as one QP per level, lexicographically, within the joint limits and the
@@ -293,6 +372,9 @@ class StrictStackQP(_StackQP):
         regularisation: :math:`\rho`.
         bound_tolerance: rad/s, see the module docstring.
         rank_tolerance: relative size below which the levels above lose a direction.
+        lower_level_limits: limits the levels below the first keep to where the levels above
+            them kept to them (the joints' margin band: :meth:`JointMarginTask.band
+            <ivr_pin.control.joint_margin_task.JointMarginTask.band>`); ``None``: ``limits``.
 
     Raises:
         InputError: an unknown solver (the message lists them) or a bad number.
@@ -308,8 +390,11 @@ class StrictStackQP(_StackQP):
         regularisation: float = REGULARISATION,
         bound_tolerance: float = BOUND_TOLERANCE,
         rank_tolerance: float = RANK_TOLERANCE,
+        lower_level_limits: JointLimits | None = None,
     ) -> None:
-        super().__init__(limits, damping, solver, settings, regularisation, bound_tolerance)
+        super().__init__(
+            limits, damping, solver, settings, regularisation, bound_tolerance, lower_level_limits
+        )
         if isinstance(rank_tolerance, bool) or not (
             isinstance(rank_tolerance, int | float) and 0 <= rank_tolerance < 1
         ):
@@ -344,33 +429,86 @@ class StrictStackQP(_StackQP):
         p, f = self._p, self._f
         a, a_lower, a_upper = self._stage_rows(n + k)
         count = len(levels)
+        basis = self._basis
         answers = np.zeros((count, n))  # each stage's answer; row k is x_k
         x = np.zeros(n)
         iterations = 0
         status = "solved"
+        band_lower, band_upper = self._band_bounds(qs, dt, lower, upper)
         for level in range(count):
-            mu2 = lam2 if level == 0 else float(dampings[level]) ** 2
-            rank = strict_stage(
-                rows, targets, ends, level, mu2 + self.regularisation, self.rank_tolerance, x,
-                c, d, p, f, a, a_lower, a_upper,
-            )  # fmt: skip
-            if rank != SKIP:
-                m = rank + k
-                found, status, used = self._solve(
-                    level, p, f, lower, upper, a[:m], a_lower[:m], a_upper[:m]
-                )
+            if level == 0:
+                rank = strict_stage(
+                    rows, targets, ends, 0, lam2 + self.regularisation, self.rank_tolerance, x,
+                    c, d, p, f, a, a_lower, a_upper,
+                )  # fmt: skip
+                if rank == SKIP:
+                    answers[0] = x
+                    x = answers[0]
+                    continue
+                found, status, used = self._solve(0, p, f, lower, upper, a[:k], a_lower[:k],
+                                                  a_upper[:k])  # fmt: skip
                 iterations += used
                 if found is None:
                     return self._result(
-                        None, f"level {level + 1}: {status}", levels, qs, dt, lower, upper,
+                        None, f"level 1: {status}", levels, qs, dt, lower, upper,
                         self._no_bound, relaxed, sigma_min, lam2, iterations,
                     )  # fmt: skip
-                # within the bounds, so that the next stage's equalities are feasible with them
-                x = answers[level]
+                x = answers[0]
                 clip_into(found, lower, upper, x)
-            else:
+                continue
+            # a lower level keeps out of the joints' margin band where the levels above left it
+            # out (np.minimum/maximum with x: where x is already in, it may not go further)
+            low = np.minimum(np.maximum(lower, band_lower), x)
+            high = np.maximum(np.minimum(upper, band_upper), x)
+            mu2 = float(dampings[level]) ** 2
+            free = reduced_stage(
+                rows, targets, ends, level, mu2 + self.regularisation, self.rank_tolerance, x,
+                c, d, low, high, basis, p, f, a, a_lower, a_upper,
+            )  # fmt: skip
+            if free == SKIP:
                 answers[level] = x
                 x = answers[level]
+                continue
+            m = n + k
+            unbounded = self._unbounded(free)
+            found, status, used = self._solve(
+                level, np.ascontiguousarray(p[:free, :free]), f[:free].copy(), unbounded[0],
+                unbounded[1], np.ascontiguousarray(a[:m, :free]), a_lower[:m], a_upper[:m],
+            )  # fmt: skip
+            iterations += used
+            if found is None:
+                # z = 0 is feasible by construction: what fails is an ill-conditioned cost (an
+                # undamped level's AᵀA of low rank, regularised by ρ alone); once more with the
+                # pull towards x raised to 1e-6 of the level's size
+                weight = mu2 + max(
+                    self.regularisation, 1e-6 * float(np.sum(levels[level].matrix ** 2))
+                )
+                reduced_stage(
+                    rows, targets, ends, level, weight, self.rank_tolerance, x, c, d, low, high,
+                    basis, p, f, a, a_lower, a_upper,
+                )  # fmt: skip
+                found, status, used = self._solve(
+                    level, np.ascontiguousarray(p[:free, :free]), f[:free].copy(), unbounded[0],
+                    unbounded[1], np.ascontiguousarray(a[:m, :free]), a_lower[:m], a_upper[:m],
+                )  # fmt: skip
+                iterations += used
+                self.retried_stages += found is not None
+            answers[level] = x
+            if found is None:
+                # the levels above stand: a lower level's failure costs only that level
+                self.solver_failures += 1
+                self.partial_steps += 1
+                for rest in range(level + 1, count):
+                    answers[rest] = x
+                spread = np.empty(count)
+                disturbance(rows, ends, answers, x, spread)
+                return self._partial(
+                    x, f"level {level + 1}: {status}", qs, dt, lower, upper, spread, relaxed,
+                    sigma_min, lam2, iterations,
+                )  # fmt: skip
+            x = answers[level]
+            x += basis[:, :free] @ found
+            clip_into(x.copy(), lower, upper, x)
         spread = np.empty(count)
         disturbance(rows, ends, answers, x, spread)
         return self._result(

@@ -16,7 +16,7 @@ import numpy.typing as npt
 
 from ivr_pin.control.kernel_support import F8_1D, F8_1D_IN, F8_2D, F8_2D_IN, compiled
 from ivr_pin.control.projector_kernels import jacobi_svd
-from ivr_pin.control.stack_projector_kernels import I8_1D_IN
+from ivr_pin.control.stack_projector_kernels import I8_1D_IN, unit_levels
 from ivr_pin.joint_vectors import FloatArray
 
 SKIP = -1
@@ -216,3 +216,143 @@ def _disturbance_py(
 
 
 disturbance = compiled(numba.void(F8_2D_IN, I8_1D_IN, F8_2D_IN, F8_1D_IN, F8_1D), _disturbance_py)
+
+
+def _reduced_stage_py(
+    rows: FloatArray,
+    targets: FloatArray,
+    ends: npt.NDArray[np.int64],
+    level: int,
+    weight: float,
+    rank_tolerance: float,
+    x: FloatArray,
+    c: FloatArray,
+    d: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+    basis: FloatArray,
+    p: FloatArray,
+    f: FloatArray,
+    a: FloatArray,
+    a_lower: FloatArray,
+    a_upper: FloatArray,
+) -> int:
+    """Level ``level`` (> 0)'s stage in the null space of the levels above: ``basis`` ``(n, r)``
+    ← :math:`Z`, an orthonormal basis of that null space (its first ``r`` columns); ``p``,
+    ``f`` (first ``r``) ← the cost in :math:`z`, :math:`\\dot q = x + Zz`; ``a``, ``a_lower``,
+    ``a_upper`` (first ``n + k`` rows, ``r`` columns) ← the step bounds and the inequalities in
+    :math:`z`. Returns ``r``, or :data:`SKIP` (no freedom left, or only zero rows)."""
+    n = rows.shape[1]
+    start = ends[level - 1]
+    end = ends[level]
+    nonzero = False
+    for i in range(start, end):
+        for j in range(n):
+            if rows[i, j] != 0.0:
+                nonzero = True
+    if not nonzero:
+        return SKIP
+    # the row space of the levels above, each level scaled to unit size (as the projector does)
+    unit = np.empty((start, n))
+    unit_levels(rows[:start], ends[:level], unit)
+    b = np.empty((n, start))
+    w = np.empty((start, start))
+    sigma = np.empty(start)
+    jacobi_svd(unit, b, w, sigma)
+    largest = 0.0
+    for s in sigma:
+        largest = max(largest, s)
+    floor = max(rank_tolerance * largest, 1e-300)
+    spanned = np.empty((n, n))
+    rank = 0
+    for i in range(start):
+        if sigma[i] > floor and rank < n:
+            for j in range(n):
+                spanned[j, rank] = b[j, i] / sigma[i]
+            rank += 1
+    free = n - rank
+    if free <= 0:
+        return SKIP
+    # the complement: the unit vectors orthogonalised against the row space (twice, for
+    # rounding), keeping those that remain
+    found = 0
+    candidate = np.empty(n)
+    for e in range(n):
+        if found == free:
+            break
+        for j in range(n):
+            candidate[j] = 1.0 if j == e else 0.0
+        for _ in range(2):
+            for i in range(rank):
+                dot = 0.0
+                for j in range(n):
+                    dot += spanned[j, i] * candidate[j]
+                for j in range(n):
+                    candidate[j] -= dot * spanned[j, i]
+            for i in range(found):
+                dot = 0.0
+                for j in range(n):
+                    dot += basis[j, i] * candidate[j]
+                for j in range(n):
+                    candidate[j] -= dot * basis[j, i]
+        norm = 0.0
+        for j in range(n):
+            norm += candidate[j] * candidate[j]
+        norm = math.sqrt(norm)
+        if norm > 0.5:
+            for j in range(n):
+                basis[j, found] = candidate[j] / norm
+            found += 1
+    free = found
+    # the cost ||A(x + Zz) - b||^2 + weight ||z||^2: P = (AZ)^T AZ + weight I, f = (AZ)^T (Ax - b)
+    m = end - start
+    az = np.empty((m, free))
+    residual = np.empty(m)
+    for i in range(m):
+        total = -targets[start + i]
+        for j in range(n):
+            total += rows[start + i, j] * x[j]
+        residual[i] = total
+        for col in range(free):
+            value = 0.0
+            for j in range(n):
+                value += rows[start + i, j] * basis[j, col]
+            az[i, col] = value
+    for r in range(free):
+        total = 0.0
+        for i in range(m):
+            total += az[i, r] * residual[i]
+        f[r] = total
+        for col in range(free):
+            total = 0.0
+            for i in range(m):
+                total += az[i, r] * az[i, col]
+            p[r, col] = total + (weight if r == col else 0.0)
+    # the step bounds as rows: lower - x <= Z z <= upper - x; then C Z z <= d - C x
+    for j in range(n):
+        for col in range(free):
+            a[j, col] = basis[j, col]
+        # x met these to the solver's tolerance: z = 0 is kept feasible exactly
+        a_lower[j] = min(lower[j] - x[j], 0.0)
+        a_upper[j] = max(upper[j] - x[j], 0.0)
+    for i in range(c.shape[0]):
+        cx = 0.0
+        for j in range(n):
+            cx += c[i, j] * x[j]
+        for col in range(free):
+            value = 0.0
+            for j in range(n):
+                value += c[i, j] * basis[j, col]
+            a[n + i, col] = value
+        a_lower[n + i] = -math.inf
+        a_upper[n + i] = max(d[i] - cx, 0.0)
+    return free
+
+
+reduced_stage = compiled(
+    numba.int64(
+        F8_2D_IN, F8_1D_IN, I8_1D_IN, numba.int64, numba.float64, numba.float64, F8_1D_IN,
+        F8_2D_IN, F8_1D_IN, F8_1D_IN, F8_1D_IN, F8_2D, F8_2D, F8_1D, F8_2D, F8_1D, F8_1D,
+    ),
+    _reduced_stage_py,
+)  # fmt: skip

@@ -54,8 +54,8 @@ class TaskLevel:
 
     def __post_init__(self) -> None:
         matrix, target, damping = self.matrix, self.target, self.damping
-        # the usual inputs (float64 arrays, a float damping) pass after type and shape tests and
-        # one sum, which a NaN, an infinity or an overflow makes non-finite
+        # the usual inputs (float64 arrays, a float damping) pass after type, shape and
+        # finiteness tests (a sum would be cheaper, but infinities of both signs make it warn)
         if not (
             type(matrix) is np.ndarray
             and matrix.dtype is _FLOAT64
@@ -67,7 +67,8 @@ class TaskLevel:
             and matrix.shape[1] >= 1
             and type(damping) is float
             and 0.0 <= damping < math.inf
-            and math.isfinite(float(matrix.sum()) + float(target.sum()))
+            and bool(np.isfinite(matrix).all())
+            and bool(np.isfinite(target).all())
         ):
             self._convert()
 

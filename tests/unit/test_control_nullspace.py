@@ -91,7 +91,7 @@ def test_a_lower_level_never_changes_a_higher_levels_task_velocity() -> None:
     assert scaled > 80 and fallbacks > 8, (scaled, fallbacks)
 
 
-# elements that make exact duplicates and zeros likely (not tiny ones: the xfail below)
+# elements that make exact duplicates and zeros likely
 entries = st.one_of(st.floats(-3.0, 3.0), st.sampled_from([0.0, 1.0, -1.0]))
 
 
@@ -105,7 +105,6 @@ entries = st.one_of(st.floats(-3.0, 3.0), st.sampled_from([0.0, 1.0, -1.0]))
     blocks=st.lists(
         st.tuples(
             hnp.arrays(np.float64, st.tuples(st.integers(1, 3), st.just(4)), elements=entries),
-            # damped: an undamped level nearly dependent on one above leaks (the xfail below)
             st.sampled_from([0.01, 0.1, 1.0]),
         ),
         min_size=1,
@@ -123,14 +122,9 @@ def test_the_hierarchy_holds_for_drawn_rows(
     check_hierarchy(StackProjector(limits), levels, q)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="a lower level with damping 0 whose rows lie within ~1e-8 of a higher level's leaks "
-    "into that level by up to ~1e-4: its projected singular value is above rank_tolerance "
-    "(1e-10 of ‖A_k‖) yet the one-sided Jacobi vectors carry an absolute error ~1e-16 ‖A_k‖ "
-    "outside N_{k-1}'s range, amplified by 1/σ² (the step is not re-projected by N_{k-1})",
-)
 def test_a_nearly_dependent_undamped_lower_level_does_not_leak_upwards() -> None:
+    # a regression test: before N_{k-1} came from one SVD of the unit-scaled rows above and each
+    # step was projected through it once more, such a level leaked into the one above by ~1e-4
     rng = np.random.default_rng(7)
     projector = StackProjector(JointLimits((-3.0,) * 4, (3.0,) * 4, (5.0,) * 4, (False,) * 4))
     worst = 0.0
@@ -146,15 +140,9 @@ def test_a_nearly_dependent_undamped_lower_level_does_not_leak_upwards() -> None
     assert worst <= 1e-9 * 5.0 * 3.0, worst
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="rows (1e-6, 1.25, 0, 0), (0, 1, 0, 0), (1, 0, 0, 0), each damped 0.01 (found by "
-    "hypothesis): the third row lies in the span of the first two, but N_2 removes the second's "
-    "direction (projected σ = 8e-7) with a relative error ~1e-10, so the third's projected σ "
-    "comes out ~1e-10, just above rank_tolerance × ‖A_3‖ = 1e-10: a rounding direction taken "
-    "as real, which moves levels 1 and 2 by 1.7e-6 and 1.4e-6",
-)
 def test_a_row_in_the_span_of_the_levels_above_is_ignored() -> None:
+    # found by hypothesis (a regression test): with N updated level by level the third row's
+    # projected σ came out ~1e-10, a rounding direction taken as real (levels 1, 2 moved 1.7e-6)
     levels = [
         TaskLevel(np.array([[1e-6, 1.25, 0.0, 0.0]]), np.array([-0.54]), 0.01),
         TaskLevel(np.array([[0.0, 1.0, 0.0, 0.0]]), np.array([0.3]), 0.01),

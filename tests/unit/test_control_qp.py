@@ -163,17 +163,10 @@ def test_the_strict_qp_keeps_the_hierarchy_and_each_stage_is_the_optimum() -> No
             dq = strict_step(case).dq  # type: ignore[attr-defined]
             bounds = step_bounds(case.limits, case.q, DT)
             active += bool(((dq - bounds.lower < 1e-9) | (bounds.upper - dq < 1e-9)).any())
-    # bounds are active in most cases; nine in ten solve (the rest: see the xfail below)
+    # bounds are active in most cases
     assert solved >= 140 and active >= 80, (solved, active)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="stage k > 1 of a feasible stack (x_{k-1} meets every constraint to 1e-15) is "
-    "declared 'infeasible' by the daqp stage when the equalities of the levels above and the "
-    "active bounds/inequalities at x_{k-1} are linearly dependent (degenerate vertex): about 6 % "
-    "of random cases with active bounds; the step is then the safe command",
-)
 def test_every_stage_of_a_feasible_stack_is_solved() -> None:
     rng = np.random.default_rng(1409)
     failed = []

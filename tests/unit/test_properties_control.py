@@ -4,7 +4,6 @@ argument, or returns finite numbers; a command is always finite and within the j
 
 import functools
 import math
-import warnings
 from collections.abc import Callable
 from typing import Any
 
@@ -242,16 +241,9 @@ obstacles = st.one_of(
     vectors(3, any_float).filter(lambda v: not np.isfinite(np.asarray(v, dtype=float)).all()),
     bad_arrays(3),
 )
-"""Box centres: finite up to 1e6 m (farther: the xfail below), non-finite, bad."""
+"""Box centres: finite up to 1e6 m (farther: the test below), non-finite, bad."""
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=IvrPinError,
-    reason="a finite box centre ~1e100 m away: coal answers a distance >= 1e100, which "
-    "ArmBoxClearance takes for a failed EPA and raises IvrPinError (not naming the obstacle) "
-    "out of TargetTracker.step",
-)
 def test_a_box_absurdly_far_away_does_not_stop_the_tracker() -> None:
     tracker = TargetTracker(ARM, null_space=StackProjector(LIMITS))
     command = tracker.step(LOWER.copy(), np.zeros(3), np.zeros(3), 1 / 30, np.full(3, 5.8e99))
@@ -398,7 +390,7 @@ QP_JACOBIANS = st.one_of(
     ),
     hnp.arrays(np.float64, (4, 3), elements=moderate),
 )
-"""jacobians() but for finite entries beyond 1e150, whose squares overflow: the xfail below."""
+"""jacobians() but for finite entries beyond 1e150, whose squares overflow: the test below."""
 QP_STEPS = st.lists(
     st.tuples(QP_JACOBIANS, targets, st.one_of(vectors(4, moderate), bad_arrays(4)), any_q()),
     min_size=1,
@@ -415,13 +407,6 @@ def test_qp_steps_are_finite_and_within_limits_or_name_the_argument(
     check_null_space_steps(variant, steps, dt)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="a finite level whose entries square beyond the float range (here 1e160): the QPs "
-    "form AᵀA = inf and the stage solver raises InputError('p must be finite'), naming an "
-    "internal, where the projector names the stack's rows (and the QPs' docstring says a "
-    "failure never raises)",
-)
 @pytest.mark.parametrize("variant", ["qp-weighted", "qp-strict"])
 def test_qp_steps_with_rows_too_large_to_square_name_the_rows(variant: str) -> None:
     check_null_space_steps(
@@ -429,14 +414,6 @@ def test_qp_steps_with_rows_too_large_to_square_name_the_rows(variant: str) -> N
     )
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=RuntimeWarning,
-    reason="TaskLevel's fast path (72b405c) sums matrix and target to test finiteness; "
-    "infinities of both signs make numpy warn 'invalid value encountered in reduce' before the "
-    "InputError (an error under this suite's filterwarnings): np.errstate(invalid='ignore') "
-    "around the sum would do",
-)
 def test_a_level_with_infinities_of_both_signs_is_refused_without_a_warning() -> None:
     with pytest.raises(InputError, match="target"):
         TaskLevel(np.ones((3, 4)), np.array([-np.inf, np.inf, 0.0]))
@@ -447,15 +424,12 @@ def check_null_space_steps(
 ) -> None:
     controller: Any = NULL_SPACE[variant]()
     for j, v, dq0, q in steps:
-        # the old two-level call: the end effector, then a posture level at q̇₀ (the spurious
-        # RuntimeWarning of infinities of both signs is the xfail below)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            levels = call_or_clear(
-                lambda j=j, v=v, dq0=dq0: [TaskLevel(j, v), TaskLevel(np.eye(4), dq0, 0.05)],  # type: ignore[misc]
-                "matrix",
-                "target",
-            )
+        # the old two-level call: the end effector, then a posture level at q̇₀
+        levels = call_or_clear(
+            lambda j=j, v=v, dq0=dq0: [TaskLevel(j, v), TaskLevel(np.eye(4), dq0, 0.05)],  # type: ignore[misc]
+            "matrix",
+            "target",
+        )
         if levels is None:
             continue
         step = call_or_clear(
