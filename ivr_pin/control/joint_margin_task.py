@@ -82,6 +82,20 @@ class JointMarginTask:
         self._margins = tuple(float(x) for x in values)
         self._bounded = tuple(not c for c in limits.continuous)
 
+    def band(self) -> JointLimits:
+        """The joints' limits narrowed by their margins (continuous joints as they are): the
+        limits a stack controller's lower levels keep to (``lower_level_limits``), so that no
+        lower level drives a joint into the band this task pushes it out of."""
+        lower = tuple(
+            lo + m if bounded else lo
+            for lo, m, bounded in zip(self._lower, self._margins, self._bounded, strict=True)
+        )
+        upper = tuple(
+            hi - m if bounded else hi
+            for hi, m, bounded in zip(self._upper, self._margins, self._bounded, strict=True)
+        )
+        return JointLimits(lower, upper, self.limits.velocity, self.limits.continuous)
+
     def level(self, q: npt.ArrayLike) -> TaskLevel:
         """The task level at ``q`` (``(n,)`` rad): ``n`` rows, zero outside the margins.
 

@@ -38,7 +38,10 @@ here; the QPs report the same figure). Without bounds in play, and with :math:`\
 whole (:math:`\alpha_1 = 1`); each lower level's is then scaled down by the largest
 :math:`\alpha_k \in [0, 1]` that keeps the sum inside (the joint that would leave first stops on
 its bound). Scaling keeps each step in its null space, so the levels above are untouched: a lower
-level gives way, never a higher one. If the first level alone leaves an interval, the step
+level gives way, never a higher one. A lower level also keeps to ``lower_level_limits`` (the
+joints' margin band) wherever the levels above left the joint inside them, and may not take it
+further into the band where they did not (as in :mod:`ivr_pin.control.stack_qp`). If the first
+level alone leaves an interval, the step
 falls back to :class:`~ivr_pin.control.resolved_rate.ResolvedRate`'s (for a 3-row first level:
 the joints at their limits fixed and the velocity scaled) with no lower level, flagged
 ``fallback``; for a first level of other size its step is scaled like the others. Hard
@@ -109,6 +112,9 @@ class StackProjector:
         limits: the joints' limits.
         damping: the first level's damping law; ``None`` takes :class:`Damping`'s defaults.
         rank_tolerance: relative size below which a projected singular value counts as zero.
+        lower_level_limits: limits the levels below the first keep to where the levels above
+            them kept to them (the joints' margin band, :meth:`JointMarginTask.band
+            <ivr_pin.control.joint_margin_task.JointMarginTask.band>`); ``None``: ``limits``.
     """
 
     def __init__(
@@ -117,6 +123,7 @@ class StackProjector:
         damping: Damping | None = None,
         *,
         rank_tolerance: float = DEFAULT_RANK_TOLERANCE,
+        lower_level_limits: JointLimits | None = None,
     ) -> None:
         if isinstance(rank_tolerance, bool) or not (
             isinstance(rank_tolerance, int | float) and 0.0 <= rank_tolerance < 1.0
@@ -129,6 +136,10 @@ class StackProjector:
         self.fallbacks = 0
         """How many steps fell back to ResolvedRate's limited first level."""
         self._limits = limits_array(limits)
+        self.lower_level_limits = lower_level_limits
+        self._band = (
+            self._limits if lower_level_limits is None else limits_array(lower_level_limits)
+        )
         self._fixed = np.zeros(self.nq, dtype=bool)
         self._packing = StackPacking(self.nq)
 
@@ -160,7 +171,7 @@ class StackProjector:
         count = len(levels)
         out = np.empty(2 * n + count * n + 2 * count)
         status, sigma_min, lam2 = stack_step(
-            rows, targets, ends, dampings, qs, self._limits, dt, self.damping.threshold,
+            rows, targets, ends, dampings, qs, self._limits, self._band, dt, self.damping.threshold,
             self.damping.max_damping, self.rank_tolerance, out, self._fixed,
         )  # fmt: skip
         if status == STACK_NOT_FINITE:

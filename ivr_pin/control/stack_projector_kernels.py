@@ -75,6 +75,7 @@ def _stack_step_py(
     dampings: FloatArray,
     q: FloatArray,
     limits: FloatArray,
+    band: FloatArray,
     dt: float,
     threshold: float,
     max_damping: float,
@@ -91,6 +92,9 @@ def _stack_step_py(
     lower = np.empty(n)
     upper = np.empty(n)
     step_bounds_kernel(limits, q, dt, lower, upper)
+    band_lower = np.empty(n)
+    band_upper = np.empty(n)
+    step_bounds_kernel(band, q, dt, band_lower, band_upper)
     dq = out[:n]
     steps = out[2 * n : 2 * n + levels * n]
     scales = out[2 * n + levels * n : 2 * n + levels * n + levels]
@@ -189,16 +193,22 @@ def _stack_step_py(
                         scales[0] = 1.0
                         return STACK_FIRST_OUTSIDE, sigma_min, lam2_first
                     break
-        # the largest α in [0, 1] that keeps dq + α·step in every interval
+        # the largest α in [0, 1] that keeps dq + α·step in every interval; a lower level also
+        # in the band's, where the levels above left the joint in it (else no further out)
         alpha = 1.0
         for j in range(n):
             s = step[j]
+            high = upper[j]
+            low = lower[j]
+            if level > 0:
+                high = max(min(high, band_upper[j]), dq[j])
+                low = min(max(low, band_lower[j]), dq[j])
             if s > 0.0:
-                room = upper[j] - dq[j]
+                room = high - dq[j]
                 if s * alpha > room:
                     alpha = room / s
             elif s < 0.0:
-                room = lower[j] - dq[j]
+                room = low - dq[j]
                 if s * alpha < room:
                     alpha = room / s
         alpha = max(alpha, 0.0)
@@ -234,6 +244,7 @@ stack_step = compiled(
         I8_1D_IN,
         F8_1D_IN,
         F8_1D_IN,
+        F8_2D_IN,
         F8_2D_IN,
         numba.float64,
         numba.float64,

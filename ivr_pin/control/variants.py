@@ -15,6 +15,7 @@ from typing import Protocol
 import numpy.typing as npt
 
 from ivr_pin.control.damping import Damping
+from ivr_pin.control.joint_margin_task import JointMarginTask
 from ivr_pin.control.limits import JointLimits
 from ivr_pin.control.stack_projector import StackProjector
 from ivr_pin.control.stack_qp import DEFAULT_SOLVER, StrictStackQP, WeightedStackQP
@@ -91,10 +92,13 @@ def null_space_controller(
     """
     if variant == "none":
         return None
+    # the lower levels keep out of the joints' margin band (the weighted QP, one solve for every
+    # level, cannot tell them from the first and has the band only as the margin level)
+    band = JointMarginTask(limits).band()
     if variant == "projector":
-        return StackProjector(limits, damping)
+        return StackProjector(limits, damping, lower_level_limits=band)
     if variant == "qp-weighted":
         return WeightedStackQP(limits, damping, solver=solver, measure_disturbance=True)
     if variant == "qp-strict":
-        return StrictStackQP(limits, damping, solver=solver)
+        return StrictStackQP(limits, damping, solver=solver, lower_level_limits=band)
     raise InputError(f"unknown variant {variant!r}; the variants are {', '.join(VARIANTS)}")
