@@ -108,9 +108,10 @@ class BoxClearanceRows:
     Attributes:
         level: the task level, one row per geometry.
         damper: the damper's inequalities, one row per geometry.
-        distances: ``(g,)`` m, each geometry's signed distance from the box.
-        gradients: ``(g, n)`` m/rad, each :math:`\\nabla d_i`.
-        closest: the index of the closest geometry.
+        distances: ``(g,)`` m, each geometry's signed distance from the box; ``inf`` for one
+            beyond the reach of the task and the damper (not measured).
+        gradients: ``(g, n)`` m/rad, each :math:`\\nabla d_i` (zero beyond that reach).
+        closest: the index of the closest geometry (0 when none is within reach).
     """
 
     level: TaskLevel
@@ -121,7 +122,8 @@ class BoxClearanceRows:
 
     @property
     def distance(self) -> float:
-        """The arm's clearance, m: the least signed distance."""
+        """The arm's clearance, m: the least signed distance (``inf`` when no geometry is
+        within the reach of the task and the damper)."""
         return float(self.distances[self.closest])
 
 
@@ -154,6 +156,8 @@ class BoxClearanceTask:
         self._joints = tuple(
             int(o.parentJoint) for o in self.clearance.geometry_model.geometryObjects
         )
+        self._index = {name: i for i, name in enumerate(self.clearance.geometry_names)}
+        self._reach = max(self.parameters.activation_distance, self.parameters.influence_distance)
 
     @property
     def geometries(self) -> int:
@@ -179,20 +183,24 @@ class BoxClearanceTask:
             if box_velocity is None
             else finite_array(box_velocity, (3,), "box_velocity")
         )
-        found = self.clearance.evaluate_all(qs, centre, self.half_sizes)
-        model, data = self._model, self._data
-        pin.computeJointJacobians(model, data, qs)
         p = self.parameters
-        count = len(found)
+        # only the geometries within reach of the task or the damper are measured (coal runs on
+        # the few a cheap bound cannot rule out); the others' rows are zero or free
+        found = self.clearance.evaluate_within(qs, centre, self.half_sizes, within=self._reach)
+        count = self.geometries
         gradients = np.zeros((count, self.nq))
-        distances = np.empty(count)
+        distances = np.full(count, np.inf)
         matrix = np.zeros((count, self.nq))
         target = np.zeros(count)
         damper = np.zeros((count, self.nq))
         bound = np.full(count, np.inf)
-        for i, measured in enumerate(found):
+        if found:
+            model, data = self._model, self._data
+            pin.computeJointJacobians(model, data, qs)
+        for measured in found:
+            i = self._index[measured.geometry]
             distances[i] = measured.distance
-            joint = self._joints[i]
+            joint = measured.joint
             if joint == 0:
                 continue  # the base: nothing moves it
             jacobian = pin.getJointJacobian(model, data, joint, _LOCAL_WORLD_ALIGNED)

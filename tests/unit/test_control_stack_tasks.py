@@ -50,9 +50,17 @@ def test_the_gradients_are_the_central_differences_of_the_signed_distances(
     worst = {"sphere": 0.0, "other": 0.0}
     for _ in range(60):
         q = rng.uniform(arm.lower, arm.upper)
-        box = rng.uniform([-5.0, -5.0, 0.0], [5.0, 5.0, 9.0])
+        # near the arm, so that most geometries are within reach
+        frame = ("blue", "green", "red")[int(rng.integers(0, 3))]
+        box = arm.frame_position(q, frame) + rng.normal(size=3) * 1.5
         rows = task.rows(q, box)
-        np.testing.assert_allclose(rows.distances, distances(task, q, box), atol=1e-12)
+        every = distances(task, q, box)
+        # measured within the task's and the damper's reach, inf (and no gradient) beyond
+        reach = max(task.parameters.activation_distance, task.parameters.influence_distance)
+        near = every <= reach
+        np.testing.assert_allclose(rows.distances[near], every[near], atol=1e-12)
+        assert np.isinf(rows.distances[~near]).all()
+        assert not rows.gradients[~near].any()
         numeric = np.empty_like(rows.gradients)
         for j in range(arm.nq):
             step = np.zeros(arm.nq)
@@ -61,7 +69,8 @@ def test_the_gradients_are_the_central_differences_of_the_signed_distances(
                 2 * h
             )
         for i, kind in enumerate(kinds):
-            worst[kind] = max(worst[kind], float(np.abs(numeric[i] - rows.gradients[i]).max()))
+            if near[i]:
+                worst[kind] = max(worst[kind], float(np.abs(numeric[i] - rows.gradients[i]).max()))
     assert worst["sphere"] <= SPHERE_GRADIENT, worst
     assert worst["other"] <= CYLINDER_GRADIENT, worst
     assert worst["other"] > 0.0
