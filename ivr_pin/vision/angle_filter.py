@@ -88,7 +88,12 @@ class DampedRateFilter:
         self.covariance_angle_rate = np.zeros(size)
         self.rate_variance = np.full(size, self.initial_rate_std**2)
 
-    def predict(self, dt: float, towards: FloatArray | None = None) -> FloatArray:
+    def predict(
+        self,
+        dt: float,
+        towards: FloatArray | None = None,
+        towards_std: FloatArray | None = None,
+    ) -> FloatArray:
         """Move every belief ``dt`` seconds on and return the predicted angles (n,), rad.
 
         Args:
@@ -97,7 +102,13 @@ class DampedRateFilter:
             towards: (n,) rad, where the angles are known to be by then (a servo's command,
                 reached within the interval): the predicted angles are these, and the rates the
                 ones that take the angles there, instead of the model's. The uncertainties
-                grow as the model says either way.
+                grow as the model says, unless ``towards_std`` bounds them.
+            towards_std: (n,) rad, with ``towards``: how far from it each angle can be (the
+                servo's tracking error). Each angle's predicted variance is then at most its
+                square, whatever the model says: a servo that reaches its command puts the
+                joint there however unsure the last estimate was, so an angle the images have
+                not seen for a while is still known to that error (its covariance with the
+                rate is scaled with it, which keeps each 2 × 2 covariance positive definite).
         """
         if not dt > 0:
             return self.angle.copy()
@@ -112,6 +123,13 @@ class DampedRateFilter:
         self.angle_variance = pqq + 2 * reach * pqv + reach**2 * pvv + density * dt**3 / 3
         self.covariance_angle_rate = decay * (pqv + reach * pvv) + density * dt**2 / 2
         self.rate_variance = decay**2 * pvv + density * dt
+        if towards is not None and towards_std is not None:
+            bound = np.square(np.asarray(towards_std, dtype=np.float64))
+            capped = np.minimum(self.angle_variance, bound)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                scale = np.where(self.angle_variance > 0, np.sqrt(capped / self.angle_variance), 1)
+            self.covariance_angle_rate = self.covariance_angle_rate * scale
+            self.angle_variance = capped
         if towards is None:
             self.angle = self.angle + reach * self.rate
             self.rate = self.rate * decay

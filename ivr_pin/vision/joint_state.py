@@ -86,6 +86,13 @@ others, refitted without it, all come within this, is an outlier (see
 :class:`JointStateEstimator`)."""
 MAX_REJECTED = 2
 """The most pixels the residual gate leaves out in one frame."""
+COMMAND_STD = 0.003
+"""rad: how far a servo can be from a small command a frame later (in the closed loop, 3e-4 to
+3e-3 rad RMS by joint, servo lag included): the least spread of the prediction at a command."""
+COMMAND_LAG = 0.3
+"""The share of a commanded step (the command less the last estimate, rad) a servo can still be
+short of it a frame later (measured in the closed loop: 0.14 typically, 0.3 at the 95th
+percentile): it widens the prediction at a command for large steps."""
 FRAME_INTERVAL = 1 / 30
 """Seconds between frames that :meth:`JointStateEstimator.update` assumes when given no time
 (the World's camera rate)."""
@@ -390,7 +397,12 @@ class JointStateEstimator:
             self._t = t
         joints = self.joint_filter
         towards = None if command is None else self._project(command)
-        start = self._project(joints.predict(interval, towards))
+        towards_std = (
+            None
+            if towards is None
+            else np.hypot(COMMAND_STD, COMMAND_LAG * np.abs(towards - previous))
+        )
+        start = self._project(joints.predict(interval, towards, towards_std))
         self._prior_cache = None
         rejected: tuple[tuple[str, str], ...] = ()
         if not self._cold and float(joints.angle_variance.max()) <= GATE_PRIOR_STD**2:

@@ -31,7 +31,12 @@ from ivr_pin.vision.link_angles import joint_angles_arctan2
 from ivr_pin.vision.segmentation import find_blobs, shows_colour
 from ivr_pin.vision.silhouette import SphereSilhouette, sphere_silhouettes
 from ivr_pin.vision.sphere_observation import SphereObservation, observe_spheres
-from ivr_pin.vision.target_filter import ConstantVelocityFilter, FilteredTarget
+from ivr_pin.vision.target_filter import (
+    ConstantVelocityFilter,
+    FilteredTarget,
+    TargetFilter,
+    TargetView,
+)
 from ivr_pin.vision.targets import TargetObservation, classify_targets
 from ivr_pin.vision.triangulation import orthographic_fusion, triangulate
 from ivr_pin.vision.visibility import (
@@ -82,6 +87,12 @@ CONTAMINATING = frozenset({"sphere", "box"})
 the joint fit however much of it shows: the orange targets, which are not part of the arm
 model (a joint sphere behind another joint sphere or a link keeps its cut outline, which the
 trimmed circle fit handles)."""
+TARGET_CONTAMINATING = frozenset({"box"})
+"""The bodies that, standing in front of the orange sphere and touching its image in a view,
+take that view's pixel of it out of the sphere's filter: the box's outline, of the same colour,
+cuts the sphere's, and the circle found in what is left drifts with the part hidden (a depth
+error, and a velocity, that the other view alone could not correct). A joint sphere or a link
+in front cuts it with another colour, which the trimmed circle fit handles."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -112,7 +123,11 @@ class Estimate:
             and sphere, before the images were looked at (from the last joint estimate or the
             command, and the targets' filters; :mod:`~ivr_pin.vision.visibility`).
         occluded: the (camera, sphere) pairs the prediction left out of the joint fit (less
-            than :data:`MIN_VISIBLE_FRACTION` showing, or a target in front touching it).
+            than :data:`MIN_VISIBLE_FRACTION` showing, or a target in front touching it), and
+            ``(camera, "sphere")`` where the orange sphere's pixel in that view was left out of
+            its filter (the box in front touching it, or less than
+            :data:`MIN_VISIBLE_FRACTION` of it predicted to show; see
+            :data:`TARGET_CONTAMINATING`).
         rejected: the (camera, sphere) pairs the joint fit's outlier gate left out
             (:attr:`JointStateEstimate.rejected`).
     """
@@ -227,7 +242,9 @@ class Perception:
         self.regions_of_interest = bool(regions_of_interest)
         self.reuse_last_frame = bool(reuse_last_frame)
         self.joint_state = JointStateEstimator(self.arm, self.cameras)
-        self.sphere_filter = ConstantVelocityFilter()
+        # the sphere's filter follows its acceleration: seen by one camera alone, its depth is
+        # the prediction's, and the orbits curve (see ivr_pin.vision.target_filter)
+        self.sphere_filter: TargetFilter = TargetFilter("acceleration")
         self.box_filter = ConstantVelocityFilter()
         self._q = np.zeros(self.arm.nq)
         self._frames_since_full: dict[str, int] = {}
@@ -310,6 +327,12 @@ class Perception:
         hidden: list[tuple[str, str]] = []
         geometry = self._frame_geometry(t)
         visibility = self._visibility(t, q_command)
+        # the orange sphere's own prediction: whether the box in front spoils a view of it
+        target_visibility = {
+            name: predicted.pop("sphere")
+            for name, predicted in visibility.items()
+            if "sphere" in predicted
+        }
         occluded: list[tuple[str, str]] = []
         refresh = self._frame % STATIC_EVERY == 0  # look for the still spheres this frame
         self._frame += 1
@@ -395,7 +418,15 @@ class Perception:
         )
         self._q = fit.q
         hidden += [pair for pair in fit.rejected if pair not in hidden]
-        sphere = self.sphere_filter.update(t, *self._target_measurement(views, "sphere"))
+        spoilt = [
+            name
+            for name, seen in target_visibility.items()
+            if _centre(views[name], "sphere") is not None and not _target_usable(seen)
+        ]
+        occluded += [(name, "sphere") for name in spoilt]
+        sphere = self.sphere_filter.update(
+            t, *self._target_measurement(views, "sphere", frozenset(spoilt))
+        )
         box = self.box_filter.update(t, *self._target_measurement(views, "box"))
         return Estimate(
             t=t,
@@ -419,7 +450,8 @@ class Perception:
     def _visibility(
         self, t: float, q_command: npt.ArrayLike | None
     ) -> dict[str, dict[str, SphereVisibility]]:
-        """What each camera should show of each joint sphere at ``t``
+        """What each camera should show of each joint sphere, and of the orange sphere
+        (``"sphere"``, once its filter has a position), at ``t``
         (:func:`~ivr_pin.vision.visibility.predict_visibility`): the arm at the command it
         follows (else at the last estimate), the targets at their filters' predictions.
 
@@ -443,7 +475,8 @@ class Perception:
             ),
         ]
         if self.sphere_filter.initialised:
-            scene.append(SphereBody("sphere", self.sphere_filter.predict(t), TARGET_RADIUS))
+            # predicted for too (and so, like the joint spheres, in front of the others)
+            spheres.append(SphereBody("sphere", self.sphere_filter.predict(t), TARGET_RADIUS))
         if self.box_filter.initialised:
             scene.append(BoxBody("box", self.box_filter.predict(t), np.array(BOX_HALF_SIZES)))
         return predict_views(self.cameras, spheres, scene)
@@ -568,17 +601,22 @@ class Perception:
         return regions
 
     def _target_measurement(
-        self, views: Mapping[str, TargetObservation], obj: str
-    ) -> tuple[FloatArray | None, tuple[FloatArray, FloatArray] | None]:
-        """The target's triangulated position, or, seen by one camera only, that camera's ray
-        through it (origin, unit direction; for the filter's one-view correction)."""
-        seen = [(self.cameras[name], _centre(view, obj)) for name, view in views.items()]
+        self,
+        views: Mapping[str, TargetObservation],
+        obj: str,
+        left_out: frozenset[str] = frozenset(),
+    ) -> tuple[FloatArray | None, list[TargetView]]:
+        """The target's triangulated position (None unless two or more views saw it), and
+        each view's pixel of it: what the filter fuses (the pixels alone where one camera saw
+        it, or where the fix fails the filter's gate). The cameras in ``left_out`` count as
+        not seeing it."""
+        seen = [
+            (self.cameras[name], _centre(view, obj))
+            for name, view in views.items()
+            if name not in left_out
+        ]
         pairs = [(camera, pixel) for camera, pixel in seen if pixel is not None]
-        if len(pairs) == 1:
-            camera, pixel = pairs[0]
-            direction = camera.R.T @ np.linalg.solve(camera.K, np.array([pixel[0], pixel[1], 1.0]))
-            return None, (camera.position, direction / np.linalg.norm(direction))
-        return self._triangulate(pairs), None
+        return self._triangulate(pairs), [TargetView(camera, pixel) for camera, pixel in pairs]
 
     def _triangulate(self, pairs: list[tuple[CameraModel, FloatArray]]) -> FloatArray | None:
         if len(pairs) < 2:
@@ -642,6 +680,15 @@ def _usable(seen: SphereVisibility) -> bool:
     least :data:`MIN_VISIBLE_FRACTION` of it shows, and no orange target in front touches it."""
     return seen.visible_fraction >= MIN_VISIBLE_FRACTION and not (
         CONTAMINATING.intersection(seen.touched_by)
+    )
+
+
+def _target_usable(seen: SphereVisibility) -> bool:
+    """Whether a view's pixel of the orange sphere, predicted to look as ``seen``, may go to its
+    filter: at least :data:`MIN_VISIBLE_FRACTION` of it shows, and the box in front does not
+    touch it (:data:`TARGET_CONTAMINATING`)."""
+    return seen.visible_fraction >= MIN_VISIBLE_FRACTION and not (
+        TARGET_CONTAMINATING.intersection(seen.touched_by)
     )
 
 

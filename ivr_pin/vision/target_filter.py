@@ -1,42 +1,87 @@
-r"""The targets' Kalman filter: each target's position and velocity under constant velocity.
+r"""The targets' Kalman filter: each target's position and velocity (and acceleration).
 
-State :math:`x = [p, v]` (base frame, m and m/s), driven by white acceleration noise of spectral
-density :math:`q` (m²/s³) and observed through :math:`z = p + w`, :math:`w \sim N(0, \sigma^2 I)`:
+Two motion models (:class:`TargetFilter`'s ``motion``):
 
-.. math::
-    F = \begin{bmatrix} I & \Delta t\, I \\ 0 & I \end{bmatrix}, \qquad
-    Q = q \begin{bmatrix} \Delta t^3/3\, I & \Delta t^2/2\, I \\ \Delta t^2/2\, I & \Delta t\, I
-        \end{bmatrix}, \qquad H = [I \;\; 0].
+* ``"velocity"``, constant velocity: state :math:`x = [p, v]` (base frame, m and m/s),
+  covariance :math:`P` (6 × 6), driven by white acceleration noise of spectral density
+  :math:`q` (m²/s³),
 
-A frame without a measurement (the target hidden in a view) coasts on the prediction and is
-flagged; the first measurement initialises the position with an unknown velocity. A frame in
-which one camera alone sees the target gives its ray, :math:`o + s\,d`: the filter is then
-corrected with the point of that ray nearest the prediction, a pseudo-measurement whose
-innovation is the prediction's offset across the ray (what one view shows) and nothing along
-it (what it cannot), with :data:`RAY_NOISE_FACTOR` times the noise; the frame still counts as
-coasting (the position along the ray is a prediction). With the filter's isotropic covariance
-the update shrinks the variance along the ray too, which makes it a little overconfident there
-for the frames the ray lasts; the next two-view fix corrects that.
+  .. math::
+      F = \begin{bmatrix} I & \Delta t\, I \\ 0 & I \end{bmatrix}, \qquad
+      Q = q \begin{bmatrix} \Delta t^3/3\, I & \Delta t^2/2\, I \\ \Delta t^2/2\, I &
+          \Delta t\, I \end{bmatrix};
 
-F, Q, H, the measurement noise and the first fix's covariance are all Kronecker products of a
-2 × 2 (or 1 × 2) matrix with :math:`I_3`, so the 6 × 6 covariance stays :math:`P_2 \otimes I_3`:
-the filter is three identical filters of (position, velocity), one per axis, sharing one 2 × 2
-covariance. It is run that way, in Python floats (three numbers for the covariance): the same
-numbers as the 6 × 6 matrices.
+* ``"acceleration"``, constant acceleration: :math:`x = [p, v, a]` (9 × 9), driven by white
+  jerk of spectral density :math:`q` (m²/s⁵), per axis
+  :math:`F_1 = \begin{bmatrix} 1 & \Delta t & \Delta t^2/2 \\ 0 & 1 & \Delta t \\ 0 & 0 & 1
+  \end{bmatrix}`, :math:`Q_1 = q \begin{bmatrix} \Delta t^5/20 & \Delta t^4/8 & \Delta t^3/6
+  \\ \Delta t^4/8 & \Delta t^3/3 & \Delta t^2/2 \\ \Delta t^3/6 & \Delta t^2/2 & \Delta t
+  \end{bmatrix}` (:math:`F = F_1 \otimes I_3`, :math:`Q = Q_1 \otimes I_3`). Where one view
+  leaves the depth to the prediction, a curving path (the orbits' centripetal 0.11 m/s²) is
+  followed on its acceleration instead of its tangent: over 3 s of one view on the
+  within-reach orbit the worst error falls from 0.6 to 0.23 m (synthetic views, a sixth of the
+  error ½ a t² that constant velocity leaves along the depth).
+
+Each frame brings one of three things:
+
+* **Two views** (or more): the triangulated position :math:`z = p + w`,
+  :math:`w \sim N(0, \sigma^2 I)`, :math:`H = [I \;\; 0]`.
+* **One view**: that camera's pixel of the target's centre, :math:`z = \pi(p) + w`,
+  :math:`w \sim N(0, \sigma_{px}^2 I_2)`, fused by an extended Kalman update through the
+  camera's projection :math:`\pi(p) = (h_1/h_3, h_2/h_3)`, :math:`h = P_c [p; 1]`, with
+  :math:`H = [\partial\pi/\partial p \;\; 0]`,
+  :math:`\partial\pi/\partial p = (P_{c,1:2,1:3} - \pi\,P_{c,3,1:3}) / h_3` (px/m), a 2 × 3
+  matrix whose null space is the camera's ray through the prediction. The view fixes the two
+  directions across that ray (and, through the covariance, their velocities); along it, the
+  depth, the update changes only what the prediction's correlations carry: it is left to the
+  prediction, and its variance keeps growing with :math:`Q`.
+* **Nothing**: the prediction alone, its covariance growing with :math:`Q`.
+
+**Gate.** Every measurement is first checked against the prediction: with :math:`\nu` its
+innovation and :math:`S = H P H^T + R` the innovation's covariance, one whose Mahalanobis
+distance :math:`\nu^T S^{-1} \nu` exceeds :data:`GATE_CHI2_POSITION` (3 degrees of freedom) or
+:data:`GATE_CHI2_PIXEL` (2) is not the target (the box's blob taken for the sphere, a stray
+orange thing, the two views' pixels of different things) and is left out; a two-view fix that
+fails the gate is then tried view by view, so a wrong blob in one view does not also lose the
+other. A filter that rejects everything for :data:`REACQUIRE_S` while two views keep agreeing
+on something is lost rather than right: it starts again at the next fix.
+
+Units: positions m, velocities m/s, pixels px (OpenCV's convention, :mod:`ivr_pin.camera`).
 """
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
+from ivr_pin.camera import CameraModel
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
 
-RAY_NOISE_FACTOR = 2.0
-"""A one-view ray's pseudo-measurement has this many times a triangulated position's noise
-(one view's pixel error, at the target's depth, against two views')."""
+GATE_CHI2_POSITION = 21.1
+r"""The gate on a triangulated fix's :math:`\nu^T S^{-1} \nu` (χ² with 3 degrees of freedom: a
+consistent fix passes with probability 0.9999)."""
+GATE_CHI2_PIXEL = 18.4
+r"""The gate on one view's pixel :math:`\nu^T S^{-1} \nu` (χ² with 2 degrees of freedom: a
+consistent pixel passes with probability 0.9999)."""
+REACQUIRE_S = 1.0
+"""s: a filter whose every measurement has been gated out this long starts again at the next
+two-view fix (it is lost: a target that jumped, or a track that followed the wrong blob)."""
+
+
+@dataclass(frozen=True, eq=False)
+class TargetView:
+    """One camera's pixel of a target's centre.
+
+    Attributes:
+        camera: the calibrated camera.
+        pixel: (2,) ``(u, v)`` px.
+    """
+
+    camera: CameraModel
+    pixel: FloatArray
 
 
 @dataclass(frozen=True, eq=False)
@@ -47,8 +92,14 @@ class FilteredTarget:
         t: time of the estimate, s.
         position: (3,) m, base frame; NaN before the first measurement.
         velocity: (3,) m/s.
-        coasting: True when this frame had no measurement (the position is a prediction).
-        seconds_since_seen: time since the last measurement, s (inf before the first).
+        coasting: True when this frame had no two-view fix (the position is a prediction, or
+            along one view's ray a prediction).
+        seconds_since_seen: time since the last two-view fix, s (inf before the first).
+        views: how many views' measurements the filter took this frame: 2 for a triangulated
+            fix, 1 for one view's pixel, 0 for none.
+        gated: how many measurements this frame the gate left out (a fix, and/or views' pixels).
+        position_covariance: (3, 3) m², the position's covariance after this frame (NaN before
+            the first measurement).
     """
 
     t: float
@@ -56,45 +107,84 @@ class FilteredTarget:
     velocity: FloatArray
     coasting: bool
     seconds_since_seen: float
+    views: int = 0
+    gated: int = 0
+    position_covariance: FloatArray | None = None
+
+    @property
+    def position_std(self) -> FloatArray:
+        """(3,) m: the position's standard deviation per axis (NaN where unknown)."""
+        if self.position_covariance is None:
+            return np.full(3, np.nan)
+        std: FloatArray = np.sqrt(np.diagonal(self.position_covariance))
+        return std
 
 
-class ConstantVelocityFilter:
-    """Kalman filter of one target's position and velocity.
+MOTIONS = ("velocity", "acceleration")
+"""The motion models of :class:`TargetFilter` (see the module)."""
+
+
+class TargetFilter:
+    """Kalman filter of one target's position and velocity (see the module for the maths).
 
     Args:
-        acceleration_noise: spectral density q of the white acceleration, m²/s³. The default
-            suits the original orbits (accelerations about 0.1 m/s²): smaller values smooth
+        motion: ``"velocity"`` (constant velocity) or ``"acceleration"`` (constant
+            acceleration).
+        process_noise: spectral density q of the white acceleration (``"velocity"``, m²/s³;
+            default 0.02, which suits the orbits' accelerations of about 0.1 m/s²) or of the
+            white jerk (``"acceleration"``, m²/s⁵; default 0.005). Smaller values smooth
             more but lag manoeuvres, larger ones follow them with noisier velocities.
         measurement_noise: standard deviation σ of a triangulated position, m.
         initial_velocity_std: standard deviation of the unknown velocity at the first fix, m/s.
+        pixel_noise_px: standard deviation σ_px of one view's pixel of the target's centre, px
+            (the default, 0.5 px, is σ = 0.02 m seen 18 m away by this world's cameras, whose
+            focal length is 477 px).
+        initial_acceleration_std: with ``"acceleration"``, the standard deviation of the
+            unknown acceleration at the first fix, m/s².
+
+    Raises:
+        InputError: an unknown motion, or a setting that is not a finite number > 0.
     """
 
     def __init__(
         self,
-        acceleration_noise: float = 0.02,
+        motion: str = "velocity",
+        process_noise: float | None = None,
         measurement_noise: float = 0.02,
         initial_velocity_std: float = 2.0,
+        pixel_noise_px: float = 0.5,
+        initial_acceleration_std: float = 0.5,
     ) -> None:
+        if motion not in MOTIONS:
+            raise InputError(f"motion must be one of {MOTIONS}; got {motion!r}")
+        if process_noise is None:
+            process_noise = 0.02 if motion == "velocity" else 0.005
         for name, value in (
-            ("acceleration_noise", acceleration_noise),
+            ("process_noise", process_noise),
             ("measurement_noise", measurement_noise),
             ("initial_velocity_std", initial_velocity_std),
+            ("pixel_noise_px", pixel_noise_px),
+            ("initial_acceleration_std", initial_acceleration_std),
         ):
-            if not (math.isfinite(value) and value > 0):
-                raise InputError(f"{name} must be a finite number > 0; got {value}")
-        self.acceleration_noise = acceleration_noise
-        self.measurement_noise = measurement_noise
-        self.initial_velocity_std = initial_velocity_std
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise InputError(f"{name} must be a finite number > 0; got {value!r}")
+        self.motion = motion
+        self.process_noise = float(process_noise)
+        self.measurement_noise = float(measurement_noise)
+        self.initial_velocity_std = float(initial_velocity_std)
+        self.pixel_noise_px = float(pixel_noise_px)
+        self.initial_acceleration_std = float(initial_acceleration_std)
+        self._order = 2 if motion == "velocity" else 3
+        self._size = 3 * self._order
         self.reset()
 
     def reset(self) -> None:
         """Forget the target: the next measurement starts the filter again."""
-        self._position = [math.nan] * 3
-        self._velocity = [math.nan] * 3
-        # the per-axis covariance of (position, velocity): [[p00, p01], [p01, p11]]
-        self._p00, self._p01, self._p11 = 1.0, 0.0, 1.0
+        self._x = np.full(self._size, np.nan)
+        self._p = np.eye(self._size)
         self._t: float | None = None
         self._last_seen = -math.inf
+        self._rejecting_since: float | None = None  # first frame of an unbroken run of gating
 
     @property
     def t(self) -> float | None:
@@ -108,94 +198,188 @@ class ConstantVelocityFilter:
 
     @property
     def covariance(self) -> FloatArray:
-        r"""(6, 6) covariance of [p, v] (m², m²/s, m²/s²): :math:`P_2 \otimes I_3`."""
-        per_axis = np.array([[self._p00, self._p01], [self._p01, self._p11]])
-        covariance: FloatArray = np.kron(per_axis, np.eye(3))
-        return covariance
+        """(6, 6) covariance of [p, v] (m², m²/s, m²/s²), or (9, 9) of [p, v, a] with
+        ``"acceleration"``; a copy."""
+        return self._p.copy()
 
     def predict(self, t: float) -> FloatArray:
         """The predicted position at ``t`` (s), without changing the filter; NaN if never seen."""
         if self._t is None:
             return np.full(3, np.nan)
         dt = t - self._t
-        return np.array([p + dt * v for p, v in zip(self._position, self._velocity, strict=True)])
+        position: FloatArray = self._x[:3] + dt * self._x[3:6]
+        if self._order == 3:
+            position += 0.5 * dt * dt * self._x[6:]
+        return position
 
     def update(
         self,
         t: float,
-        measurement: npt.ArrayLike | None,
-        ray: tuple[FloatArray, FloatArray] | None = None,
+        measurement: npt.ArrayLike | None = None,
+        views: Sequence[TargetView] = (),
     ) -> FilteredTarget:
-        """Advance to time ``t`` (s) and fuse ``measurement`` ((3,) m), or coast if it is None.
+        """Advance to time ``t`` (s) and fuse this frame's measurement of the target.
 
         Args:
             t: s.
             measurement: the triangulated position, (3,) m; None if there is none.
-            ray: without a measurement, one camera's ray through the target: (origin (3,) m,
-                unit direction (3,)); see the module docstring. Ignored before the first fix.
+            views: the cameras' pixels of the target this frame (those that saw it): with a
+                ``measurement``, the views it was triangulated from, tried one by one if the
+                fix fails the gate; without, usually the one view that saw it. Before the
+                first fix they are ignored (one view cannot place a target).
 
         Raises:
-            InputError: ``t`` goes backwards, or the measurement is not 3 finite numbers.
+            InputError: ``t`` not finite or going backwards, a measurement that is not 3
+                finite numbers, or a view that is not a :class:`TargetView` with a finite
+                (2,) pixel.
         """
+        if not math.isfinite(t):
+            raise InputError(f"t must be a finite time, s; got {t!r}")
         z = None if measurement is None else _position(measurement)
+        checked = [_view(view) for view in views]
         if self._t is not None and t < self._t:
             raise InputError(f"t must not go backwards: {t} s after {self._t} s")
         if self._t is None:
             if z is None:
                 return self._estimate(t, coasting=True)
-            self._position = z.tolist()
-            self._velocity = [0.0] * 3
-            self._p00, self._p01 = self.measurement_noise**2, 0.0
-            self._p11 = self.initial_velocity_std**2
-            self._t = self._last_seen = t
-            return self._estimate(t, coasting=False)
+            self._start(t, z)
+            return self._estimate(t, coasting=False, views=2)
         self._propagate(t - self._t)
         self._t = t
+        gated = 0
         if z is not None:
-            self._correct(z.tolist(), self.measurement_noise)
-            self._last_seen = t
-        elif ray is not None:
-            origin, direction = ray
-            along = sum(
-                (p - o) * d for p, o, d in zip(self._position, origin, direction, strict=True)
-            )
-            nearest = [o + along * d for o, d in zip(origin, direction, strict=True)]
-            self._correct(nearest, RAY_NOISE_FACTOR * self.measurement_noise)
-        return self._estimate(t, coasting=z is None)
+            if self._correct_position(z):
+                self._accepted()
+                self._last_seen = t
+                return self._estimate(t, coasting=False, views=2)
+            gated += 1
+            if self._lost(t):
+                self._start(t, z)
+                return self._estimate(t, coasting=False, views=2, gated=gated)
+        used = 0
+        for view in sorted(checked, key=self._pixel_distance):
+            if used and z is not None:
+                gated += 1  # the views disagree (the fix failed): only the likelier one is taken
+                continue
+            if self._correct_pixel(view):
+                used += 1
+            else:
+                gated += 1
+        if used:
+            self._accepted()
+        elif gated:
+            self._rejecting(t)
+        return self._estimate(t, coasting=True, views=min(used, 1), gated=gated)
+
+    # -- internals ------------------------------------------------------------------------
+
+    def _start(self, t: float, z: FloatArray) -> None:
+        """Start at the fix ``z`` with an unknown velocity."""
+        self._x = np.concatenate([z, np.zeros(self._size - 3)])
+        variances = [self.measurement_noise**2] * 3 + [self.initial_velocity_std**2] * 3
+        if self._order == 3:
+            variances += [self.initial_acceleration_std**2] * 3
+        self._p = np.diag(variances)
+        self._t = self._last_seen = t
+        self._rejecting_since = None
+
+    def _accepted(self) -> None:
+        self._rejecting_since = None
+
+    def _rejecting(self, t: float) -> None:
+        if self._rejecting_since is None:
+            self._rejecting_since = t
+
+    def _lost(self, t: float) -> bool:
+        """Whether every measurement has been gated out for :data:`REACQUIRE_S` up to ``t``
+        (this frame's included)."""
+        self._rejecting(t)
+        assert self._rejecting_since is not None
+        return t - self._rejecting_since >= REACQUIRE_S
 
     def _propagate(self, dt: float) -> None:
-        """x ← F x, P ← F P Fᵀ + Q, per axis with F = [[1, dt], [0, 1]]."""
-        q = self.acceleration_noise
-        self._position = [p + dt * v for p, v in zip(self._position, self._velocity, strict=True)]
-        p00, p01, p11 = self._p00, self._p01, self._p11
-        self._p00 = p00 + 2 * dt * p01 + dt * dt * p11 + q * dt**3 / 3
-        self._p01 = p01 + dt * p11 + q * dt**2 / 2
-        self._p11 = p11 + q * dt
+        """x ← F x, P ← F P Fᵀ + Q (see the module)."""
+        if dt <= 0:
+            return
+        if self._order == 2:
+            f1 = np.array([[1.0, dt], [0.0, 1.0]])
+            q1 = np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
+        else:
+            f1 = np.array([[1.0, dt, dt * dt / 2], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
+            q1 = np.array(
+                [
+                    [dt**5 / 20, dt**4 / 8, dt**3 / 6],
+                    [dt**4 / 8, dt**3 / 3, dt**2 / 2],
+                    [dt**3 / 6, dt**2 / 2, dt],
+                ]
+            )
+        f = np.kron(f1, np.eye(3))
+        noise = self.process_noise * np.kron(q1, np.eye(3))
+        self._x = f @ self._x
+        self._p = f @ self._p @ f.T + noise
 
-    def _correct(self, z: list[float], noise: float) -> None:
-        """The Kalman update with H = [1, 0] per axis and noise ``noise`` (m); Joseph form for
-        the covariance."""
-        r = noise**2
-        p00, p01, p11 = self._p00, self._p01, self._p11
-        innovation = p00 + r
-        k1, k2 = p00 / innovation, p01 / innovation  # the gain P Hᵀ S⁻¹
-        residuals = [m - p for m, p in zip(z, self._position, strict=True)]
-        self._position = [p + k1 * e for p, e in zip(self._position, residuals, strict=True)]
-        self._velocity = [v + k2 * e for v, e in zip(self._velocity, residuals, strict=True)]
-        # Joseph form (I − K H) P (I − K H)ᵀ + K R Kᵀ keeps P positive definite over long runs
-        a00, a01 = (1 - k1) * p00, (1 - k1) * p01
-        a10, a11 = p01 - k2 * p00, p11 - k2 * p01
-        self._p00 = a00 * (1 - k1) + r * k1 * k1
-        self._p01 = a01 - a00 * k2 + r * k1 * k2
-        self._p11 = a11 - a10 * k2 + r * k2 * k2
+    def _correct_position(self, z: FloatArray) -> bool:
+        """The Kalman update with the fix ``z`` (H = [I 0]), unless it fails the gate."""
+        h = np.zeros((3, self._size))
+        h[:, :3] = np.eye(3)
+        return self._correct(z - self._x[:3], h, self.measurement_noise**2, GATE_CHI2_POSITION)
 
-    def _estimate(self, t: float, coasting: bool) -> FilteredTarget:
+    def _pixel_model(self, view: TargetView) -> tuple[FloatArray, FloatArray] | None:
+        """The innovation (2,) px and Jacobian H (2, n) px/m of one view at the prediction, or
+        None where the prediction is at or behind the camera."""
+        projection = view.camera.P
+        h = projection[:, :3] @ self._x[:3] + projection[:, 3]
+        if not h[2] > 0:
+            return None
+        image = h[:2] / h[2]
+        jacobian = np.zeros((2, self._size))
+        jacobian[:, :3] = (projection[:2, :3] - np.outer(image, projection[2, :3])) / h[2]
+        return view.pixel - image, jacobian
+
+    def _pixel_distance(self, view: TargetView) -> float:
+        """The Mahalanobis distance of one view's pixel from the prediction (inf: no image)."""
+        model = self._pixel_model(view)
+        if model is None:
+            return math.inf
+        innovation, jacobian = model
+        s = jacobian @ self._p @ jacobian.T + self.pixel_noise_px**2 * np.eye(2)
+        return float(innovation @ np.linalg.solve(s, innovation))
+
+    def _correct_pixel(self, view: TargetView) -> bool:
+        """The extended Kalman update with one view's pixel, unless it fails the gate."""
+        model = self._pixel_model(view)
+        if model is None:
+            return False
+        innovation, jacobian = model
+        return self._correct(innovation, jacobian, self.pixel_noise_px**2, GATE_CHI2_PIXEL)
+
+    def _correct(self, innovation: FloatArray, h: FloatArray, variance: float, gate: float) -> bool:
+        """x ← x + K ν, P ← (I − K H) P (I − K H)ᵀ + K R Kᵀ (Joseph form, which keeps P
+        symmetric positive definite over long runs), R = ``variance`` I; nothing if
+        νᵀ S⁻¹ ν > ``gate``. Whether it was applied."""
+        r = variance * np.eye(len(innovation))
+        ph = self._p @ h.T
+        s = h @ ph + r
+        if not float(innovation @ np.linalg.solve(s, innovation)) <= gate:
+            return False
+        gain = np.linalg.solve(s, ph.T).T  # P Hᵀ S⁻¹ (S symmetric)
+        self._x = self._x + gain @ innovation
+        a = np.eye(self._size) - gain @ h
+        p = a @ self._p @ a.T + gain @ r @ gain.T
+        self._p = 0.5 * (p + p.T)
+        return True
+
+    def _estimate(self, t: float, coasting: bool, views: int = 0, gated: int = 0) -> FilteredTarget:
+        known = self._t is not None
         return FilteredTarget(
             t=t,
-            position=self.predict(t) if coasting else np.array(self._position),
-            velocity=np.array(self._velocity),
+            position=self.predict(t) if known else np.full(3, np.nan),
+            velocity=self._x[3:6].copy(),
             coasting=coasting,
             seconds_since_seen=t - self._last_seen,
+            views=views,
+            gated=gated,
+            position_covariance=self._p[:3, :3].copy() if known else np.full((3, 3), np.nan),
         )
 
 
@@ -207,3 +391,44 @@ def _position(measurement: npt.ArrayLike) -> FloatArray:
     if z.shape != (3,) or not np.all(np.isfinite(z)):
         raise InputError(f"measurement must be 3 finite numbers (m); got {measurement!r}")
     return z
+
+
+def _view(view: object) -> TargetView:
+    if not isinstance(view, TargetView) or not isinstance(view.camera, CameraModel):
+        raise InputError(f"a view must be a TargetView of a CameraModel; got {view!r}")
+    pixel = np.asarray(view.pixel, dtype=np.float64)
+    if pixel.shape != (2,) or not np.all(np.isfinite(pixel)):
+        raise InputError(f"a view's pixel must be 2 finite numbers (u, v), px; got {view.pixel!r}")
+    return view if pixel is view.pixel else TargetView(view.camera, pixel)
+
+
+class ConstantVelocityFilter(TargetFilter):
+    """:class:`TargetFilter` with constant velocity, by its own settings' names.
+
+    Args:
+        acceleration_noise: spectral density q of the white acceleration, m²/s³.
+        measurement_noise: standard deviation σ of a triangulated position, m.
+        initial_velocity_std: standard deviation of the unknown velocity at the first fix, m/s.
+        pixel_noise_px: standard deviation σ_px of one view's pixel of the target's centre, px.
+
+    Raises:
+        InputError: a setting that is not a finite number > 0.
+    """
+
+    def __init__(
+        self,
+        acceleration_noise: float = 0.02,
+        measurement_noise: float = 0.02,
+        initial_velocity_std: float = 2.0,
+        pixel_noise_px: float = 0.5,
+    ) -> None:
+        try:
+            super().__init__(
+                "velocity",
+                acceleration_noise,
+                measurement_noise,
+                initial_velocity_std,
+                pixel_noise_px,
+            )
+        except InputError as error:
+            raise InputError(str(error).replace("process_noise", "acceleration_noise")) from None

@@ -4,8 +4,44 @@ import numpy as np
 import pytest
 
 from ivr_pin import InputError
+from ivr_pin.camera import CameraModel
 from ivr_pin.trajectories import original_sphere
-from ivr_pin.vision.target_filter import ConstantVelocityFilter
+from ivr_pin.vision.target_filter import (
+    REACQUIRE_S,
+    ConstantVelocityFilter,
+    TargetFilter,
+    TargetView,
+)
+
+FOCAL = 476.70143703768406  # this world's cameras: 800 × 800 px, 80° vertical field of view
+
+
+def _camera(name: str, position: list[float], rotation: list[list[float]]) -> CameraModel:
+    """A synthetic camera like the world's (OpenCV axes), at ``position`` (m, base frame)."""
+    k = np.array([[FOCAL, 0.0, 399.5], [0.0, FOCAL, 399.5], [0.0, 0.0, 1.0]])
+    r = np.array(rotation, dtype=np.float64)
+    return CameraModel(name, 800, 800, k, r, -r @ np.array(position, dtype=np.float64))
+
+
+CAMERA1 = _camera("camera1", [18.0, 0.0, 5.5], [[0, 1, 0], [0, 0, -1], [-1, 0, 0]])  # looks −x
+CAMERA2 = _camera("camera2", [0.0, -18.0, 5.5], [[1, 0, 0], [0, 0, -1], [0, 1, 0]])  # looks +y
+
+
+def _orbit(t: float) -> np.ndarray:
+    """within-reach.toml's sphere: an ellipse of period 30 s, accelerating at 0.11 m/s²."""
+    w = 2 * np.pi / 30
+    return np.array([0.5 + 2.5 * np.cos(w * t), 2.5 * np.sin(w * t), 7.3 + 0.5 * np.sin(w * t)])
+
+
+def _tracked(track: TargetFilter, t0: float, rng: np.random.Generator) -> None:
+    """10 s of two-view fixes (4 mm of noise, as triangulated in the world) up to ``t0``."""
+    for k in range(round(t0 * 30) - 300, round(t0 * 30)):
+        track.update(k / 30, _orbit(k / 30) + rng.normal(0, 0.004, 3))
+
+
+def _ray(camera: CameraModel, point: np.ndarray) -> np.ndarray:
+    direction = point - camera.position
+    return direction / np.linalg.norm(direction)
 
 
 def test_a_constant_velocity_track_is_recovered_from_noisy_fixes() -> None:
@@ -54,33 +90,6 @@ def test_a_hidden_target_coasts_on_the_prediction_and_is_flagged() -> None:
     assert not seen.coasting and seen.seconds_since_seen == 0
 
 
-def test_one_view_corrects_across_its_ray_and_coasts_along_it() -> None:
-    """Seen by one camera for 2 s of the original orbit: the estimate stays on the ray (what the
-    view shows) and is better than coasting; along the ray it is the prediction."""
-    sphere = original_sphere()
-    camera = np.array([0.0, -18.0, 5.5])  # camera2, base frame: it looks along +y
-    rayed, coasted = ConstantVelocityFilter(), ConstantVelocityFilter()
-    for k in range(300):  # 10 s of two-view fixes at 30 Hz
-        t = k / 30
-        for track in (rayed, coasted):
-            track.update(t, sphere(t))
-    across, along, coast = [], [], []
-    for k in range(300, 360):
-        t = k / 30
-        direction = sphere(t) - camera
-        direction /= np.linalg.norm(direction)
-        estimate = rayed.update(t, None, ray=(camera, direction))
-        assert estimate.coasting  # partly a prediction
-        offset = estimate.position - sphere(t)
-        along.append(abs(offset @ direction))
-        across.append(float(np.linalg.norm(offset - (offset @ direction) * direction)))
-        coast.append(float(np.linalg.norm(coasted.update(t, None).position - sphere(t))))
-    assert max(across) < 0.01  # on the ray, to a centimetre
-    # never worse than coasting: along the ray (here most of the orbit's acceleration) it is one
-    assert np.all(np.hypot(across, along) <= np.array(coast) + 1e-9)
-    assert rayed.update(12.1, sphere(12.1)).coasting is False  # two views again: a fix
-
-
 def test_before_any_fix_the_position_is_unknown() -> None:
     track = ConstantVelocityFilter()
     estimate = track.update(0.0, None)
@@ -106,35 +115,171 @@ def test_time_must_not_go_backwards_and_settings_must_be_positive() -> None:
         ConstantVelocityFilter(measurement_noise=0.0)
 
 
-def test_the_per_axis_filter_is_the_six_by_six_kalman_filter() -> None:
-    """Three 2 × 2 filters sharing a covariance give what the full 6 × 6 matrices give."""
+def test_one_view_of_a_curved_path_for_three_seconds_stays_near_it() -> None:
+    """The orbit seen by one camera alone for 3 s, from a dozen points of it and either camera:
+    across the ray the view holds it to 2 cm (0.5 px); along it, the depth left to the
+    prediction, the constant-acceleration filter errs by under 0.3 m (constant velocity, as
+    the filter had before, errs by up to 0.6 m: ½ a t² along the depth) and within 3 σ of its
+    own covariance there."""
+    rng = np.random.default_rng(3)
+    worst = {"velocity": 0.0, "acceleration": 0.0}
+    for motion in worst:
+        for camera in (CAMERA1, CAMERA2):
+            for t0 in np.arange(0.0, 30.0, 2.5):
+                track = TargetFilter(motion)
+                _tracked(track, t0, rng)
+                for k in range(round(t0 * 30), round(t0 * 30) + 90):
+                    t = k / 30
+                    truth = _orbit(t)
+                    pixel = camera.project(truth) + rng.normal(0, 0.15, 2)
+                    estimate = track.update(t, None, [TargetView(camera, pixel)])
+                    assert estimate.coasting and estimate.views == 1 and estimate.gated == 0
+                    offset = estimate.position - truth
+                    ray = _ray(camera, truth)
+                    along = float(offset @ ray)
+                    assert np.linalg.norm(offset - along * ray) < 0.02
+                    if motion == "acceleration":
+                        covariance = estimate.position_covariance
+                        assert covariance is not None
+                        assert abs(along) <= 3 * np.sqrt(ray @ covariance @ ray)
+                    worst[motion] = max(worst[motion], float(np.linalg.norm(offset)))
+    assert worst["acceleration"] < 0.3
+    assert worst["velocity"] > 0.3  # the bound the constant-velocity filter cannot keep
+
+
+def test_one_view_lets_the_covariance_grow_along_the_depth_only() -> None:
+    """Seen by one camera, the position's variance grows along that camera's ray, frame after
+    frame, and stays at the view's precision across it; unseen, it grows every way."""
+    rng = np.random.default_rng(4)
+    track = TargetFilter("acceleration")
+    _tracked(track, 10.0, rng)
+    before = track.covariance[:3, :3]
+    depth = []
+    for k in range(300, 390):
+        t = k / 30
+        pixel = CAMERA1.project(_orbit(t))
+        estimate = track.update(t, None, [TargetView(CAMERA1, pixel)])
+        covariance = estimate.position_covariance
+        assert covariance is not None
+        ray = _ray(CAMERA1, estimate.position)
+        across = np.linalg.svd(np.eye(3) - np.outer(ray, ray))[0][:, :2]
+        depth.append(float(ray @ covariance @ ray))
+        # across the ray: one view's 0.5 px at 17 m, about 2 cm, and no more
+        assert np.linalg.eigvalsh(across.T @ covariance @ across).max() < 0.02**2
+    assert np.all(np.diff(depth) > 0)
+    assert depth[-1] > 100 * float(ray @ before @ ray)
+    hidden = track.update(13.1, None).position_covariance
+    assert hidden is not None
+    assert np.linalg.eigvalsh(hidden - covariance).min() > 0  # unseen: it grows every way
+
+
+def test_a_wrong_blob_is_gated() -> None:
+    """The box's blob taken for the sphere: in one view of two, the fix it makes is gated and
+    the other view alone is used; in the only view, it is gated and the filter predicts."""
+    rng = np.random.default_rng(5)
+    track = TargetFilter("acceleration")
+    _tracked(track, 10.0, rng)
+    t = 10.0
+    truth, box = _orbit(t), _orbit(t) + np.array([1.0, -0.8, -1.5])
+    pixels = [CAMERA1.project(truth), CAMERA2.project(box)]
+    rays = [CAMERA1.position, CAMERA2.position]
+    wrong = _nearest_point(rays, [_ray(CAMERA1, truth), _ray(CAMERA2, box)])
+    views = [TargetView(CAMERA1, pixels[0]), TargetView(CAMERA2, pixels[1])]
+    estimate = track.update(t, wrong, views)
+    assert estimate.views == 1 and estimate.gated == 2  # the fix, then camera2's pixel
+    assert np.linalg.norm(estimate.position - truth) < 0.02
+    t += 1 / 30
+    estimate = track.update(t, None, [TargetView(CAMERA2, CAMERA2.project(box))])
+    assert estimate.views == 0 and estimate.gated == 1
+    assert np.linalg.norm(estimate.position - _orbit(t)) < 0.02
+    # the old filter took the fix: 1.1 m off
+    assert np.linalg.norm(wrong - truth) > 1.0
+
+
+def _nearest_point(origins: list[np.ndarray], directions: list[np.ndarray]) -> np.ndarray:
+    """The point nearest two rays (least squares), what triangulating their pixels gives."""
+    a = sum(np.eye(3) - np.outer(d, d) for d in directions)
+    b = sum((np.eye(3) - np.outer(d, d)) @ o for o, d in zip(origins, directions, strict=True))
+    point: np.ndarray = np.linalg.solve(a, b)
+    return point
+
+
+def test_a_lost_filter_starts_again() -> None:
+    """A target that jumps 3 m is gated at first, and taken up again after REACQUIRE_S."""
+    track = TargetFilter()
+    for k in range(60):
+        track.update(k / 30, np.array([1.0, 2.0, 6.0]))
+    moved = np.array([4.0, 2.0, 6.0])
+    k = 60
+    while True:
+        estimate = track.update(k / 30, moved)
+        assert estimate.gated == 1
+        if not estimate.coasting:
+            break  # taken up again (the gated fix starts the filter)
+        assert np.linalg.norm(estimate.position - moved) > 2.0
+        k += 1
+    assert (k - 60) / 30 == pytest.approx(REACQUIRE_S, abs=1 / 30 + 1e-9)
+    assert np.allclose(estimate.position, moved) and not estimate.coasting
+
+
+def test_bad_views_are_refused() -> None:
+    track = TargetFilter()
+    track.update(0.0, np.zeros(3))
+    with pytest.raises(InputError, match="TargetView"):
+        track.update(0.1, None, [(CAMERA1, np.zeros(2))])  # type: ignore[list-item]
+    with pytest.raises(InputError, match="pixel"):
+        track.update(0.1, None, [TargetView(CAMERA1, np.array([np.nan, 1.0]))])
+    with pytest.raises(InputError, match="motion"):
+        TargetFilter("jerk")
+
+
+@pytest.mark.parametrize("motion", ["velocity", "acceleration"])
+def test_the_filter_is_the_kalman_filter_of_its_matrices(motion: str) -> None:
+    """Fixes at uneven intervals, with gaps: what the 6 × 6 (or 9 × 9) Kalman filter's
+    matrices give, written out."""
     rng = np.random.default_rng(7)
-    q, sigma, velocity_std = 0.05, 0.03, 1.5
-    track = ConstantVelocityFilter(q, sigma, velocity_std)
-    t, x, P = 0.0, np.zeros(6), np.eye(6)
+    q, sigma, velocity_std, acceleration_std = 0.05, 0.03, 1.5, 0.5
+    track = TargetFilter(motion, q, sigma, velocity_std, 0.5, acceleration_std)
+    order = 2 if motion == "velocity" else 3
+    t, x, p = 0.0, np.zeros(3 * order), np.eye(3 * order)
     started = False
     for _ in range(300):
         t += rng.choice([1 / 30, 1 / 15, 0.2])
-        z = rng.normal(0.0, 3.0, 3) if rng.random() > 0.3 else None
+        truth = np.array([np.sin(0.3 * t), np.cos(0.2 * t), 0.2 * t])
+        z = truth + rng.normal(0.0, sigma, 3) if rng.random() > 0.3 else None
         estimate = track.update(t, z)
+        assert estimate.gated == 0
         if not started:
             if z is None:
                 continue
             started, last = True, t
-            x = np.concatenate([z, np.zeros(3)])
-            P = np.diag([sigma**2] * 3 + [velocity_std**2] * 3)
+            x = np.concatenate([z, np.zeros(3 * order - 3)])
+            stds = [sigma] * 3 + [velocity_std] * 3 + [acceleration_std] * 3 * (order - 2)
+            p = np.diag(np.square(stds))
             continue
         dt, last = t - last, t
-        F = np.eye(6)
-        F[:3, 3:] = dt * np.eye(3)
-        Q = q * np.kron([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]], np.eye(3))
-        x, P = F @ x, F @ P @ F.T + Q
+        if order == 2:
+            f1 = np.array([[1, dt], [0, 1]])
+            q1 = np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
+        else:
+            f1 = np.array([[1, dt, dt**2 / 2], [0, 1, dt], [0, 0, 1]])
+            q1 = np.array(
+                [
+                    [dt**5 / 20, dt**4 / 8, dt**3 / 6],
+                    [dt**4 / 8, dt**3 / 3, dt**2 / 2],
+                    [dt**3 / 6, dt**2 / 2, dt],
+                ]
+            )
+        f, noise = np.kron(f1, np.eye(3)), q * np.kron(q1, np.eye(3))
+        x, p = f @ x, f @ p @ f.T + noise
         if z is not None:
-            H = np.hstack([np.eye(3), np.zeros((3, 3))])
-            R = sigma**2 * np.eye(3)
-            K = P @ H.T @ np.linalg.inv(H @ P @ H.T + R)
-            x = x + K @ (z - H @ x)
-            P = (np.eye(6) - K @ H) @ P @ (np.eye(6) - K @ H).T + K @ R @ K.T
-        np.testing.assert_allclose(estimate.position, x[:3], rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(estimate.velocity, x[3:], rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(track.covariance, P, rtol=1e-10, atol=1e-15)
+            h = np.zeros((3, 3 * order))
+            h[:, :3] = np.eye(3)
+            r = sigma**2 * np.eye(3)
+            gain = p @ h.T @ np.linalg.inv(h @ p @ h.T + r)
+            x = x + gain @ (z - h @ x)
+            a = np.eye(3 * order) - gain @ h
+            p = a @ p @ a.T + gain @ r @ gain.T
+        np.testing.assert_allclose(estimate.position, x[:3], rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(estimate.velocity, x[3:6], rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(track.covariance, p, rtol=1e-8, atol=1e-13)
