@@ -71,10 +71,10 @@ class BoxClearanceParameters:
         time_constant: :math:`\\tau`, s: the damper's decay time towards :math:`d_s`.
     """
 
-    activation_distance: float = 2.0
+    activation_distance: float = 1.0
     gain: float = 1.0
     damping: float = 0.05
-    influence_distance: float = 1.0
+    influence_distance: float = 0.6
     safety_distance: float = 0.15
     time_constant: float = 0.25
 
