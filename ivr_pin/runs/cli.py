@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from ivr_pin import __version__
 from ivr_pin.control.variants import VARIANTS
 from ivr_pin.errors import IvrPinError
+from ivr_pin.runs.benchmarks.suite import BENCHMARKS
 from ivr_pin.runs.commands import (
     DEFAULT_VIDEO_DURATION,
     DEFAULT_VIDEO_FPS,
@@ -284,9 +285,10 @@ def build_parser() -> argparse.ArgumentParser:
         description=(
             "Every speed benchmark in this one process: kinematics (ArmModel against raw "
             "Pinocchio and the hand-written numpy K(q), J(q)), control (the controller's step "
-            "on Pinocchio against the same on numpy), nullspace (the projector and the "
-            "persistent-OSQP QPs against pink with daqp and OSQP and qpsolvers' OSQP and daqp "
-            "on the same problems), world (rendering, physics, real-time factor) and vision "
+            "on Pinocchio against the same on numpy), arm_box (the whole arm's distance from "
+            "the box against pin.computeDistances), nullspace (the three-level task stack by "
+            "projectors and by the strict and weighted QPs with daqp and OSQP, against pink "
+            "with daqp and OSQP), world (rendering, physics, real-time factor) and vision "
             "(perception per frame pair). One table of medians, each against its baseline "
             "measured in the same run, and the goals met or missed; --json writes it. A full "
             "run takes several minutes; --quick about one, noisier."
@@ -296,8 +298,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--only",
         nargs="+",
         metavar="NAME",
-        default=["kinematics", "control", "nullspace", "world", "vision"],
-        help="which benchmarks (default all: kinematics control nullspace world vision)",
+        default=list(BENCHMARKS),
+        help=f"which benchmarks (default all: {' '.join(BENCHMARKS)})",
     )
     bench.add_argument("--quick", action="store_true", help="fewer repeats and frames")
     bench.add_argument("--json", metavar="FILE", default=None, help="also write the table as JSON")
