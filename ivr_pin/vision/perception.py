@@ -25,7 +25,9 @@ from ivr_pin.errors import InputError
 from ivr_pin.ground_truth import BOX_HALF_SIZES
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.model import JOINT_SPHERES, ArmModel
+from ivr_pin.vision.blob import blob_edges
 from ivr_pin.vision.blob_memory import BlobMemory
+from ivr_pin.vision.circle_fit import fit_arc
 from ivr_pin.vision.joint_state import JointStateEstimator
 from ivr_pin.vision.link_angles import joint_angles_arctan2
 from ivr_pin.vision.segmentation import find_blobs, shows_colour
@@ -72,6 +74,9 @@ OVERLAP_MARGIN_PX = 1.0
 """How close (px, beyond touching) a joint sphere's image may come to the orange sphere's seen
 image (or, before the box's filter has a position, to the box's enclosing circle) and still be
 used in the joint fit."""
+RADIUS_MIN_ARC = 0.85
+"""The least share of the circle the orange sphere's outline must follow for its radius to be
+read (:func:`_outline_radius`): a whole one follows 0.9–0.97 of it; cut by a link, 0.7."""
 CONFIDENT_STD = 0.02
 """rad: :attr:`Estimate.confident` holds where every joint's standard deviation is within this
 (the joint fit's target error)."""
@@ -244,7 +249,8 @@ class Perception:
         self.joint_state = JointStateEstimator(self.arm, self.cameras)
         # the sphere's filter follows its acceleration: seen by one camera alone, its depth is
         # the prediction's, and the orbits curve (see ivr_pin.vision.target_filter)
-        self.sphere_filter: TargetFilter = TargetFilter("acceleration")
+        # and, seen by one camera, reads its depth from its outline's radius too
+        self.sphere_filter: TargetFilter = TargetFilter("acceleration", target_radius=TARGET_RADIUS)
         self.box_filter = ConstantVelocityFilter()
         self._q = np.zeros(self.arm.nq)
         self._frames_since_full: dict[str, int] = {}
@@ -611,12 +617,17 @@ class Perception:
         it, or where the fix fails the filter's gate). The cameras in ``left_out`` count as
         not seeing it."""
         seen = [
-            (self.cameras[name], _centre(view, obj))
+            (self.cameras[name], _centre(view, obj), view)
             for name, view in views.items()
             if name not in left_out
         ]
-        pairs = [(camera, pixel) for camera, pixel in seen if pixel is not None]
-        return self._triangulate(pairs), [TargetView(camera, pixel) for camera, pixel in pairs]
+        pairs = [(camera, pixel) for camera, pixel, _ in seen if pixel is not None]
+        target_views = [
+            TargetView(camera, pixel, _outline_radius(view) if obj == "sphere" else math.nan)
+            for camera, pixel, view in seen
+            if pixel is not None
+        ]
+        return self._triangulate(pairs), target_views
 
     def _triangulate(self, pairs: list[tuple[CameraModel, FloatArray]]) -> FloatArray | None:
         if len(pairs) < 2:
@@ -681,6 +692,23 @@ def _usable(seen: SphereVisibility) -> bool:
     return seen.visible_fraction >= MIN_VISIBLE_FRACTION and not (
         CONTAMINATING.intersection(seen.touched_by)
     )
+
+
+def _outline_radius(view: TargetObservation) -> float:
+    """The radius of a free trimmed circle fit to the orange sphere's outline in one view, px
+    (:func:`~ivr_pin.vision.circle_fit.fit_arc` without an expected radius): its depth's cue
+    for the sphere's filter; NaN where the outline is merged with the box's or cut too much
+    for its radius to be read (its longest arc under :data:`RADIUS_MIN_ARC` of the circle).
+
+    Over 12 s of a tracking run the fit's radius less the model's (the mean of the perspective
+    silhouette's semi-axes at the true position) was −0.05 px (camera1) and −0.08 px (camera2)
+    with a scatter of 0.04 px; the filter learns that bias while two views fix the sphere."""
+    if view.sphere is None or view.merged:
+        return math.nan
+    circle = fit_arc(blob_edges(view.sphere))
+    if circle is None or circle.longest_arc < RADIUS_MIN_ARC:
+        return math.nan
+    return float(circle.radius)
 
 
 def _target_usable(seen: SphereVisibility) -> bool:

@@ -35,6 +35,17 @@ Each frame brings one of three things:
   directions across that ray (and, through the covariance, their velocities); along it, the
   depth, the update changes only what the prediction's correlations carry: it is left to the
   prediction, and its variance keeps growing with :math:`Q`.
+  For a sphere of known radius ρ (``target_radius``) the view can also give the radius of
+  its outline (a free circle fit, ``TargetView.radius_px``): the depth's cue. Its model is the
+  mean of the perspective silhouette's semi-axes, :math:`r(p) = (a + b)/2`
+  (:mod:`~ivr_pin.vision.silhouette`; about :math:`f\rho/d`, so a 0.05 px error in 11 px
+  is 0.3 % of the depth, 5 cm at 16 m), its Jacobian by central differences, and the update
+  is then a 3-D one, :math:`[u, v, r]`, with :math:`\sigma_r` (``radius_noise_px``). A
+  fitted radius is biased by a few hundredths of a pixel (the segmentation's edge: −0.05 px
+  in this world's renders): while two views fix the target, each camera's bias is learnt as
+  the mean of :math:`r_{seen} - r(p)` (an exponential average over :data:`RADIUS_BIAS_FRAMES`
+  frames) and taken off in its one-view frames; a camera with no bias learnt yet gives no
+  radius.
 * **Nothing**: the prediction alone, its covariance growing with :math:`Q`.
 
 **Gate.** Every measurement is first checked against the prediction: with :math:`\nu` its
@@ -59,6 +70,7 @@ import numpy.typing as npt
 from ivr_pin.camera import CameraModel
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
+from ivr_pin.vision.silhouette import sphere_silhouettes
 
 GATE_CHI2_POSITION = 21.1
 r"""The gate on a triangulated fix's :math:`\nu^T S^{-1} \nu` (χ² with 3 degrees of freedom: a
@@ -66,6 +78,10 @@ consistent fix passes with probability 0.9999)."""
 GATE_CHI2_PIXEL = 18.4
 r"""The gate on one view's pixel :math:`\nu^T S^{-1} \nu` (χ² with 2 degrees of freedom: a
 consistent pixel passes with probability 0.9999)."""
+RADIUS_BIAS_FRAMES = 30.0
+"""Frames over which each camera's radius bias is averaged (see the module)."""
+RADIUS_STEP_M = 1e-3
+"""m: the step of the central differences of the radius model's Jacobian."""
 REACQUIRE_S = 1.0
 """s: a filter whose every measurement has been gated out this long starts again at the next
 two-view fix (it is lost: a target that jumped, or a track that followed the wrong blob)."""
@@ -78,10 +94,13 @@ class TargetView:
     Attributes:
         camera: the calibrated camera.
         pixel: (2,) ``(u, v)`` px.
+        radius_px: the radius of a free circle fit to the target sphere's outline, px, where
+            it is whole enough to be measured; NaN otherwise (and for the box).
     """
 
     camera: CameraModel
     pixel: FloatArray
+    radius_px: float = math.nan
 
 
 @dataclass(frozen=True, eq=False)
@@ -141,6 +160,9 @@ class TargetFilter:
             focal length is 477 px).
         initial_acceleration_std: with ``"acceleration"``, the standard deviation of the
             unknown acceleration at the first fix, m/s².
+        target_radius: the target sphere's radius, m, to read its depth from a view's radius
+            (see the module); None (the box) reads none.
+        radius_noise_px: standard deviation σ_r of a view's radius after its bias, px.
 
     Raises:
         InputError: an unknown motion, or a setting that is not a finite number > 0.
@@ -154,6 +176,8 @@ class TargetFilter:
         initial_velocity_std: float = 2.0,
         pixel_noise_px: float = 0.5,
         initial_acceleration_std: float = 0.5,
+        target_radius: float | None = None,
+        radius_noise_px: float = 0.05,
     ) -> None:
         if motion not in MOTIONS:
             raise InputError(f"motion must be one of {MOTIONS}; got {motion!r}")
@@ -165,6 +189,8 @@ class TargetFilter:
             ("initial_velocity_std", initial_velocity_std),
             ("pixel_noise_px", pixel_noise_px),
             ("initial_acceleration_std", initial_acceleration_std),
+            ("target_radius", 1.0 if target_radius is None else target_radius),
+            ("radius_noise_px", radius_noise_px),
         ):
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise InputError(f"{name} must be a finite number > 0; got {value!r}")
@@ -174,6 +200,8 @@ class TargetFilter:
         self.initial_velocity_std = float(initial_velocity_std)
         self.pixel_noise_px = float(pixel_noise_px)
         self.initial_acceleration_std = float(initial_acceleration_std)
+        self.target_radius = None if target_radius is None else float(target_radius)
+        self.radius_noise_px = float(radius_noise_px)
         self._order = 2 if motion == "velocity" else 3
         self._size = 3 * self._order
         self.reset()
@@ -185,6 +213,13 @@ class TargetFilter:
         self._t: float | None = None
         self._last_seen = -math.inf
         self._rejecting_since: float | None = None  # first frame of an unbroken run of gating
+        self._radius_bias: dict[str, tuple[float, float]] = {}  # camera: (bias px, weight)
+
+    @property
+    def radius_bias(self) -> dict[str, float]:
+        """Each camera's learnt radius bias, px (see the module): the fitted radius less the
+        model's, while two views fix the target."""
+        return {name: bias for name, (bias, _) in self._radius_bias.items()}
 
     @property
     def t(self) -> float | None:
@@ -251,6 +286,7 @@ class TargetFilter:
             if self._correct_position(z):
                 self._accepted()
                 self._last_seen = t
+                self._learn_radius_bias(checked)
                 return self._estimate(t, coasting=False, views=2)
             gated += 1
             if self._lost(t):
@@ -336,6 +372,58 @@ class TargetFilter:
         jacobian[:, :3] = (projection[:2, :3] - np.outer(image, projection[2, :3])) / h[2]
         return view.pixel - image, jacobian
 
+    def _radius_model(self, camera: CameraModel, point: FloatArray) -> tuple[float, FloatArray]:
+        """The model's radius of the target's outline at ``point`` (px) and its gradient (3,)
+        px/m (central differences); NaN where the camera cannot see it whole."""
+        assert self.target_radius is not None
+        offsets = np.vstack([np.zeros(3), RADIUS_STEP_M * np.eye(3), -RADIUS_STEP_M * np.eye(3)])
+        silhouettes = sphere_silhouettes(
+            camera, point + offsets, np.full(len(offsets), self.target_radius)
+        )
+        radii = np.array(
+            [
+                math.nan if s is None else 0.5 * (s.radial_semi_axis + s.tangential_semi_axis)
+                for s in silhouettes
+            ]
+        )
+        gradient: FloatArray = (radii[1:4] - radii[4:7]) / (2 * RADIUS_STEP_M)
+        return float(radii[0]), gradient
+
+    def _learn_radius_bias(self, views: Sequence[TargetView]) -> None:
+        """Average each view's fitted radius less the model's at the fixed position."""
+        if self.target_radius is None:
+            return
+        for view in views:
+            if not math.isfinite(view.radius_px):
+                continue
+            model, _ = self._radius_model(view.camera, self._x[:3])
+            if not math.isfinite(model):
+                continue
+            bias, weight = self._radius_bias.get(view.camera.name, (0.0, 0.0))
+            weight = min(weight + 1.0, RADIUS_BIAS_FRAMES)
+            bias += (view.radius_px - model - bias) / weight
+            self._radius_bias[view.camera.name] = (bias, weight)
+
+    def _view_model(self, view: TargetView) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+        """One view's innovation, Jacobian and noise variances at the prediction: the pixel's
+        (2,) px, (2, n) px/m, and with a radius and a learnt bias the radius's as a third row;
+        None where the prediction is at or behind the camera."""
+        model = self._pixel_model(view)
+        if model is None:
+            return None
+        innovation, jacobian = model
+        variances = np.full(2, self.pixel_noise_px**2)
+        learnt = self._radius_bias.get(view.camera.name)
+        if self.target_radius is not None and math.isfinite(view.radius_px) and learnt:
+            radius, gradient = self._radius_model(view.camera, self._x[:3])
+            if math.isfinite(radius) and np.all(np.isfinite(gradient)):
+                row = np.zeros((1, self._size))
+                row[0, :3] = gradient
+                innovation = np.append(innovation, view.radius_px - learnt[0] - radius)
+                jacobian = np.vstack([jacobian, row])
+                variances = np.append(variances, self.radius_noise_px**2)
+        return innovation, jacobian, variances
+
     def _pixel_distance(self, view: TargetView) -> float:
         """The Mahalanobis distance of one view's pixel from the prediction (inf: no image)."""
         model = self._pixel_model(view)
@@ -346,18 +434,27 @@ class TargetFilter:
         return float(innovation @ np.linalg.solve(s, innovation))
 
     def _correct_pixel(self, view: TargetView) -> bool:
-        """The extended Kalman update with one view's pixel, unless it fails the gate."""
-        model = self._pixel_model(view)
+        """The extended Kalman update with one view's pixel (and radius), unless it fails the
+        gate (:data:`GATE_CHI2_PIXEL` on the pixel; with the radius, :data:`GATE_CHI2_POSITION`
+        on the three, and if that fails the pixel alone is tried)."""
+        model = self._view_model(view)
         if model is None:
             return False
-        innovation, jacobian = model
-        return self._correct(innovation, jacobian, self.pixel_noise_px**2, GATE_CHI2_PIXEL)
+        innovation, jacobian, variances = model
+        if len(innovation) == 3:
+            if self._correct(innovation, jacobian, variances, GATE_CHI2_POSITION):
+                return True
+            # the radius alone may be off (an outline cut unforeseen): the pixel still counts
+            innovation, jacobian, variances = innovation[:2], jacobian[:2], variances[:2]
+        return self._correct(innovation, jacobian, variances, GATE_CHI2_PIXEL)
 
-    def _correct(self, innovation: FloatArray, h: FloatArray, variance: float, gate: float) -> bool:
+    def _correct(
+        self, innovation: FloatArray, h: FloatArray, variance: float | FloatArray, gate: float
+    ) -> bool:
         """x ← x + K ν, P ← (I − K H) P (I − K H)ᵀ + K R Kᵀ (Joseph form, which keeps P
-        symmetric positive definite over long runs), R = ``variance`` I; nothing if
+        symmetric positive definite over long runs), R = diag(``variance``); nothing if
         νᵀ S⁻¹ ν > ``gate``. Whether it was applied."""
-        r = variance * np.eye(len(innovation))
+        r = np.diag(np.broadcast_to(np.asarray(variance, dtype=np.float64), len(innovation)))
         ph = self._p @ h.T
         s = h @ ph + r
         if not float(innovation @ np.linalg.solve(s, innovation)) <= gate:
@@ -399,7 +496,10 @@ def _view(view: object) -> TargetView:
     pixel = np.asarray(view.pixel, dtype=np.float64)
     if pixel.shape != (2,) or not np.all(np.isfinite(pixel)):
         raise InputError(f"a view's pixel must be 2 finite numbers (u, v), px; got {view.pixel!r}")
-    return view if pixel is view.pixel else TargetView(view.camera, pixel)
+    radius = view.radius_px
+    if not isinstance(radius, int | float) or not (math.isnan(radius) or radius > 0):
+        raise InputError(f"a view's radius must be a number > 0 px, or NaN; got {radius!r}")
+    return view if pixel is view.pixel else TargetView(view.camera, pixel, float(radius))
 
 
 class ConstantVelocityFilter(TargetFilter):

@@ -6,6 +6,7 @@ import pytest
 from ivr_pin import InputError
 from ivr_pin.camera import CameraModel
 from ivr_pin.trajectories import original_sphere
+from ivr_pin.vision.silhouette import sphere_silhouette
 from ivr_pin.vision.target_filter import (
     REACQUIRE_S,
     ConstantVelocityFilter,
@@ -283,3 +284,44 @@ def test_the_filter_is_the_kalman_filter_of_its_matrices(motion: str) -> None:
         np.testing.assert_allclose(estimate.position, x[:3], rtol=1e-10, atol=1e-10)
         np.testing.assert_allclose(estimate.velocity, x[3:6], rtol=1e-10, atol=1e-10)
         np.testing.assert_allclose(track.covariance, p, rtol=1e-8, atol=1e-13)
+
+
+def _outline_radius(camera: CameraModel, point: np.ndarray, radius: float) -> float:
+    """The mean of the perspective silhouette's semi-axes, px: what a free circle fit reads."""
+    silhouette = sphere_silhouette(camera, point, radius)
+    assert silhouette is not None
+    return 0.5 * (silhouette.radial_semi_axis + silhouette.tangential_semi_axis)
+
+
+def test_the_outline_radius_holds_the_depth_of_one_view() -> None:
+    """With the sphere's outline radius (biased by −0.05 px, 0.04 px of scatter, as fitted in
+    the world's renders) the filter learns the bias while two views fix it, and then one view
+    holds the depth to under 0.1 m over 3 s (0.07 m) where the prediction alone errs by decimetres
+    (the orbit's worst phases)."""
+    rng = np.random.default_rng(6)
+    bias, scatter = -0.05, 0.04
+    worst = {False: 0.0, True: 0.0}
+    for with_radius in worst:
+        for t0 in np.arange(0.0, 30.0, 5.0):
+            track = TargetFilter("acceleration", target_radius=0.4)
+            for k in range(round(t0 * 30) - 300, round(t0 * 30)):
+                t = k / 30
+                truth = _orbit(t)
+                views = [
+                    TargetView(c, c.project(truth), _outline_radius(c, truth, 0.4) + bias)
+                    for c in (CAMERA1, CAMERA2)
+                ]
+                track.update(t, truth + rng.normal(0, 0.004, 3), views)
+            assert track.radius_bias["camera1"] == pytest.approx(bias, abs=0.01)
+            for k in range(round(t0 * 30), round(t0 * 30) + 90):
+                t = k / 30
+                truth = _orbit(t)
+                radius = _outline_radius(CAMERA1, truth, 0.4) + bias + rng.normal(0, scatter)
+                pixel = CAMERA1.project(truth) + rng.normal(0, 0.15, 2)
+                view = TargetView(CAMERA1, pixel, radius if with_radius else np.nan)
+                estimate = track.update(t, None, [view])
+                worst[with_radius] = max(
+                    worst[with_radius], float(np.linalg.norm(estimate.position - truth))
+                )
+    assert worst[True] < 0.1
+    assert worst[False] > 2 * worst[True]
