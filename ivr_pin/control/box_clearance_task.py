@@ -66,7 +66,10 @@ class BoxClearanceParameters:
         activation_distance: :math:`d_a`, m: the task acts on geometries closer than this.
         gain: :math:`k`, 1/s: the task's wanted rate of moving away per m inside :math:`d_a`.
         damping: :math:`\\mu`, m/rad: the task level's damping.
-        influence_distance: m: the damper constrains geometries closer than this.
+        influence_distance: m: the damper constrains geometries closer than this. Far beyond
+            what one step can cover matters little (the allowed approach (d − d_s)/τ is then
+            fast), but a geometry outside it may travel that far in one step unchecked: a joint
+            at 5 rad/s moves a point 6 m out by 1 m in a 33 ms step.
         safety_distance: :math:`d_s`, m: the damper keeps each geometry at least this far.
         time_constant: :math:`\\tau`, s: the damper's decay time towards :math:`d_s`.
     """
@@ -74,7 +77,7 @@ class BoxClearanceParameters:
     activation_distance: float = 1.0
     gain: float = 1.0
     damping: float = 0.05
-    influence_distance: float = 0.6
+    influence_distance: float = 2.0
     safety_distance: float = 0.15
     time_constant: float = 0.25
 

@@ -160,7 +160,8 @@ class StackProjector:
                 accepted so that the three formulations take the same arguments.
 
         Raises:
-            InputError: a wrong shape or type, a NaN or an infinity, a bad ``dt``.
+            InputError: a wrong shape or type, a NaN or an infinity, a bad ``dt``, or targets
+                so large that the step overflows.
         """
         del inequalities
         n = self.nq
@@ -178,6 +179,11 @@ class StackProjector:
             require_finite(qs, "q")
             raise InputError(
                 f"the stack's rows hold an entry too large to square (beyond 1e150): {rows!r}"
+            )
+        if not np.isfinite(out[: 2 * n]).all():
+            raise InputError(
+                f"the step overflows: the targets {targets!r} or the way back onto the limits "
+                f"from q {qs!r} within dt {dt!r} s are too large to compute"
             )
         fallback = status == STACK_FIRST_OUTSIDE
         self.fallbacks += fallback

@@ -168,13 +168,17 @@ def _stack_step_py(
             for j in range(n):
                 raw[j] += gain * b[j, i]
         step = steps[level * n : (level + 1) * n]
-        # through N_{k-1} once more: the SVD's vectors stray from its range by rounding, which
-        # the gain 1/σ would otherwise carry into the levels above
-        for r in range(n):
-            total_r = 0.0
-            for c in range(n):
-                total_r += projector[r, c] * raw[c]
-            step[r] = total_r
+        if start == 0:
+            for r in range(n):
+                step[r] = raw[r]
+        else:
+            # through N_{k-1} once more: the SVD's vectors stray from its range by rounding,
+            # which the gain 1/σ would otherwise carry into the levels above
+            for r in range(n):
+                total_r = 0.0
+                for c in range(n):
+                    total_r += projector[r, c] * raw[c]
+                step[r] = total_r
         if level == 0:
             for j in range(n):
                 if not lower[j] <= step[j] <= upper[j]:

@@ -92,6 +92,7 @@ from ivr_pin.control.stack_qp_kernels import (
     SKIP,
     clip_into,
     disturbance,
+    null_basis,
     prepare,
     reduced_stage,
     strict_stage,
@@ -150,6 +151,11 @@ class QPStackStep:
     iterations: int
 
 
+_ReducedBuffers = tuple[
+    FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray
+]
+
+
 class _StackQP:
     """What both stack QPs share: inputs, bounds, the stage solvers, the safe command."""
 
@@ -198,19 +204,24 @@ class _StackQP:
         self._no_rows = np.zeros((0, self.nq))
         self._no_bound = np.zeros(0)
         self._basis = np.empty((self.nq, self.nq))
-        self._free: dict[int, tuple[FloatArray, FloatArray]] = {}
+        self._free: dict[tuple[int, int], _ReducedBuffers] = {}
         self.partial_steps = 0
         """Steps whose lower level failed: the levels above it were sent (also counted in
         ``solver_failures``)."""
         self.retried_stages = 0
         """Lower stages solved on the second try, with a stronger pull towards the level above."""
 
-    def _unbounded(self, free: int) -> tuple[FloatArray, FloatArray]:
-        """``(-inf, +inf)`` bounds for ``free`` variables."""
-        found = self._free.get(free)
+    def _reduced(self, free: int, m: int) -> _ReducedBuffers:
+        """Buffers of a reduced stage with ``free`` variables and ``m`` rows: ``P``, ``f``,
+        ``A``, its bounds, and the variables' (infinite) bounds."""
+        key = (free, m)
+        found = self._free.get(key)
         if found is None:
-            found = (np.full(free, -np.inf), np.full(free, np.inf))
-            self._free[free] = found
+            found = (
+                np.empty((free, free)), np.empty(free), np.empty((m, free)), np.empty(m),
+                np.empty(m), np.full(free, -np.inf), np.full(free, np.inf),
+            )  # fmt: skip
+            self._free[key] = found
         return found
 
     def _stage_rows(self, m: int) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -456,25 +467,23 @@ class StrictStackQP(_StackQP):
                 x = answers[0]
                 clip_into(found, lower, upper, x)
                 continue
-            # a lower level keeps out of the joints' margin band where the levels above left it
-            # out (np.minimum/maximum with x: where x is already in, it may not go further)
-            low = np.minimum(np.maximum(lower, band_lower), x)
-            high = np.maximum(np.minimum(upper, band_upper), x)
-            mu2 = float(dampings[level]) ** 2
-            free = reduced_stage(
-                rows, targets, ends, level, mu2 + self.regularisation, self.rank_tolerance, x,
-                c, d, low, high, basis, p, f, a, a_lower, a_upper,
-            )  # fmt: skip
+            free = null_basis(rows, ends, level, self.rank_tolerance, basis)
             if free == SKIP:
                 answers[level] = x
                 x = answers[level]
                 continue
-            m = n + k
-            unbounded = self._unbounded(free)
-            found, status, used = self._solve(
-                level, np.ascontiguousarray(p[:free, :free]), f[:free].copy(), unbounded[0],
-                unbounded[1], np.ascontiguousarray(a[:m, :free]), a_lower[:m], a_upper[:m],
+            mu2 = float(dampings[level]) ** 2
+            weight = mu2 + self.regularisation
+            pz, fz, az, az_lower, az_upper, unbounded_lower, unbounded_upper = self._reduced(
+                free, n + k
+            )
+            reduced_stage(
+                rows, targets, ends, level, weight, x, c, d, lower, upper, band_lower,
+                band_upper, basis, pz, fz, az, az_lower, az_upper,
             )  # fmt: skip
+            found, status, used = self._solve(
+                level, pz, fz, unbounded_lower, unbounded_upper, az, az_lower, az_upper
+            )
             iterations += used
             if found is None:
                 # z = 0 is feasible by construction: what fails is an ill-conditioned cost (an
@@ -484,13 +493,12 @@ class StrictStackQP(_StackQP):
                     self.regularisation, 1e-6 * float(np.sum(levels[level].matrix ** 2))
                 )
                 reduced_stage(
-                    rows, targets, ends, level, weight, self.rank_tolerance, x, c, d, low, high,
-                    basis, p, f, a, a_lower, a_upper,
+                    rows, targets, ends, level, weight, x, c, d, lower, upper, band_lower,
+                    band_upper, basis, pz, fz, az, az_lower, az_upper,
                 )  # fmt: skip
                 found, status, used = self._solve(
-                    level, np.ascontiguousarray(p[:free, :free]), f[:free].copy(), unbounded[0],
-                    unbounded[1], np.ascontiguousarray(a[:m, :free]), a_lower[:m], a_upper[:m],
-                )  # fmt: skip
+                    level, pz, fz, unbounded_lower, unbounded_upper, az, az_lower, az_upper
+                )
                 iterations += used
                 self.retried_stages += found is not None
             answers[level] = x

@@ -218,30 +218,16 @@ def _disturbance_py(
 disturbance = compiled(numba.void(F8_2D_IN, I8_1D_IN, F8_2D_IN, F8_1D_IN, F8_1D), _disturbance_py)
 
 
-def _reduced_stage_py(
+def _null_basis_py(
     rows: FloatArray,
-    targets: FloatArray,
     ends: npt.NDArray[np.int64],
     level: int,
-    weight: float,
     rank_tolerance: float,
-    x: FloatArray,
-    c: FloatArray,
-    d: FloatArray,
-    lower: FloatArray,
-    upper: FloatArray,
     basis: FloatArray,
-    p: FloatArray,
-    f: FloatArray,
-    a: FloatArray,
-    a_lower: FloatArray,
-    a_upper: FloatArray,
 ) -> int:
-    """Level ``level`` (> 0)'s stage in the null space of the levels above: ``basis`` ``(n, r)``
-    ← :math:`Z`, an orthonormal basis of that null space (its first ``r`` columns); ``p``,
-    ``f`` (first ``r``) ← the cost in :math:`z`, :math:`\\dot q = x + Zz`; ``a``, ``a_lower``,
-    ``a_upper`` (first ``n + k`` rows, ``r`` columns) ← the step bounds and the inequalities in
-    :math:`z`. Returns ``r``, or :data:`SKIP` (no freedom left, or only zero rows)."""
+    """``basis`` ``(n, n)``, first ``r`` columns ← :math:`Z`, an orthonormal basis of the null
+    space of the levels above ``level`` (> 0); returns ``r``, or :data:`SKIP` when the level has
+    only zero rows or no freedom is left to it."""
     n = rows.shape[1]
     start = ends[level - 1]
     end = ends[level]
@@ -303,8 +289,44 @@ def _reduced_stage_py(
             for j in range(n):
                 basis[j, found] = candidate[j] / norm
             found += 1
-    free = found
-    # the cost ||A(x + Zz) - b||^2 + weight ||z||^2: P = (AZ)^T AZ + weight I, f = (AZ)^T (Ax - b)
+    return found if found > 0 else SKIP
+
+
+null_basis = compiled(
+    numba.int64(F8_2D_IN, I8_1D_IN, numba.int64, numba.float64, F8_2D), _null_basis_py
+)
+
+
+def _reduced_stage_py(
+    rows: FloatArray,
+    targets: FloatArray,
+    ends: npt.NDArray[np.int64],
+    level: int,
+    weight: float,
+    x: FloatArray,
+    c: FloatArray,
+    d: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+    band_lower: FloatArray,
+    band_upper: FloatArray,
+    basis: FloatArray,
+    p: FloatArray,
+    f: FloatArray,
+    a: FloatArray,
+    a_lower: FloatArray,
+    a_upper: FloatArray,
+) -> None:
+    r"""Level ``level`` (> 0)'s stage in :math:`z`, :math:`\dot q = x + Zz`, ``Z`` the first
+    ``r = p.shape[0]`` columns of ``basis``: ``p``, ``f`` ← the cost
+    :math:`\lVert A(x + Zz) - b\rVert^2 + \text{weight}\,\lVert z\rVert^2`; ``a``,
+    ``a_lower``, ``a_upper`` (``n + k`` rows) ← the step interval, narrowed to the band where
+    ``x`` is outside it, then ``C x <= d``, as rows in :math:`z`. :math:`z = 0` is kept
+    feasible exactly (``x`` met these to the solver's tolerance)."""
+    n = rows.shape[1]
+    free = p.shape[0]
+    start = ends[level - 1]
+    end = ends[level]
     m = end - start
     az = np.empty((m, free))
     residual = np.empty(m)
@@ -328,13 +350,15 @@ def _reduced_stage_py(
             for i in range(m):
                 total += az[i, r] * az[i, col]
             p[r, col] = total + (weight if r == col else 0.0)
-    # the step bounds as rows: lower - x <= Z z <= upper - x; then C Z z <= d - C x
     for j in range(n):
         for col in range(free):
             a[j, col] = basis[j, col]
-        # x met these to the solver's tolerance: z = 0 is kept feasible exactly
-        a_lower[j] = min(lower[j] - x[j], 0.0)
-        a_upper[j] = max(upper[j] - x[j], 0.0)
+        # a lower level keeps out of the band where the levels above left the joint out of it,
+        # and no further in where they did not
+        low = min(max(lower[j], band_lower[j]), x[j])
+        high = max(min(upper[j], band_upper[j]), x[j])
+        a_lower[j] = min(low - x[j], 0.0)
+        a_upper[j] = max(high - x[j], 0.0)
     for i in range(c.shape[0]):
         cx = 0.0
         for j in range(n):
@@ -346,13 +370,12 @@ def _reduced_stage_py(
             a[n + i, col] = value
         a_lower[n + i] = -math.inf
         a_upper[n + i] = max(d[i] - cx, 0.0)
-    return free
 
 
 reduced_stage = compiled(
-    numba.int64(
-        F8_2D_IN, F8_1D_IN, I8_1D_IN, numba.int64, numba.float64, numba.float64, F8_1D_IN,
-        F8_2D_IN, F8_1D_IN, F8_1D_IN, F8_1D_IN, F8_2D, F8_2D, F8_1D, F8_2D, F8_1D, F8_1D,
+    numba.void(
+        F8_2D_IN, F8_1D_IN, I8_1D_IN, numba.int64, numba.float64, F8_1D_IN, F8_2D_IN, F8_1D_IN,
+        F8_1D_IN, F8_1D_IN, F8_1D_IN, F8_1D_IN, F8_2D_IN, F8_2D, F8_1D, F8_2D, F8_1D, F8_1D,
     ),
     _reduced_stage_py,
 )  # fmt: skip

@@ -230,7 +230,8 @@ def _array(value: Any, shape: tuple[int, ...], name: str, finite: bool) -> Float
         raise InputError(f"{name} must have shape {shape}; got an array of shape {array.shape}")
     # one sum answers for the usual array (finite, or with infinities of one sign); the full
     # test runs only when the sum is not finite
-    total = float(array.sum())
+    with np.errstate(invalid="ignore", over="ignore"):  # infinities of both signs, NaN
+        total = float(array.sum())
     if finite:
         if not math.isfinite(total) and not np.isfinite(array).all():
             raise InputError(f"{name} must be finite; got {array!r}")

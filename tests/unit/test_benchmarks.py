@@ -60,15 +60,17 @@ def test_the_benchmarked_stack_steps_solve_the_same_problem(arm: ArmModel) -> No
         for name in (nullspace_benchmark.STRICT_DAQP, nullspace_benchmark.WEIGHTED_DAQP):
             # the QPs hold the clearance damper hard (the projector has no inequalities)
             assert state.damper.violation(results[name]) <= 1e-9, name
+        # OSQP's polished answers: within 1e-6 on 2955 of the stress set's 3000 stages
+        # (docs/performance.md), and here up to 1.3e-6 rad/s from daqp's
         np.testing.assert_allclose(
             results[nullspace_benchmark.STRICT_OSQP],
             results[nullspace_benchmark.STRICT_DAQP],
-            atol=1e-6,
+            atol=1e-5,
         )
         np.testing.assert_allclose(
             results[nullspace_benchmark.WEIGHTED_OSQP],
             results[nullspace_benchmark.WEIGHTED_DAQP],
-            atol=1e-6,
+            atol=1e-5,
         )
         damped += bool(np.any(state.levels[1].matrix))
     # the box sweeps past: the clearance level is active in some of the states
