@@ -26,6 +26,7 @@ from ivr_pin.control import (
     TaskLevel,
     WeightedStackQP,
 )
+from ivr_pin.control.variants import NullSpaceResult
 
 arm = ArmModel()
 limits = JointLimits.from_arm(arm)  # position and velocity limits from the URDF
@@ -46,7 +47,7 @@ print(
 measure = ArmBoxClearance(arm)
 alone = ResolvedRate(limits).step(J, v, q, dt)
 away = {"end effector alone": measure.evaluate(alone.q, box).distance - rows.distance}
-steps = {
+steps: dict[str, NullSpaceResult] = {
     "projector": StackProjector(limits).step(stack, q, dt),
     "weighted QP": WeightedStackQP(limits, measure_disturbance=True).step(
         stack, q, dt, rows.damper
