@@ -112,6 +112,9 @@ def run_tracking(
                         "refused": command.refused,
                         "saturated": command.saturated,
                         "arm_box_clearance": arm_box.distance,
+                        "occluded": len(estimate.occluded),
+                        "rejected": len(estimate.rejected),
+                        "sphere_views": estimate.sphere.views,
                     }
                 )
                 if writer is not None:

@@ -53,6 +53,15 @@ class TrackingLog:
             below the primary), in the controller's units; NaN in a frame it gave no figure
             for. ``None`` when the controller gives none at all (every controller today):
             see :func:`level_disturbance_array`.
+        occluded: (N,) or ``None``: how many (camera, sphere) pairs perception left out before
+            fitting, frame by frame (:attr:`~ivr_pin.vision.perception.Estimate.occluded`: a
+            joint sphere predicted hidden or touched by a target in front, or a view of the
+            orange sphere the box in front spoils).
+        rejected: (N,) or ``None``: how many (camera, sphere) pixels the joint fit's outlier
+            gates left out (:attr:`~ivr_pin.vision.perception.Estimate.rejected`).
+        sphere_views: (N,) or ``None``: how many views' measurements the orange sphere's
+            filter took (2 a triangulated fix, 1 one view's pixel, 0 none:
+            :attr:`~ivr_pin.vision.target_filter.FilteredTarget.views`).
     """
 
     t: FloatArray
@@ -84,6 +93,9 @@ class TrackingLog:
     fault_frames_by_kind: dict[str, int] = field(default_factory=dict)
     arm_box_closest: tuple[str, ...] = ()
     level_disturbance: FloatArray | None = None
+    occluded: FloatArray | None = None
+    rejected: FloatArray | None = None
+    sphere_views: FloatArray | None = None
 
 
 def level_disturbance_array(

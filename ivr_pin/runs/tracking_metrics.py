@@ -81,6 +81,7 @@ def tracking_metrics(log: TrackingLog, settle_s: float = SETTLE_S) -> dict[str, 
         "red_hidden_frames": int(np.count_nonzero(log.red_hidden[settled] == 2)),
         "saturated_steps": int(log.saturated.sum()),
         **_fault_metrics(log, settled, excess),
+        **_occlusion_metrics(log),
         "step_median_us": float(np.median(log.step_us)),
         "step_p99_us": float(np.percentile(log.step_us, 99)),
         "vision_ms_median": float(np.median(log.vision_ms)),
@@ -135,6 +136,24 @@ def _arm_box_metrics(log: TrackingLog) -> dict[str, object]:
         "arm_box_min_geometry": log.arm_box_closest[closest] if log.arm_box_closest else "",
         "arm_box_penetration_frames": int(np.count_nonzero(log.arm_box_clearance < 0.0)),
     }
+
+
+def _occlusion_metrics(log: TrackingLog) -> dict[str, object]:
+    """What perception left out, over every frame (nothing where the log does not say):
+    ``occluded_views`` and ``occluded_frames``, the (camera, sphere) pairs left out before the
+    fit (:attr:`TrackingLog.occluded`) and the frames with any; ``rejected_views`` and
+    ``rejected_frames`` likewise for the joint fit's outlier gates; ``sphere_one_view_frames``
+    and ``sphere_unseen_frames``, the frames in which the orange sphere's filter took one
+    view's pixel, or nothing (:attr:`TrackingLog.sphere_views`)."""
+    figures: dict[str, object] = {}
+    for name, values in (("occluded", log.occluded), ("rejected", log.rejected)):
+        if values is not None:
+            figures[f"{name}_views"] = int(values.sum())
+            figures[f"{name}_frames"] = int(np.count_nonzero(values))
+    if log.sphere_views is not None:
+        figures["sphere_one_view_frames"] = int(np.count_nonzero(log.sphere_views == 1))
+        figures["sphere_unseen_frames"] = int(np.count_nonzero(log.sphere_views == 0))
+    return figures
 
 
 def _fault_metrics(

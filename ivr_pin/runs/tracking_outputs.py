@@ -112,9 +112,22 @@ def tracking_summary(metrics: dict[str, object], gains: str, state_feedback: boo
             f"{metrics['arm_box_min_m']:.3f} m ({metrics['arm_box_min_geometry']}); frames in "
             f"penetration {metrics['arm_box_penetration_frames']} (counted: the world has no "
             "contacts)",
+            *_occlusion_summary(metrics),
             *_fault_summary(metrics),
         ]
     )
+
+
+def _occlusion_summary(metrics: dict[str, object]) -> list[str]:
+    """A line on what perception left out, where the metrics have it."""
+    if "occluded_views" not in metrics:
+        return []
+    return [
+        f"  left out before the joint fit {metrics['occluded_views']} views "
+        f"({metrics['occluded_frames']} frames), by its gates {metrics.get('rejected_views', 0)}"
+        f"; the sphere from one view {metrics.get('sphere_one_view_frames', 0)} frames, "
+        f"from none {metrics.get('sphere_unseen_frames', 0)}"
+    ]
 
 
 def _fault_summary(metrics: dict[str, object]) -> list[str]:

@@ -47,7 +47,15 @@ def test_the_metrics_and_files(log: TrackingLog, tmp_path: Path) -> None:
     assert metrics["frames"] == len(log.t) == 75
     header = (tmp_path / "log.csv").read_text().splitlines()[0].split(",")
     assert header[:4] == ["t", "end_effector_x", "end_effector_y", "end_effector_z"]
-    assert header[-1] == "arm_box_clearance"
+    assert "arm_box_clearance" in header
+    # what perception left out, frame by frame, and the sphere's views
+    assert header[-3:] == ["occluded", "rejected", "sphere_views"]
+    assert log.occluded is not None and log.rejected is not None and log.sphere_views is not None
+    assert metrics["occluded_views"] == log.occluded.sum() >= 0
+    assert metrics["occluded_frames"] == np.count_nonzero(log.occluded)
+    assert metrics["rejected_views"] == log.rejected.sum()
+    assert metrics["sphere_one_view_frames"] == np.count_nonzero(log.sphere_views == 1)
+    assert set(np.unique(log.sphere_views)) <= {0.0, 1.0, 2.0}
     assert (tmp_path / "tracking.png").stat().st_size > 10_000
     # with a settling time longer than the run every frame counts
     longest = tracking_metrics(log, settle_s=10.0)["tracking_max_m"]
@@ -147,7 +155,13 @@ def test_the_sphere_hidden_for_a_second_is_coasted_through() -> None:
     log = run_tracking(6.0, fault=paint_out)
     error = np.linalg.norm(log.end_effector - log.sphere_true, axis=1)
     hidden = (log.t >= 3.0) & (log.t < 4.0)
-    assert log.sphere_coasting[hidden].mean() > 0.9 and not log.sphere_coasting[log.t < 3.0].any()
+    assert log.sphere_coasting[hidden].mean() > 0.9
+    # before, seen all along: by both views, or by one where the approaching arm passes in
+    # front of it in the other or the box in front touches it there (its filter then takes
+    # the one view's pixel, and coasts along that view's ray)
+    assert log.sphere_views is not None
+    assert np.all(log.sphere_views[log.t < 3.0] >= 1)
+    assert np.all(log.sphere_views[hidden] == 0)
     # the orbit moves about 0.5 m in that second and curves away from the filter's straight
     # line, which the coasting estimate follows
     assert error[hidden].max() < 0.15
