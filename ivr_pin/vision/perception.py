@@ -77,6 +77,9 @@ used in the joint fit."""
 RADIUS_MIN_ARC = 0.85
 """The least share of the circle the orange sphere's outline must follow for its radius to be
 read (:func:`_outline_radius`): a whole one follows 0.9–0.97 of it; cut by a link, 0.7."""
+RADIUS_EVERY = 5
+"""While two views see the orange sphere its outline's radius is read every this many frames
+(for its filter to learn each camera's radius bias); seen by one, every frame."""
 CONFIDENT_STD = 0.02
 """rad: :attr:`Estimate.confident` holds where every joint's standard deviation is within this
 (the joint fit's target error)."""
@@ -333,12 +336,7 @@ class Perception:
         hidden: list[tuple[str, str]] = []
         geometry = self._frame_geometry(t)
         visibility = self._visibility(t, q_command)
-        # the orange sphere's own prediction: whether the box in front spoils a view of it
-        target_visibility = {
-            name: predicted.pop("sphere")
-            for name, predicted in visibility.items()
-            if "sphere" in predicted
-        }
+        target_visibility = self._target_visibility(t)
         occluded: list[tuple[str, str]] = []
         refresh = self._frame % STATIC_EVERY == 0  # look for the still spheres this frame
         self._frame += 1
@@ -456,8 +454,7 @@ class Perception:
     def _visibility(
         self, t: float, q_command: npt.ArrayLike | None
     ) -> dict[str, dict[str, SphereVisibility]]:
-        """What each camera should show of each joint sphere, and of the orange sphere
-        (``"sphere"``, once its filter has a position), at ``t``
+        """What each camera should show of each joint sphere at ``t``
         (:func:`~ivr_pin.vision.visibility.predict_visibility`): the arm at the command it
         follows (else at the last estimate), the targets at their filters' predictions.
 
@@ -481,11 +478,25 @@ class Perception:
             ),
         ]
         if self.sphere_filter.initialised:
-            # predicted for too (and so, like the joint spheres, in front of the others)
-            spheres.append(SphereBody("sphere", self.sphere_filter.predict(t), TARGET_RADIUS))
+            scene.append(SphereBody("sphere", self.sphere_filter.predict(t), TARGET_RADIUS))
         if self.box_filter.initialised:
             scene.append(BoxBody("box", self.box_filter.predict(t), np.array(BOX_HALF_SIZES)))
         return predict_views(self.cameras, spheres, scene)
+
+    def _target_visibility(self, t: float) -> dict[str, SphereVisibility]:
+        """What each camera should show of the orange sphere at ``t`` with the box (both at
+        their filters' predictions) as the one body that can spoil it
+        (:data:`TARGET_CONTAMINATING`); empty until both filters have a position. The arm is
+        left out: it cuts the sphere's outline with other colours, which the trimmed fit
+        handles, and red, inside it, would have rays cast every frame for nothing."""
+        if not (self.sphere_filter.initialised and self.box_filter.initialised):
+            return {}
+        sphere = SphereBody("sphere", self.sphere_filter.predict(t), TARGET_RADIUS)
+        box = BoxBody("box", self.box_filter.predict(t), np.array(BOX_HALF_SIZES))
+        return {
+            name: predicted["sphere"]
+            for name, predicted in predict_views(self.cameras, [sphere], [box]).items()
+        }
 
     def _still_there(self, image: Image, before: Mapping[str, SphereObservation]) -> bool:
         """Whether every still sphere seen last frame still shows its colour at its centre (a
@@ -622,8 +633,11 @@ class Perception:
             if name not in left_out
         ]
         pairs = [(camera, pixel) for camera, pixel, _ in seen if pixel is not None]
+        # the sphere's radius where its filter uses it: one view's depth, and now and then in
+        # two views to learn each camera's bias (a free circle fit per view is not free)
+        radii = obj == "sphere" and (len(pairs) == 1 or self._frame % RADIUS_EVERY == 0)
         target_views = [
-            TargetView(camera, pixel, _outline_radius(view) if obj == "sphere" else math.nan)
+            TargetView(camera, pixel, _outline_radius(view) if radii else math.nan)
             for camera, pixel, view in seen
             if pixel is not None
         ]

@@ -44,7 +44,7 @@ Each frame brings one of three things:
   fitted radius is biased by a few hundredths of a pixel (the segmentation's edge: −0.05 px
   in this world's renders): while two views fix the target, each camera's bias is learnt as
   the mean of :math:`r_{seen} - r(p)` (an exponential average over :data:`RADIUS_BIAS_FRAMES`
-  frames) and taken off in its one-view frames; a camera with no bias learnt yet gives no
+  radii) and taken off in its one-view frames; a camera with no bias learnt yet gives no
   radius.
 * **Nothing**: the prediction alone, its covariance growing with :math:`Q`.
 
@@ -79,7 +79,7 @@ GATE_CHI2_PIXEL = 18.4
 r"""The gate on one view's pixel :math:`\nu^T S^{-1} \nu` (χ² with 2 degrees of freedom: a
 consistent pixel passes with probability 0.9999)."""
 RADIUS_BIAS_FRAMES = 30.0
-"""Frames over which each camera's radius bias is averaged (see the module)."""
+"""Radii over which each camera's radius bias is averaged (see the module)."""
 RADIUS_STEP_M = 1e-3
 """m: the step of the central differences of the radius model's Jacobian."""
 REACQUIRE_S = 1.0
@@ -214,6 +214,7 @@ class TargetFilter:
         self._last_seen = -math.inf
         self._rejecting_since: float | None = None  # first frame of an unbroken run of gating
         self._radius_bias: dict[str, tuple[float, float]] = {}  # camera: (bias px, weight)
+        self._transition: tuple[float, FloatArray, FloatArray] | None = None  # dt, F, Q
 
     @property
     def radius_bias(self) -> dict[str, float]:
@@ -337,6 +338,15 @@ class TargetFilter:
         """x ← F x, P ← F P Fᵀ + Q (see the module)."""
         if dt <= 0:
             return
+        if self._transition is None or abs(self._transition[0] - dt) > 1e-9 * dt:
+            # the same interval to rounding (k/30 − (k−1)/30 varies in its last bits)
+            self._transition = (dt, *self._matrices(dt))
+        _, f, noise = self._transition
+        self._x = f @ self._x
+        self._p = f @ self._p @ f.T + noise
+
+    def _matrices(self, dt: float) -> tuple[FloatArray, FloatArray]:
+        """F and Q over ``dt`` (s): made once per interval (frames come at a steady rate)."""
         if self._order == 2:
             f1 = np.array([[1.0, dt], [0.0, 1.0]])
             q1 = np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
@@ -349,15 +359,13 @@ class TargetFilter:
                     [dt**3 / 6, dt**2 / 2, dt],
                 ]
             )
-        f = np.kron(f1, np.eye(3))
-        noise = self.process_noise * np.kron(q1, np.eye(3))
-        self._x = f @ self._x
-        self._p = f @ self._p @ f.T + noise
+        f: FloatArray = np.kron(f1, np.eye(3))
+        noise: FloatArray = self.process_noise * np.kron(q1, np.eye(3))
+        return f, noise
 
     def _correct_position(self, z: FloatArray) -> bool:
         """The Kalman update with the fix ``z`` (H = [I 0]), unless it fails the gate."""
-        h = np.zeros((3, self._size))
-        h[:, :3] = np.eye(3)
+        h = np.eye(3, self._size)
         return self._correct(z - self._x[:3], h, self.measurement_noise**2, GATE_CHI2_POSITION)
 
     def _pixel_model(self, view: TargetView) -> tuple[FloatArray, FloatArray] | None:
@@ -451,18 +459,20 @@ class TargetFilter:
     def _correct(
         self, innovation: FloatArray, h: FloatArray, variance: float | FloatArray, gate: float
     ) -> bool:
-        """x ← x + K ν, P ← (I − K H) P (I − K H)ᵀ + K R Kᵀ (Joseph form, which keeps P
-        symmetric positive definite over long runs), R = diag(``variance``); nothing if
+        """x ← x + K ν, P ← P − K H P (symmetrised), R = diag(``variance``); nothing if
         νᵀ S⁻¹ ν > ``gate``. Whether it was applied."""
         r = np.diag(np.broadcast_to(np.asarray(variance, dtype=np.float64), len(innovation)))
         ph = self._p @ h.T
         s = h @ ph + r
-        if not float(innovation @ np.linalg.solve(s, innovation)) <= gate:
+        inverse = np.linalg.inv(s)
+        if not float(innovation @ inverse @ innovation) <= gate:
             return False
-        gain = np.linalg.solve(s, ph.T).T  # P Hᵀ S⁻¹ (S symmetric)
+        gain = ph @ inverse  # P Hᵀ S⁻¹
         self._x = self._x + gain @ innovation
-        a = np.eye(self._size) - gain @ h
-        p = a @ self._p @ a.T + gain @ r @ gain.T
+        # with this (optimal) gain the Joseph form (I − K H) P (I − K H)ᵀ + K R Kᵀ is
+        # P − K (P Hᵀ)ᵀ; symmetrised, it stays positive definite over long runs (a tenth of
+        # the products)
+        p = self._p - gain @ ph.T
         self._p = 0.5 * (p + p.T)
         return True
 
