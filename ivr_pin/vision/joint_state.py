@@ -356,7 +356,7 @@ class JointStateEstimator:
         t: float | None = None,
         q_command: npt.ArrayLike | None = None,
     ) -> JointStateEstimate:
-        """Fit q to one frame's sphere pixels, warm-started from the prediction.
+        r"""Fit q to one frame's sphere pixels, warm-started from the prediction.
 
         Args:
             observations: ``observations[camera][sphere]`` is the pixel (u, v) of the sphere's
@@ -368,7 +368,13 @@ class JointStateEstimator:
                 the previous frame (rad), when the caller is the controller: the joints are
                 predicted to be there (a servo reaches its command within a frame) instead of
                 where their rates would take them. Without it a commanded jerk, which no
-                smooth-motion model foresees, would be half believed and half lagged.
+                smooth-motion model foresees, would be half believed and half lagged. The
+                prediction's standard deviation is then at most
+                :math:`\sqrt{\sigma_c^2 + (\lambda\,|q_c - \hat q|)^2}` per joint
+                (:data:`COMMAND_STD`, :data:`COMMAND_LAG`, the step from the last estimate):
+                a joint the images have not seen for seconds is still known to the servo's
+                error, which holds it where only two pixels (green in one view, red inside
+                the orange sphere) are left for four joints.
 
         Returns:
             The fit; it also becomes the next warm start. With no observation of a sphere that

@@ -62,7 +62,7 @@ Units: positions m, velocities m/s, pixels px (OpenCV's convention, :mod:`ivr_pi
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -128,13 +128,11 @@ class FilteredTarget:
     seconds_since_seen: float
     views: int = 0
     gated: int = 0
-    position_covariance: FloatArray | None = None
+    position_covariance: FloatArray = field(default_factory=lambda: np.full((3, 3), np.nan))
 
     @property
     def position_std(self) -> FloatArray:
         """(3,) m: the position's standard deviation per axis (NaN where unknown)."""
-        if self.position_covariance is None:
-            return np.full(3, np.nan)
         std: FloatArray = np.sqrt(np.diagonal(self.position_covariance))
         return std
 

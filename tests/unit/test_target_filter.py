@@ -141,7 +141,6 @@ def test_one_view_of_a_curved_path_for_three_seconds_stays_near_it() -> None:
                     assert np.linalg.norm(offset - along * ray) < 0.02
                     if motion == "acceleration":
                         covariance = estimate.position_covariance
-                        assert covariance is not None
                         assert abs(along) <= 3 * np.sqrt(ray @ covariance @ ray)
                     worst[motion] = max(worst[motion], float(np.linalg.norm(offset)))
     assert worst["acceleration"] < 0.3
@@ -161,7 +160,6 @@ def test_one_view_lets_the_covariance_grow_along_the_depth_only() -> None:
         pixel = CAMERA1.project(_orbit(t))
         estimate = track.update(t, None, [TargetView(CAMERA1, pixel)])
         covariance = estimate.position_covariance
-        assert covariance is not None
         ray = _ray(CAMERA1, estimate.position)
         across = np.linalg.svd(np.eye(3) - np.outer(ray, ray))[0][:, :2]
         depth.append(float(ray @ covariance @ ray))
@@ -170,7 +168,6 @@ def test_one_view_lets_the_covariance_grow_along_the_depth_only() -> None:
     assert np.all(np.diff(depth) > 0)
     assert depth[-1] > 100 * float(ray @ before @ ray)
     hidden = track.update(13.1, None).position_covariance
-    assert hidden is not None
     assert np.linalg.eigvalsh(hidden - covariance).min() > 0  # unseen: it grows every way
 
 
