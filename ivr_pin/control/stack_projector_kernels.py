@@ -198,10 +198,18 @@ def _stack_step_py(
                         return STACK_FIRST_OUTSIDE, sigma_min, lam2_first
                     break
         # the largest α in [0, 1] that keeps dq + α·step in every interval; a lower level also
-        # in the band's, where the levels above left the joint in it (else no further out)
+        # in the band's, where the levels above left the joint in it (else no further out). A
+        # component of rounding's size (a joint the step does not move) is left to the clamp
+        # below: against a bound with no room it would make α = 0 and drop the whole level
+        size = 0.0
+        for j in range(n):
+            size = max(size, abs(step[j]))
+        negligible = 1e-12 * size
         alpha = 1.0
         for j in range(n):
             s = step[j]
+            if abs(s) <= negligible:
+                continue
             high = upper[j]
             low = lower[j]
             if level > 0:

@@ -55,7 +55,11 @@ above it a little, of order :math:`w_{k+1}/w_k`; as those ratios go to 0 (and wh
 **Feasibility of the inequalities.** A row of :math:`C\dot q \le d` that no velocity in the step
 interval meets (an estimate already inside the damper's margin) is relaxed to the least value
 the interval allows, :math:`d_i \leftarrow \max(d_i, \min_{\dot q} C_i\dot q)`: the arm moves
-away as fast as its limits let it instead of the QP failing. The step counts the relaxed rows.
+away as fast as its limits let it instead of the QP failing. Rows that each hold alone may
+still not hold together (several geometries of an arm already inside the box, each asked to
+back out); when the first stage then fails, the rows with :math:`d_i < 0` are relaxed to
+:math:`d_i = 0`, "no closer", which zero meets, and the stage solved again. The step counts the
+relaxed rows.
 
 **Solvers** (:mod:`ivr_pin.control.stage_solvers`): ``"daqp"`` (the default: a persistent
 daqp model, an exact active-set method), ``"osqp"`` (a persistent OSQP problem) or any
@@ -95,6 +99,7 @@ from ivr_pin.control.stack_qp_kernels import (
     null_basis,
     prepare,
     reduced_stage,
+    relax_jointly,
     strict_stage,
     weighted_problem,
 )
@@ -459,6 +464,14 @@ class StrictStackQP(_StackQP):
                 found, status, used = self._solve(0, p, f, lower, upper, a[:k], a_lower[:k],
                                                   a_upper[:k])  # fmt: skip
                 iterations += used
+                if found is None and k:
+                    # the inequalities may not hold together (a damper's rows with the arm
+                    # already inside the box): each relaxed to "no closer" (0 meets them all)
+                    relaxed += relax_jointly(d, a_upper[:k])
+                    found, status, used = self._solve(
+                        0, p, f, lower, upper, a[:k], a_lower[:k], a_upper[:k]
+                    )
+                    iterations += used
                 if found is None:
                     return self._result(
                         None, f"level 1: {status}", levels, qs, dt, lower, upper,
@@ -580,7 +593,8 @@ class WeightedStackQP(_StackQP):
         qs, dt, lower, upper, c, d, relaxed, sigma_min, lam2 = self._prepare(
             levels, q, dt, inequalities
         )
-        x, status, iterations = self._weighted(levels, lam2, lower, upper, c, d, 0)
+        x, status, iterations, raised = self._weighted(levels, lam2, lower, upper, c, d, 0)
+        relaxed += raised
         if x is None:
             return self._result(
                 None, status, levels, qs, dt, lower, upper, np.empty(0), relaxed, sigma_min,
@@ -590,7 +604,7 @@ class WeightedStackQP(_StackQP):
         if self.measure_disturbance:
             disturbance[-1] = 0.0
             for k in range(len(levels) - 1):
-                cut, _, used = self._weighted(levels[: k + 1], lam2, lower, upper, c, d, k + 1)
+                cut, _, used, _ = self._weighted(levels[: k + 1], lam2, lower, upper, c, d, k + 1)
                 iterations += used
                 if cut is not None:
                     disturbance[k] = float(np.linalg.norm(levels[k].matrix @ (x - cut)))
@@ -608,7 +622,8 @@ class WeightedStackQP(_StackQP):
         c: FloatArray,
         d: FloatArray,
         stage: int,
-    ) -> tuple[FloatArray | None, str, int]:
+    ) -> tuple[FloatArray | None, str, int, int]:
+        """The weighted QP of ``levels``: ``(answer, status, iterations, rows relaxed)``."""
         rows, targets, ends, _ = self._packing.pack(levels)
         weighted_problem(
             rows, targets, ends, self._weights, len(levels),
@@ -619,4 +634,16 @@ class WeightedStackQP(_StackQP):
         a[:] = c
         a_lower[:] = -np.inf
         a_upper[:] = d
-        return self._solve(stage, self._p, self._f, lower, upper, a, a_lower, a_upper)
+        x, status, iterations = self._solve(
+            stage, self._p, self._f, lower, upper, a, a_lower, a_upper
+        )
+        raised = 0
+        if x is None and k:
+            raised = relax_jointly(d, a_upper)
+        if raised:
+            # rows that do not hold together, relaxed to "no closer" (see the module docstring)
+            x, status, used = self._solve(
+                stage, self._p, self._f, lower, upper, a, a_lower, a_upper
+            )
+            iterations += used
+        return x, status, iterations, raised

@@ -379,3 +379,18 @@ reduced_stage = compiled(
     ),
     _reduced_stage_py,
 )  # fmt: skip
+
+
+def _relax_jointly_py(d: FloatArray, upper: FloatArray) -> int:
+    r"""``d`` and ``upper`` ← each bound raised to at least 0, so that zero meets every row of
+    :math:`C\dot q \le d`; returns how many were raised."""
+    raised = 0
+    for i in range(d.shape[0]):
+        if d[i] < 0.0:
+            d[i] = 0.0
+            upper[i] = 0.0
+            raised += 1
+    return raised
+
+
+relax_jointly = compiled(numba.int64(F8_1D, F8_1D), _relax_jointly_py)

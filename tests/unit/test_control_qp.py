@@ -21,7 +21,6 @@ from ivr_pin.control import (
     JointLimits,
     JointMarginTask,
     LinearInequalities,
-    ResolvedRate,
     StackProjector,
     StrictStackQP,
     TaskLevel,
@@ -287,7 +286,7 @@ def test_the_weighted_qp_tends_to_the_strict_one_as_the_weights_part() -> None:
         assert errors[2] < errors[0] / 10, errors  # O(ε): measured 0.49, 0.13, 0.015 at worst
 
 
-def test_an_infeasible_row_is_relaxed_and_a_contradiction_sends_the_safe_command(
+def test_an_infeasible_row_is_relaxed_and_rows_that_contradict_are_relaxed_to_no_closer(
     arm: ArmModel,
 ) -> None:
     limits = JointLimits.from_arm(arm)
@@ -306,25 +305,17 @@ def test_an_infeasible_row_is_relaxed_and_a_contradiction_sends_the_safe_command
         assert step.solved and step.relaxed == 1, step.status
         assert step.dq[0] == pytest.approx(bounds.lower[0], abs=1e-9)
         assert controller.solver_failures == 0
-    # q̇₁ ≤ −0.5 and q̇₁ ≥ 0.5: each row can be met, not both: no relaxation, a failed solve
+    # q̇₁ ≤ −0.5 and q̇₁ ≥ 0.5: each row can be met, not both (a damper's rows with the arm
+    # already inside the box): both relaxed to "no closer", q̇₁ ≤ 0 and q̇₁ ≥ 0, so q̇₁ = 0
     contradiction = LinearInequalities(
         np.array([[1.0, 0, 0, 0], [-1.0, 0, 0, 0]]), np.array([-0.5, -0.5])
     )
-    safe = ResolvedRate(limits).step(jacobian, v, q, DT)
     for kind in (WeightedStackQP, StrictStackQP):
         controller = kind(limits)
         step = controller.step(levels, q, DT, contradiction)
-        assert not step.solved and step.relaxed == 0
-        assert "level 1" in step.status or kind is WeightedStackQP
-        assert controller.solver_failures == 1
-        np.testing.assert_array_equal(step.dq, safe.dq)
-        np.testing.assert_array_equal(step.q, safe.q)
-        assert np.isnan(step.disturbance).all()
-        # a first level of other than 3 rows: no motion
-        posture = [TaskLevel(np.eye(4), np.ones(4))]
-        still = controller.step(posture, q, DT, contradiction)
-        assert not still.solved and not still.dq.any()
-        np.testing.assert_allclose(still.q, q)
+        assert step.solved and step.relaxed == 2, step.status
+        assert step.dq[0] == pytest.approx(0.0, abs=1e-9)
+        assert controller.solver_failures == 0
 
 
 def test_bad_solver_names_weights_and_inputs_are_refused(arm: ArmModel) -> None:
