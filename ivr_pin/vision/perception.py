@@ -6,7 +6,7 @@ targets told apart (:mod:`~ivr_pin.vision.targets`) → the joint angles fitted 
 sphere with the robot model (:class:`~ivr_pin.vision.joint_state.JointStateEstimator`) → the
 targets triangulated
 (:mod:`~ivr_pin.vision.triangulation`) and filtered over time
-(:class:`~ivr_pin.vision.target_filter.ConstantVelocityFilter`). Beside it runs the 2020 report's
+(:class:`~ivr_pin.vision.target_filter.TargetFilter`). Beside it runs the 2020 report's
 pipeline as the baseline: orthographic fusion of the two views and arctan2 joint angles.
 
 Positions are in the base frame (joint 1), metres; angles in radians; pixels in OpenCV's
