@@ -122,3 +122,23 @@ def test_a_known_destination_replaces_the_models_prediction() -> None:
     np.testing.assert_allclose(told.rate, [(0.3 - 0.1) / 0.1, (-0.25 + 0.2) / 0.1])
     for name in ("angle_variance", "covariance_angle_rate", "rate_variance"):
         np.testing.assert_array_equal(getattr(told, name), getattr(free, name))
+
+
+def test_a_commands_spread_bounds_an_unseen_angles_variance() -> None:
+    """Unseen for 10 s, an angle's variance grows without bound on the model alone; at a
+    command with a spread it stays within that spread (and each 2 × 2 covariance stays
+    positive definite), while an angle the bound does not reach keeps the model's."""
+    free, bounded = DampedRateFilter(), DampedRateFilter()
+    for joints in (free, bounded):
+        joints.reset(np.zeros(2))
+    spread = np.array([0.003, 10.0])
+    for k in range(300):
+        command = np.full(2, 0.001 * k)
+        free.predict(1 / 30, command)
+        bounded.predict(1 / 30, command, spread)
+    assert free.angle_variance[0] > 1.0
+    assert bounded.angle_variance[0] == pytest.approx(0.003**2)
+    assert bounded.angle_variance[1] == pytest.approx(free.angle_variance[1])
+    determinant = bounded.angle_variance * bounded.rate_variance - bounded.covariance_angle_rate**2
+    assert np.all(determinant > 0)
+    np.testing.assert_allclose(bounded.angle, 0.299)

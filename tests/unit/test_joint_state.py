@@ -511,3 +511,26 @@ def test_the_command_the_arm_follows_is_its_prediction(arm: ArmModel) -> None:
     assert errors[False] > 100 * errors[True]
     with pytest.raises(InputError, match="q_command"):
         JointStateEstimator(arm, CAMERAS).update(observe(arm, q), q_command=[0.0, np.nan, 0, 0])
+
+
+def test_two_pixels_and_the_command_hold_four_joints(arm: ArmModel) -> None:
+    """Green seen by camera2 alone and red hidden in both views (inside the orange sphere), for
+    5 s of a slow commanded motion with 0.3 px of noise: two pixels for four joints. The servo
+    follows the command (short of it by 0.14 of each step, as in the world); the command's
+    spread holds the joints the pixels do not move within 0.008 rad (measured 0.0055). Without
+    that bound the unseen joints' variances grew to whole radians (σ 2.3 rad reported) and the
+    pixels' noise moved them by 0.011 rad."""
+    rng = np.random.default_rng(14)
+    hidden = (("camera1", "green"), ("camera1", "red"), ("camera2", "red"))
+    start = np.array([0.9, 1.1, -0.3, -1.3])
+    estimator = JointStateEstimator(arm, CAMERAS)
+    estimator.reset(start)
+    q, worst = start.copy(), 0.0
+    for k in range(150):
+        t = k / 30
+        command = start + 0.05 * np.sin(np.array([0.5, 0.7, 0.9, 1.1]) * t)
+        q = q + 0.86 * (command - q)  # the servo, a frame later
+        fit = estimator.update(observe(arm, q, rng, 0.3, hidden), t=t, q_command=command)
+        worst = max(worst, float(np.max(np.abs(angle_error(fit.q, q)))))
+    assert worst < 0.008
+    assert np.all(fit.std < 0.02)  # and it says so
