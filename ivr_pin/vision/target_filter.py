@@ -82,7 +82,7 @@ RADIUS_BIAS_FRAMES = 30.0
 """Radii over which each camera's radius bias is averaged (see the module)."""
 RADIUS_STEP_M = 1e-3
 """m: the step of the central differences of the radius model's Jacobian."""
-REACQUIRE_S = 1.0
+REACQUIRE_S = 0.1
 """s: a filter whose every measurement has been gated out this long starts again at the next
 two-view fix (it is lost: a target that jumped, or a track that followed the wrong blob)."""
 
@@ -300,9 +300,12 @@ class TargetFilter:
                 used += 1
             else:
                 gated += 1
-        if used:
+        if used and z is None:
             self._accepted()
         elif gated:
+            # with a fix that failed the gate, a view that passed alone does not prove the track
+            # right (one view leaves the depth free): the clock towards "lost" runs on, or the
+            # filter would follow one camera's ray away from a target that jumped
             self._rejecting(t)
         return self._estimate(t, coasting=True, views=min(used, 1), gated=gated)
 
