@@ -5,7 +5,6 @@ front of every kinematics call; everything else goes through one slow path that 
 exactly what was wrong.
 """
 
-
 import numpy as np
 import numpy.typing as npt
 

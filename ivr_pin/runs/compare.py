@@ -9,8 +9,10 @@ geometry: ``arm_box_min_m``, ``arm_box_penetration_frames``), at what cost to th
 (``tracking_rms_m``), within the limits (``joint_limit_violations``), at what speed
 (``step_median_us``, ``step_p99_us``) and how often a QP failed (``solver_failures``).
 
-Goals (issue 6): each null-space variant keeps ``tracking_rms_m`` within 10 % of ``none``'s and
-raises ``green_box_min_m`` above it; the QP variants have no joint-limit violations.
+Goals: each null-space variant keeps ``tracking_rms_m`` within 10 % of ``none``'s and the whole
+arm's ``arm_box_min_m`` no lower than ``none``'s (to 1 cm); the QP variants have no joint-limit
+violations and no frame inside the box (:func:`comparison_goals`). Where the box comes near the
+arm the suite asks more (:func:`suite_goals`).
 
 The suite (``ivr-pin compare --suite``, or several ``--scenario`` files): :func:`run_suite` runs
 every scenario (:mod:`ivr_pin.runs.scenario_suite`) × variant, writes each scenario's files as it
@@ -50,6 +52,9 @@ TABLE_COLUMNS: tuple[tuple[str, str, str], ...] = (
 """The table's columns: metric key, heading, format."""
 TRACKING_TOLERANCE = 0.10
 """A null-space variant may track this much worse than ``none`` (a fraction of its RMS)."""
+CLEARANCE_TOLERANCE = 0.01
+"""m: a null-space variant's least arm–box clearance may fall this far below ``none``'s (where
+the box never comes within the clearance task's reach the variants differ by vision's noise)."""
 
 
 def run_comparison(
@@ -120,11 +125,13 @@ def write_comparison_outputs(logs: dict[str, TrackingLog], out: Path) -> dict[st
 
 def comparison_goals(per_variant: dict[str, dict[str, object]]) -> dict[str, dict[str, bool]]:
     """For each null-space variant, whether it meets each goal against ``none`` (empty when
-    ``none`` was not run)."""
+    ``none`` was not run): tracking within :data:`TRACKING_TOLERANCE` of ``none``'s, the whole
+    arm's least clearance from the box no more than :data:`CLEARANCE_TOLERANCE` below
+    ``none``'s, and for the QPs no joint-limit violation and no frame inside the box."""
     if "none" not in per_variant:
         return {}
     baseline = per_variant["none"]
-    rms, closest = _number(baseline, "tracking_rms_m"), _number(baseline, "green_box_min_m")
+    rms, closest = _number(baseline, "tracking_rms_m"), _number(baseline, "arm_box_min_m")
     goals = {}
     for name, metrics in per_variant.items():
         if name == "none":
@@ -132,10 +139,12 @@ def comparison_goals(per_variant: dict[str, dict[str, object]]) -> dict[str, dic
         goal = {
             "tracking_within_10_percent_of_none": _number(metrics, "tracking_rms_m")
             <= rms * (1.0 + TRACKING_TOLERANCE),
-            "green_box_min_above_none": _number(metrics, "green_box_min_m") > closest,
+            "arm_box_min_not_below_none": _number(metrics, "arm_box_min_m")
+            >= closest - CLEARANCE_TOLERANCE,
         }
         if name.startswith("qp"):
             goal["no_joint_limit_violations"] = metrics["joint_limit_violations"] == 0
+            goal["no_penetration_frames"] = metrics["arm_box_penetration_frames"] == 0
         goals[name] = goal
     return goals
 

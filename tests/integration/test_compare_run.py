@@ -38,10 +38,12 @@ def test_the_compare_command_scores_every_variant_on_the_same_run(
         assert (tmp_path / name / "log.csv").is_file() and name in printed
         assert rows[name]["joint_limit_violations"] == 0
     assert rows["qp-strict"]["solver_failures"] == 0
-    # the same start and targets: only the spare degree of freedom differs, and it is spent
-    # moving the green joint away from the box (within 6 m, the clearance task is on)
+    # the same start and targets: only the spare degree of freedom differs; on the original
+    # orbits the box stays beyond the clearance's reach, so it may not cost anything
     for name in ("projector", "qp-strict"):
-        assert rows[name]["green_box_mean_m"] > rows["none"]["green_box_mean_m"] + 0.05
+        assert rows[name]["tracking_rms_m"] <= rows["none"]["tracking_rms_m"] * 1.1
+        assert rows[name]["arm_box_min_m"] >= rows["none"]["arm_box_min_m"] - 0.01
+    assert rows["qp-strict"]["arm_box_penetration_frames"] == 0
     assert set(metrics["goals"]) == {"projector", "qp-strict"}
     assert (tmp_path / "green_box.png").stat().st_size > 10_000
     assert "arm-box min m" in printed and "penetration frames" in printed
@@ -59,31 +61,34 @@ def test_compare_refuses_unknown_or_repeated_variants(tmp_path: Path) -> None:
 
 
 def test_the_goals_are_judged_against_none() -> None:
-    def row(rms: float, closest: float, violations: int = 0) -> dict[str, object]:
+    def row(rms: float, closest: float, violations: int = 0, inside: int = 0) -> dict[str, object]:
         return {
             "tracking_rms_m": rms,
-            "green_box_min_m": closest,
+            "arm_box_min_m": closest,
             "joint_limit_violations": violations,
+            "arm_box_penetration_frames": inside,
         }
 
-    none = row(0.40, 4.3)
+    none = row(0.40, 1.3)
     goals = comparison_goals(
         {
             "none": none,
-            "projector": row(0.43, 4.6),  # within 10 % and farther: met
-            "qp-weighted": row(0.45, 4.6),  # 12.5 % worse tracking: missed
-            "qp-strict": row(0.40, 4.2, violations=3),  # closer, and limits violated
+            "projector": row(0.43, 1.295),  # within 10 %, and within 1 cm of none's: met
+            "qp-weighted": row(0.45, 1.6),  # 12.5 % worse tracking: missed
+            "qp-strict": row(0.40, 1.2, violations=3, inside=2),  # closer, limits, inside
         }
     )
     assert goals["projector"] == {
         "tracking_within_10_percent_of_none": True,
-        "green_box_min_above_none": True,
+        "arm_box_min_not_below_none": True,
     }
     assert not goals["qp-weighted"]["tracking_within_10_percent_of_none"]
     assert goals["qp-weighted"]["no_joint_limit_violations"]
+    assert goals["qp-weighted"]["no_penetration_frames"]
     assert goals["qp-strict"] == {
         "tracking_within_10_percent_of_none": True,
-        "green_box_min_above_none": False,
+        "arm_box_min_not_below_none": False,
         "no_joint_limit_violations": False,
+        "no_penetration_frames": False,
     }
     assert comparison_goals({"projector": row(0.4, 4.0)}) == {}

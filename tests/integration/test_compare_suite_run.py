@@ -42,7 +42,13 @@ def test_two_scenarios_make_one_table_and_each_its_files(
         for variant, row in result["variants"].items():
             assert all(key in row for key in KEYS), name
             assert row["frames"] == 60 and row["variant"] == variant
-            assert row["level_disturbance_max"] is None  # no controller logs it yet
+            disturbance = row["level_disturbance_max"]
+            if variant == "none":
+                assert disturbance is None  # damped least squares has no stack
+            else:
+                # the stack's three levels (end effector, clearance, margins); the strict QP
+                # keeps the end effector exactly
+                assert len(disturbance) == 3 and disturbance[0] <= 1e-6, disturbance
             assert (tmp_path / name / variant / "log.csv").is_file()
         assert result["variants"]["none"]["over_none_m"] == 0.0
         on_disk = json.loads((tmp_path / name / "metrics.json").read_text())
