@@ -47,7 +47,6 @@ import osqp  # type: ignore[import-untyped]
 import qpsolvers
 import scipy.sparse as sp  # type: ignore[import-untyped]
 
-from ivr_pin.control.osqp_problem import dense_csc
 from ivr_pin.control.stage_kernels import (
     STAGE_BAD_INPUT,
     STAGE_OK,
@@ -637,3 +636,27 @@ class QpsolversStage:
         if x is None:
             return StageAnswer(None, False, "no solution", 0)
         return answer(stage, x, True, "solved", 0)
+
+
+def dense_csc(
+    values: FloatArray, upper: bool = False, pattern: npt.NDArray[np.bool_] | None = None
+) -> sp.csc_matrix:
+    """``values`` (2-D) as a CSC matrix that stores every entry of ``pattern`` (all of them if
+    ``None``; only the upper triangle's if ``upper``), zeros included: a fixed pattern whose
+    numbers are replaced later, column by column, top to bottom."""
+    rows, cols = values.shape
+    keep = np.ones((rows, cols), dtype=bool) if pattern is None else np.asarray(pattern, bool)
+    if upper:
+        keep = np.triu(keep)
+    indices: list[int] = []
+    data: list[float] = []
+    indptr = [0]
+    for c in range(cols):
+        column = [r for r in range(rows) if keep[r, c]]
+        indices.extend(column)
+        data.extend(float(values[r, c]) for r in column)
+        indptr.append(len(indices))
+    return sp.csc_matrix(
+        (np.array(data), np.array(indices, dtype=np.int32), np.array(indptr, dtype=np.int32)),
+        shape=(rows, cols),
+    )
