@@ -89,6 +89,96 @@ def _jacobi_svd_py(jacobian: FloatArray, b: FloatArray, w: FloatArray, sigma: Fl
 jacobi_svd = compiled(numba.void(F8_2D_IN, F8_2D, F8_2D, F8_1D), _jacobi_svd_py)
 
 
+def _right_jacobi_py(a: FloatArray, b: FloatArray, v: FloatArray, sigma: FloatArray) -> None:
+    r"""One-sided Jacobi on the columns of ``a`` ``(m, n)``: ``v`` ``(n, n)`` ← an orthogonal
+    :math:`V` such that the columns of ``b`` ``(m, n)`` ← :math:`AV` are mutually orthogonal,
+    ``sigma`` ``(n,)`` ← their norms (the singular values, unsorted; ``n - m`` or more of them 0
+    when ``m < n``): :math:`b_i = \sigma_i u_i`, :math:`u_i` the left singular vectors.
+
+    The columns of :math:`V` are the right singular vectors: those of a non-zero
+    :math:`\sigma` span the row space of :math:`A`, the others its null space. Rotating the
+    ``n`` columns of ``a`` costs ``n(n-1)/2`` pairs of length ``m`` a sweep, however many rows
+    are stacked, where :func:`jacobi_svd` rotates pairs of its ``m`` rows (with ``m × m``
+    left vectors): the way for a stack's many rows over a few joints."""
+    m, n = a.shape
+    for i in range(m):
+        for j in range(n):
+            b[i, j] = a[i, j]
+    for i in range(n):
+        for k in range(n):
+            v[i, k] = 1.0 if i == k else 0.0
+    # a column this small against the whole is a null direction already (rounding's size): the
+    # relative test alone would never pass for it, and every sweep would be spent on it
+    total = 0.0
+    for i in range(m):
+        for j in range(n):
+            total += b[i, j] * b[i, j]
+    negligible = (1e-15 * 1e-15) * total
+    for _ in range(_MAX_SWEEPS):
+        rotated = False
+        for i in range(n - 1):
+            for k in range(i + 1, n):
+                alpha = 0.0
+                beta = 0.0
+                gamma = 0.0
+                for r in range(m):
+                    alpha += b[r, i] * b[r, i]
+                    beta += b[r, k] * b[r, k]
+                    gamma += b[r, i] * b[r, k]
+                if (
+                    gamma == 0.0
+                    or abs(gamma) <= _ORTHOGONAL * math.sqrt(alpha * beta)
+                    or min(alpha, beta) <= negligible
+                ):
+                    continue
+                rotated = True
+                zeta = (beta - alpha) / (2.0 * gamma)
+                t = math.copysign(1.0, zeta) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                c = 1.0 / math.sqrt(1.0 + t * t)
+                s = c * t
+                for r in range(m):
+                    bi = b[r, i]
+                    bk = b[r, k]
+                    b[r, i] = c * bi - s * bk
+                    b[r, k] = s * bi + c * bk
+                for r in range(n):
+                    vi = v[r, i]
+                    vk = v[r, k]
+                    v[r, i] = c * vi - s * vk
+                    v[r, k] = s * vi + c * vk
+        if not rotated:
+            break
+    for i in range(n):
+        total = 0.0
+        for r in range(m):
+            total += b[r, i] * b[r, i]
+        sigma[i] = math.sqrt(total)
+
+
+right_jacobi = compiled(numba.void(F8_2D_IN, F8_2D, F8_2D, F8_1D), _right_jacobi_py)
+"""``right_jacobi(a, b, v, sigma)``: the SVD of ``a`` by its columns (see above)."""
+
+
+def _null_projector_py(a: FloatArray, rank_tolerance: float, out: FloatArray) -> None:
+    """``out`` ``(n, n)`` ← the orthogonal projector onto the null space of ``a`` ``(m, n)``,
+    :math:`\\sum_{\\sigma_i \\le \tau} v_i v_i^\top` from :func:`right_jacobi` (``τ`` =
+    ``rank_tolerance`` × the largest σ): :math:`I - A^+A`, for any number of rows."""
+    m, n = a.shape
+    b = np.empty((m, n))
+    v = np.empty((n, n))
+    sigma = np.empty(n)
+    right_jacobi(a, b, v, sigma)
+    floor = rank_floor(sigma, rank_tolerance)
+    for r in range(n):
+        for c in range(n):
+            out[r, c] = 0.0
+    for i in range(n):
+        if sigma[i] <= floor:
+            for r in range(n):
+                for c in range(n):
+                    out[r, c] += v[r, i] * v[c, i]
+
+
 def _smallest_py(sigma: FloatArray) -> float:
     smallest: float = sigma[0]
     for value in sigma[1:]:
@@ -130,3 +220,7 @@ def _projector_matrix_py(jacobian: FloatArray, rank_tolerance: float, out: Float
 
 
 projector_matrix = compiled(numba.void(F8_2D_IN, numba.float64, F8_2D), _projector_matrix_py)
+
+
+null_projector = compiled(numba.void(F8_2D_IN, numba.float64, F8_2D), _null_projector_py)
+"""``null_projector(a, rank_tolerance, out)``: :math:`I - A^+A` by :func:`right_jacobi`."""

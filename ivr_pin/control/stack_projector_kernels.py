@@ -32,7 +32,7 @@ from ivr_pin.control.kernel_support import (
     usable_2d,
 )
 from ivr_pin.control.limit_kernels import integrate, step_bounds_kernel
-from ivr_pin.control.projector_kernels import jacobi_svd, projector_matrix, smallest
+from ivr_pin.control.projector_kernels import null_projector, right_jacobi
 from ivr_pin.control.rate_kernels import damping_squared, resolved_rate
 from ivr_pin.joint_vectors import FloatArray
 
@@ -123,7 +123,7 @@ def _stack_step_py(
             # accurate to rounding however nearly dependent the levels are (updating N level by
             # level compounds the error of each nearly dependent direction), and each level's
             # rows judged against their own size, not another level's
-            projector_matrix(unit[:start], rank_tolerance, projector)
+            null_projector(unit[:start], rank_tolerance, projector)
         a = rows[start:end]
         projected = np.empty((m, n))
         for i in range(m):
@@ -141,13 +141,19 @@ def _stack_step_py(
             residual[i] = total_i
             for j in range(n):
                 scale += a[i, j] * a[i, j]
-        b = np.empty((n, m))
-        w = np.empty((m, m))
-        sigma = np.empty(m)
-        jacobi_svd(projected, b, w, sigma)
+        # the SVD by the n columns (ÂV = B, b_i = σ_i u_i): a level's rows may be many (the
+        # clearance has one per geometry), its columns are the joints
+        b = np.empty((m, n))
+        v = np.empty((n, n))
+        sigma = np.empty(n)
+        right_jacobi(projected, b, v, sigma)
         if level == 0:
-            # fewer joints than task rows: some task direction has σ = 0
-            sigma_min = smallest(sigma) if n >= m else 0.0
+            if n >= m:
+                # the m largest of the n σ are the singular values (the rest are 0)
+                ordered = np.sort(sigma)
+                sigma_min = ordered[n - m]
+            else:
+                sigma_min = 0.0  # fewer joints than task rows: some task direction has σ = 0
             lam2 = damping_squared(sigma_min, threshold, max_damping)
             lam2_first = lam2
         else:
@@ -155,18 +161,20 @@ def _stack_step_py(
         # a σ of the projected rows this far below the rows' own size is rounding: no direction
         floor = max(rank_tolerance * math.sqrt(scale), 1e-300)
         raw = np.zeros(n)
-        for i in range(m):
+        for i in range(n):
             s2 = sigma[i] * sigma[i]
             # below the floor a lower level's direction is rounding, which would leak into the
             # levels above; the first level has none above, and its damping bounds the gain
             if sigma[i] <= floor and (lam2 == 0.0 or level > 0):
                 continue
-            wr = 0.0
+            if s2 + lam2 == 0.0:
+                continue
+            br = 0.0
             for r in range(m):
-                wr += w[r, i] * residual[r]
-            gain = wr / (s2 + lam2)
+                br += b[r, i] * residual[r]
+            gain = br / (s2 + lam2)
             for j in range(n):
-                raw[j] += gain * b[j, i]
+                raw[j] += gain * v[j, i]
         step = steps[level * n : (level + 1) * n]
         if start == 0:
             for r in range(n):

@@ -15,7 +15,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ivr_pin.control.kernel_support import F8_1D, F8_1D_IN, F8_2D, F8_2D_IN, compiled
-from ivr_pin.control.projector_kernels import jacobi_svd
+from ivr_pin.control.projector_kernels import jacobi_svd, right_jacobi
 from ivr_pin.control.stack_projector_kernels import I8_1D_IN, unit_levels
 from ivr_pin.joint_vectors import FloatArray
 
@@ -238,58 +238,25 @@ def _null_basis_py(
                 nonzero = True
     if not nonzero:
         return SKIP
-    # the row space of the levels above, each level scaled to unit size (as the projector does)
+    # the levels above, each scaled to unit size (as the projector does): their right singular
+    # vectors of σ at the rank floor or below span the null space
     unit = np.empty((start, n))
     unit_levels(rows[:start], ends[:level], unit)
-    b = np.empty((n, start))
-    w = np.empty((start, start))
-    sigma = np.empty(start)
-    jacobi_svd(unit, b, w, sigma)
+    b = np.empty((start, n))
+    v = np.empty((n, n))
+    sigma = np.empty(n)
+    right_jacobi(unit, b, v, sigma)
     largest = 0.0
     for s in sigma:
         largest = max(largest, s)
     floor = max(rank_tolerance * largest, 1e-300)
-    spanned = np.empty((n, n))
-    rank = 0
-    for i in range(start):
-        if sigma[i] > floor and rank < n:
+    free = 0
+    for i in range(n):
+        if sigma[i] <= floor:
             for j in range(n):
-                spanned[j, rank] = b[j, i] / sigma[i]
-            rank += 1
-    free = n - rank
-    if free <= 0:
-        return SKIP
-    # the complement: the unit vectors orthogonalised against the row space (twice, for
-    # rounding), keeping those that remain
-    found = 0
-    candidate = np.empty(n)
-    for e in range(n):
-        if found == free:
-            break
-        for j in range(n):
-            candidate[j] = 1.0 if j == e else 0.0
-        for _ in range(2):
-            for i in range(rank):
-                dot = 0.0
-                for j in range(n):
-                    dot += spanned[j, i] * candidate[j]
-                for j in range(n):
-                    candidate[j] -= dot * spanned[j, i]
-            for i in range(found):
-                dot = 0.0
-                for j in range(n):
-                    dot += basis[j, i] * candidate[j]
-                for j in range(n):
-                    candidate[j] -= dot * basis[j, i]
-        norm = 0.0
-        for j in range(n):
-            norm += candidate[j] * candidate[j]
-        norm = math.sqrt(norm)
-        if norm > 0.5:
-            for j in range(n):
-                basis[j, found] = candidate[j] / norm
-            found += 1
-    return found if found > 0 else SKIP
+                basis[j, free] = v[j, i]
+            free += 1
+    return free if free > 0 else SKIP
 
 
 null_basis = compiled(

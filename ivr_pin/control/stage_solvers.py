@@ -347,7 +347,9 @@ class DaqpStage:
     solve and updated in place after; its working set carries over from one solve to the next
     (daqp's warm start) unless the pattern of equalities and zero rows changes, when it starts
     from those alone. A warm-started solve that fails is repeated once from the equalities
-    alone. daqp needs :math:`P` positive definite; a semidefinite :math:`P` is left to its
+    alone, and then once more with ``primal_tol`` at :data:`FEASIBILITY_TOLERANCE` (at a
+    degenerate vertex 1e-12 was seen to call feasible stages infeasible). daqp needs :math:`P`
+    positive definite; a semidefinite :math:`P` is left to its
     proximal-point iterations (``eps_prox``).
     """
 
@@ -424,6 +426,16 @@ class DaqpStage:
                 self._model.update(sense=sense)
                 x, _, flag, info = self._model.solve()
                 iterations += int(info["iterations"])
+            if flag < 0:
+                # at a degenerate vertex (more active rows than variables, as a lower stage's
+                # z = 0 often is) a primal tolerance of 1e-12 can call a feasible stage
+                # infeasible; once more at the feasibility the answer is checked to anyway
+                self._model.settings = {**self.settings, "primal_tol": FEASIBILITY_TOLERANCE}
+                self._model.update(sense=sense)
+                x, _, flag, info = self._model.solve()
+                iterations += int(info["iterations"])
+                self._model.settings = self.settings
+                self._last_sense = None
         except Exception as error:  # a solver's failure must not stop the stack
             self._model = None
             return StageAnswer(None, False, f"{type(error).__name__}: {error}", 0)
