@@ -36,14 +36,15 @@ quick: install
 bench: install
 	$(BIN)/ivr-pin bench --json out/bench/bench.json
 
-# The README's pictures, from the command line's own runs (about 4 minutes).
+# The README's pictures, from the command line's own runs (about 10 minutes).
 pictures: install
+	$(BIN)/ivr-pin compare --suite --out out/pictures/suite
 	$(BIN)/ivr-pin compare --duration 30 --out out/pictures/compare
 	$(BIN)/ivr-pin track --duration 30 --gains report --out out/pictures/track-report
 	$(BIN)/ivr-pin render --out out/pictures/views --q 0.3 0.5 -0.4 0.8 --t 4 --detections
 	mkdir -p docs
 	cp out/pictures/views/views.png docs/views.png
-	cp out/pictures/compare/green_box.png docs/green-box.png
+	cp out/pictures/suite/suite.png docs/suite.png
 	cp out/pictures/compare/none/tracking.png docs/tracking-default.png
 	cp out/pictures/track-report/tracking.png docs/tracking-report.png
 
