@@ -1,8 +1,11 @@
 r"""Compiled kernels of the null-space projectors: a Jacobian's SVD and the projector.
 
 :func:`projector_matrix` computes :mod:`ivr_pin.control.nullspace`'s :math:`I - J^+J` in machine
-code through numba (:mod:`ivr_pin.control.kernel_support`); the SVD is also the one the
-projector stack (:mod:`ivr_pin.control.stack_projector_kernels`) decomposes each level with.
+code through numba (:mod:`ivr_pin.control.kernel_support`). The task stack's kernels
+(:mod:`ivr_pin.control.stack_projector_kernels`, :mod:`ivr_pin.control.stack_qp_kernels`)
+decompose a level, and the rows above it, by :func:`right_jacobi`: the same rotations applied to
+the ``n`` columns of a matrix of many rows, where :func:`jacobi_svd` applies them to its rows
+(it is :func:`right_jacobi` on :math:`J^\top`).
 
 **SVD by one-sided Jacobi (Hestenes 1958).** For the ``(m, n)`` Jacobian :math:`J`, plane
 rotations :math:`W` (``m × m``, orthogonal) are applied to the columns of :math:`B = J^\top`
@@ -38,55 +41,6 @@ from ivr_pin.joint_vectors import FloatArray
 # Jacobi stops rotating a pair whose cosine is below this: orthogonal to rounding.
 _ORTHOGONAL = 1e-15
 _MAX_SWEEPS = 60  # a bound on the sweeps; Jacobi converges quadratically
-
-
-def _jacobi_svd_py(jacobian: FloatArray, b: FloatArray, w: FloatArray, sigma: FloatArray) -> None:
-    """One-sided Jacobi: ``b`` ``(n, m)`` ← JᵀW with orthogonal columns, ``w`` ``(m, m)`` ← W,
-    ``sigma`` ``(m,)`` ← the columns' norms (the singular values, unsorted)."""
-    m, n = jacobian.shape
-    for i in range(m):
-        for j in range(n):
-            b[j, i] = jacobian[i, j]
-        for k in range(m):
-            w[i, k] = 1.0 if i == k else 0.0
-    for _ in range(_MAX_SWEEPS):
-        rotated = False
-        for i in range(m - 1):
-            for k in range(i + 1, m):
-                alpha = 0.0
-                beta = 0.0
-                gamma = 0.0
-                for j in range(n):
-                    alpha += b[j, i] * b[j, i]
-                    beta += b[j, k] * b[j, k]
-                    gamma += b[j, i] * b[j, k]
-                if gamma == 0.0 or abs(gamma) <= _ORTHOGONAL * math.sqrt(alpha * beta):
-                    continue
-                rotated = True
-                zeta = (beta - alpha) / (2.0 * gamma)
-                t = math.copysign(1.0, zeta) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
-                c = 1.0 / math.sqrt(1.0 + t * t)
-                s = c * t
-                for j in range(n):
-                    bi = b[j, i]
-                    bk = b[j, k]
-                    b[j, i] = c * bi - s * bk
-                    b[j, k] = s * bi + c * bk
-                for j in range(m):
-                    wi = w[j, i]
-                    wk = w[j, k]
-                    w[j, i] = c * wi - s * wk
-                    w[j, k] = s * wi + c * wk
-        if not rotated:
-            break
-    for i in range(m):
-        total = 0.0
-        for j in range(n):
-            total += b[j, i] * b[j, i]
-        sigma[i] = math.sqrt(total)
-
-
-jacobi_svd = compiled(numba.void(F8_2D_IN, F8_2D, F8_2D, F8_1D), _jacobi_svd_py)
 
 
 def _right_jacobi_py(a: FloatArray, b: FloatArray, v: FloatArray, sigma: FloatArray) -> None:
@@ -157,6 +111,17 @@ def _right_jacobi_py(a: FloatArray, b: FloatArray, v: FloatArray, sigma: FloatAr
 
 right_jacobi = compiled(numba.void(F8_2D_IN, F8_2D, F8_2D, F8_1D), _right_jacobi_py)
 """``right_jacobi(a, b, v, sigma)``: the SVD of ``a`` by its columns (see above)."""
+
+
+def _jacobi_svd_py(jacobian: FloatArray, b: FloatArray, w: FloatArray, sigma: FloatArray) -> None:
+    """One-sided Jacobi on the rows of ``jacobian`` ``(m, n)``, i.e. :func:`right_jacobi` on
+    :math:`J^\top`: ``b`` ``(n, m)`` ← :math:`J^\top W` with orthogonal columns, ``w``
+    ``(m, m)`` ← :math:`W`, ``sigma`` ``(m,)`` ← the columns' norms (the singular values,
+    unsorted)."""
+    right_jacobi(jacobian.T, b, w, sigma)
+
+
+jacobi_svd = compiled(numba.void(F8_2D_IN, F8_2D, F8_2D, F8_1D), _jacobi_svd_py)
 
 
 def _null_projector_py(a: FloatArray, rank_tolerance: float, out: FloatArray) -> None:
