@@ -39,19 +39,15 @@ clearance = BoxClearanceTask(arm)
 rows = clearance.rows(q, box)
 J = arm.frame_jacobian(q, "end_effector")  # (3, 4) m/rad
 stack = [TaskLevel(J, v, name="end effector"), rows.level, JointMarginTask(limits).level(q)]
-print(
-    f"arm to box: {rows.distance:.3f} m "
-    f"(closest: {clearance.clearance.geometry_names[rows.closest]})"
-)
+print(f"arm to box: {rows.distance:.3f} m ({clearance.clearance.geometry_names[rows.closest]})")
 
 measure = ArmBoxClearance(arm)
 alone = ResolvedRate(limits).step(J, v, q, dt)
 away = {"end effector alone": measure.evaluate(alone.q, box).distance - rows.distance}
+weighted = WeightedStackQP(limits, measure_disturbance=True)
 steps: dict[str, NullSpaceResult] = {
     "projector": StackProjector(limits).step(stack, q, dt),
-    "weighted QP": WeightedStackQP(limits, measure_disturbance=True).step(
-        stack, q, dt, rows.damper
-    ),
+    "weighted QP": weighted.step(stack, q, dt, rows.damper),
     "strict QP": StrictStackQP(limits).step(stack, q, dt, rows.damper),
 }
 for name, step in steps.items():
@@ -68,9 +64,6 @@ for name in ("projector", "strict QP"):
 gap = float(np.abs(steps["projector"].dq - steps["strict QP"].dq).max())
 print(f"projector against strict QP: max |Δq̇| = {gap:.1e} rad/s")
 for name, metres in away.items():
-    print(
-        f"in one step of {dt * 1e3:.0f} ms the arm moves {metres * 1e3:+.1f} mm "
-        f"from the box ({name})"
-    )
+    print(f"in one {dt * 1e3:.0f} ms step the arm moves {metres * 1e3:+.1f} mm away ({name})")
 assert min(away["projector"], away["strict QP"]) > away["end effector alone"] + 0.01
 print("OK")

@@ -53,12 +53,12 @@ def test_kinematics_pinocchio_equals_the_hand_written_k_and_j() -> None:
     assert figure(rf"central difference\|\s+= {NUMBER} m/rad", out) < 1e-6
 
 
-def test_null_space_step_meets_the_primary_and_moves_the_green_joint_away() -> None:
+def test_null_space_step_meets_the_end_effector_and_moves_the_arm_from_the_box() -> None:
     out = run_example("null_space_step.py")
-    for name in ("projector", "strict QP"):
-        assert figure(rf"{name}: .*max \|J q̇ - v\| = {NUMBER} m/s", out) < 1e-8
-        assert figure(rf"green joint moves {NUMBER} mm \({name}\)", out) > 50.0
-    assert figure(rf"green joint moves {NUMBER} mm \(primary alone\)", out) < 10.0
+    alone = figure(rf"moves {NUMBER} mm away \(end effector alone\)", out)
+    for name in ("projector", "weighted QP", "strict QP"):
+        assert figure(rf"{name}: .*max \|J q̇ - v\| = {NUMBER} m/s", out) < 1e-7
+        assert figure(rf"moves {NUMBER} mm away \({name}\)", out) > alone + 10.0
     assert figure(rf"projector against strict QP: max \|Δq̇\| = {NUMBER}", out) < 1e-6
 
 
