@@ -64,6 +64,7 @@ from ivr_pin.control.stack_packing import StackPacking
 from ivr_pin.control.stack_projector_kernels import (
     STACK_FIRST_OUTSIDE,
     STACK_NOT_FINITE,
+    STACK_OVERFLOW,
     stack_step,
 )
 from ivr_pin.control.task_level import LinearInequalities, TaskLevel, check_stack
@@ -180,7 +181,7 @@ class StackProjector:
             raise InputError(
                 f"the stack's rows hold an entry too large to square (beyond 1e150): {rows!r}"
             )
-        if not np.isfinite(out[: 2 * n]).all():
+        if status == STACK_OVERFLOW:
             raise InputError(
                 f"the step overflows: the targets {targets!r} or the way back onto the limits "
                 f"from q {qs!r} within dt {dt!r} s are too large to compute"

@@ -12,7 +12,8 @@ Packed inputs: the levels' matrices stacked, ``rows`` ``(M, n)``, and targets, `
 each level's :math:`\mu` (the first level's is the damping law's instead).
 
 Output ``out``: ``[dq (n), q + dq dt (n), each level's step as applied (L n), each level's scale
-α (L), each level's disturbance (L)]``.
+α (L), each level's disturbance (L)]``; the outcome :data:`STACK_OVERFLOW` when the step's
+``dq`` or command is not finite.
 """
 
 import math
@@ -42,6 +43,8 @@ STACK_FIRST_OUTSIDE = 1
 """The first level alone left the step bounds: the step is the resolved-rate step."""
 STACK_NOT_FINITE = -1
 """An input held a NaN or an infinity (or a Jacobian entry beyond the usable range)."""
+STACK_OVERFLOW = -2
+"""The step overflowed: targets, or the way back onto the limits, too large to compute."""
 
 I8_1D_IN = numba.types.Array(numba.int64, 1, "A", readonly=True)
 
@@ -203,6 +206,8 @@ def _stack_step_py(
                         for c in range(n):
                             steps[c] = out[c]
                         scales[0] = 1.0
+                        if not finite_1d(out[: 2 * n]):
+                            return STACK_OVERFLOW, sigma_min, lam2_first
                         return STACK_FIRST_OUTSIDE, sigma_min, lam2_first
                     break
         # the largest α in [0, 1] that keeps dq + α·step in every interval; a lower level also
@@ -253,6 +258,8 @@ def _stack_step_py(
         for j in range(n):
             below[j] += steps[level * n + j]
     integrate(q, dq, limits, dt, out[n : 2 * n])
+    if not finite_1d(out[: 2 * n]):
+        return STACK_OVERFLOW, sigma_min, lam2_first
     return STACK_DONE, sigma_min, lam2_first
 
 
