@@ -1,10 +1,11 @@
-r"""Clearance from an obstacle point: the secondary task of null-space control.
+r"""Clearance of one frame from an obstacle point: its distance, gradient and a velocity away.
 
-The arm has one joint more than tracking a point needs; the spare motion keeps a frame (the green
-joint sphere, joint 4, by default) away from an obstacle point :math:`p_o` (the box's centre),
-both in the base frame (m). With :math:`p(q)` the frame's position and
-:math:`J(q) = \partial p/\partial q` its ``(3, n)`` linear Jacobian (m/rad, Pinocchio's
-``LOCAL_WORLD_ALIGNED``):
+A frame of the arm (the green joint sphere, joint 4, by default) and an obstacle point
+:math:`p_o`, both in the base frame (m). (The tracker's own clearance is the whole arm's, from
+its collision geometry: :mod:`ivr_pin.control.box_clearance_task`; this one point's is a task
+to build a :class:`~ivr_pin.control.task_level.TaskLevel` from, as ``examples/panda.py`` does.)
+With :math:`p(q)` the frame's position and :math:`J(q) = \partial p/\partial q` its ``(3, n)``
+linear Jacobian (m/rad, Pinocchio's ``LOCAL_WORLD_ALIGNED``):
 
 .. math::  d(q) = \lVert p(q) - p_o\rVert \quad (\mathrm m), \qquad
            \nabla d(q) = J(q)^\top \frac{p(q) - p_o}{d(q)} \quad (\mathrm{m/rad}),

@@ -51,22 +51,6 @@ def jacobian_array(value: npt.ArrayLike, shape: tuple[int, ...]) -> FloatArray:
     return array
 
 
-def refuse_unusable(
-    jacobian: FloatArray, task_velocity: FloatArray, secondary_velocity: FloatArray, q: FloatArray
-) -> None:
-    """Raise the :class:`InputError` that says why a compiled step refused its inputs: one
-    of them not finite, or the Jacobian's entries too large (:data:`MAX_JACOBIAN_ENTRY`)."""
-    for value, name in (
-        (jacobian, "jacobian"),
-        (task_velocity, "task_velocity"),
-        (secondary_velocity, "secondary_velocity"),
-        (q, "q"),
-    ):
-        require_finite(value, name)
-    jacobian_array(jacobian, jacobian.shape)
-    raise InputError("the step's inputs were refused, but each passes its own check")  # a bug
-
-
 def finite_array(value: npt.ArrayLike, shape: tuple[int, ...], name: str) -> FloatArray:
     """``value`` as a finite float64 array of ``shape``."""
     array = float_array(value, shape, name)
