@@ -156,16 +156,13 @@ class BoxClearanceTask:
         self.nq = arm.nq
         self._model = arm.model
         self._data = arm.model.createData()
-        self._joints = tuple(
-            int(o.parentJoint) for o in self.clearance.geometry_model.geometryObjects
-        )
         self._index = {name: i for i, name in enumerate(self.clearance.geometry_names)}
         self._reach = max(self.parameters.activation_distance, self.parameters.influence_distance)
 
     @property
     def geometries(self) -> int:
         """How many rows the task and the damper have: one per collision geometry."""
-        return len(self._joints)
+        return len(self.clearance.geometry_names)
 
     def rows(
         self,

@@ -144,16 +144,6 @@ def _null_projector_py(a: FloatArray, rank_tolerance: float, out: FloatArray) ->
                     out[r, c] += v[r, i] * v[c, i]
 
 
-def _smallest_py(sigma: FloatArray) -> float:
-    smallest: float = sigma[0]
-    for value in sigma[1:]:
-        smallest = min(smallest, value)
-    return smallest
-
-
-smallest = compiled(numba.float64(F8_1D), _smallest_py)
-
-
 def _rank_floor_py(sigma: FloatArray, rank_tolerance: float) -> float:
     largest = 0.0
     for value in sigma:

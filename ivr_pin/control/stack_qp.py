@@ -96,11 +96,11 @@ from ivr_pin.control.stack_qp_kernels import (
     SKIP,
     clip_into,
     disturbance,
+    first_stage,
     null_basis,
     prepare,
     reduced_stage,
     relax_jointly,
-    strict_stage,
     weighted_problem,
 )
 from ivr_pin.control.stage_solvers import STAGE_SOLVERS, StageSolver, stage_solver
@@ -314,16 +314,19 @@ class _StackQP:
         sigma_min: float,
         lam2: float,
         iterations: int,
+        solved: bool = True,
     ) -> QPStackStep:
+        """The step of the answer ``x`` (``solved=False``: the levels above a lower level that
+        failed), or the safe command where there is none or it is not finite."""
         n = self.nq
         if x is not None:
             out = np.empty(2 * n)
             violation = finish(x, lower, upper, qs, self._limits, dt, out)
             if violation == violation:  # not NaN: finite
-                clipped = violation > self.bound_tolerance
+                clipped = solved and violation > self.bound_tolerance
                 self.clipped_steps += clipped
                 return QPStackStep(
-                    out[:n], out[n:], True, status, disturbance, violation, clipped, relaxed,
+                    out[:n], out[n:], solved, status, disturbance, violation, clipped, relaxed,
                     math.sqrt(lam2), sigma_min, iterations,
                 )  # fmt: skip
             status = f"{status} (not finite)"
@@ -339,29 +342,6 @@ class _StackQP:
         return QPStackStep(
             dq, command, False, status, np.full(len(levels), math.nan), math.nan, False,
             relaxed, lam, sigma_min, iterations,
-        )  # fmt: skip
-
-    def _partial(
-        self,
-        x: FloatArray,
-        status: str,
-        qs: FloatArray,
-        dt: float,
-        lower: FloatArray,
-        upper: FloatArray,
-        disturbance: FloatArray,
-        relaxed: int,
-        sigma_min: float,
-        lam2: float,
-        iterations: int,
-    ) -> QPStackStep:
-        """The answer of the levels above a lower level that failed (``solved=False``)."""
-        n = self.nq
-        out = np.empty(2 * n)
-        violation = finish(x, lower, upper, qs, self._limits, dt, out)
-        return QPStackStep(
-            out[:n], out[n:], False, status, disturbance, violation, False, relaxed,
-            math.sqrt(lam2), sigma_min, iterations,
         )  # fmt: skip
 
     def _band_bounds(
@@ -453,11 +433,10 @@ class StrictStackQP(_StackQP):
         band_lower, band_upper = self._band_bounds(qs, dt, lower, upper)
         for level in range(count):
             if level == 0:
-                rank = strict_stage(
-                    rows, targets, ends, 0, lam2 + self.regularisation, self.rank_tolerance, x,
-                    c, d, p, f, a, a_lower, a_upper,
-                )  # fmt: skip
-                if rank == SKIP:
+                if not first_stage(
+                    rows, targets, ends, lam2 + self.regularisation, c, d, p, f, a, a_lower,
+                    a_upper,
+                ):  # fmt: skip
                     answers[0] = x
                     x = answers[0]
                     continue
@@ -523,9 +502,9 @@ class StrictStackQP(_StackQP):
                     answers[rest] = x
                 spread = np.empty(count)
                 disturbance(rows, ends, answers, x, spread)
-                return self._partial(
-                    x, f"level {level + 1}: {status}", qs, dt, lower, upper, spread, relaxed,
-                    sigma_min, lam2, iterations,
+                return self._result(
+                    x, f"level {level + 1}: {status}", levels, qs, dt, lower, upper, spread,
+                    relaxed, sigma_min, lam2, iterations, solved=False,
                 )  # fmt: skip
             x = answers[level]
             x += basis[:, :free] @ found

@@ -20,18 +20,27 @@ from ivr_pin.control.stack_projector_kernels import I8_1D_IN, unit_levels
 from ivr_pin.joint_vectors import FloatArray
 
 SKIP = -1
-""":func:`strict_stage`'s answer for a level that has nothing to do: no rows left to it (the
+""":func:`null_basis`'s answer for a level that has nothing to do: no freedom left to it (the
 levels above span every joint) or only zero rows."""
 
 
-def _strict_stage_py(
+def _has_nonzero_py(rows: FloatArray, start: int, end: int) -> bool:
+    """Whether rows ``start`` to ``end`` (excluded) hold a non-zero entry."""
+    for i in range(start, end):
+        for j in range(rows.shape[1]):
+            if rows[i, j] != 0.0:
+                return True
+    return False
+
+
+has_nonzero = compiled(numba.boolean(F8_2D_IN, numba.int64, numba.int64), _has_nonzero_py)
+
+
+def _first_stage_py(
     rows: FloatArray,
     targets: FloatArray,
     ends: npt.NDArray[np.int64],
-    level: int,
     weight: float,
-    rank_tolerance: float,
-    x: FloatArray,
     c: FloatArray,
     d: FloatArray,
     p: FloatArray,
@@ -39,70 +48,39 @@ def _strict_stage_py(
     a: FloatArray,
     a_lower: FloatArray,
     a_upper: FloatArray,
-) -> int:
-    """Level ``level``'s stage into ``p``, ``f`` and the first ``r + k`` rows of ``a``,
-    ``a_lower``, ``a_upper`` (``r`` equalities keeping the levels above at ``x``, then the ``k``
-    rows of ``c x <= d``); returns ``r``, or :data:`SKIP`.
-
-    ``weight`` is :math:`\\mu^2 + \\rho`, the pull towards ``x`` (the previous stage's answer).
-    """
+) -> bool:
+    """The first level's stage: ``p``, ``f`` ← the cost
+    :math:`\\lVert A_1\\dot q - b_1\rVert^2 + \text{weight}\\,\\lVert\\dot q\rVert^2`
+    (``weight`` = :math:`\\lambda^2 + \rho`), ``a``, ``a_lower``, ``a_upper`` ← the ``k`` rows of
+    ``c x <= d``; False (nothing written) when the level has only zero rows."""
     n = rows.shape[1]
-    start = ends[level - 1] if level > 0 else 0
-    end = ends[level]
-    nonzero = False
-    for i in range(start, end):
-        for j in range(n):
-            if rows[i, j] != 0.0:
-                nonzero = True
-    if not nonzero:
-        return SKIP
-    rank = 0
-    if start > 0:
-        above = rows[:start]
-        b = np.empty((n, start))
-        w = np.empty((start, start))
-        sigma = np.empty(start)
-        jacobi_svd(above, b, w, sigma)
-        largest = 0.0
-        for s in sigma:
-            largest = max(largest, s)
-        floor = max(rank_tolerance * largest, 1e-300)
-        for i in range(start):
-            if sigma[i] > floor:
-                kept = 0.0
-                for j in range(n):
-                    value = b[j, i] / sigma[i]
-                    a[rank, j] = value
-                    kept += value * x[j]
-                a_lower[rank] = kept
-                a_upper[rank] = kept
-                rank += 1
-        if rank >= n:
-            return SKIP
+    end = ends[0]
+    if not has_nonzero(rows, 0, end):
+        return False
     for i in range(c.shape[0]):
         for j in range(n):
-            a[rank + i, j] = c[i, j]
-        a_lower[rank + i] = -math.inf
-        a_upper[rank + i] = d[i]
+            a[i, j] = c[i, j]
+        a_lower[i] = -math.inf
+        a_upper[i] = d[i]
     for r in range(n):
         total = 0.0
-        for i in range(start, end):
+        for i in range(end):
             total += rows[i, r] * targets[i]
-        f[r] = -(total + weight * x[r])
+        f[r] = -total
         for col in range(n):
             total = 0.0
-            for i in range(start, end):
+            for i in range(end):
                 total += rows[i, r] * rows[i, col]
             p[r, col] = total + (weight if r == col else 0.0)
-    return rank
+    return True
 
 
-strict_stage = compiled(
-    numba.int64(
-        F8_2D_IN, F8_1D_IN, I8_1D_IN, numba.int64, numba.float64, numba.float64, F8_1D_IN,
-        F8_2D_IN, F8_1D_IN, F8_2D, F8_1D, F8_2D, F8_1D, F8_1D,
+first_stage = compiled(
+    numba.boolean(
+        F8_2D_IN, F8_1D_IN, I8_1D_IN, numba.float64, F8_2D_IN, F8_1D_IN, F8_2D, F8_1D, F8_2D,
+        F8_1D, F8_1D,
     ),
-    _strict_stage_py,
+    _first_stage_py,
 )  # fmt: skip
 
 
@@ -230,13 +208,7 @@ def _null_basis_py(
     only zero rows or no freedom is left to it."""
     n = rows.shape[1]
     start = ends[level - 1]
-    end = ends[level]
-    nonzero = False
-    for i in range(start, end):
-        for j in range(n):
-            if rows[i, j] != 0.0:
-                nonzero = True
-    if not nonzero:
+    if not has_nonzero(rows, start, ends[level]):
         return SKIP
     # the levels above, each scaled to unit size (as the projector does): their right singular
     # vectors of σ at the rank floor or below span the null space

@@ -333,8 +333,6 @@ _DAQP_EXIT = {
     -6: "overdetermined initial active set",
     -7: "time limit",
 }
-_ACTIVE, _IMMUTABLE = 1, 4
-_EQUALITY = _ACTIVE | _IMMUTABLE
 
 
 class DaqpStage:
