@@ -87,6 +87,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ivr_pin.control.damping import Damping
+from ivr_pin.control.daqp_native import DaqpSlots, status_text
 from ivr_pin.control.inputs import float_array, time_step
 from ivr_pin.control.limit_kernels import finish, step_bounds_kernel
 from ivr_pin.control.limits import JointLimits, limits_array
@@ -103,7 +104,14 @@ from ivr_pin.control.stack_qp_kernels import (
     relax_jointly,
     weighted_problem,
 )
-from ivr_pin.control.stage_solvers import STAGE_SOLVERS, StageSolver, stage_solver
+from ivr_pin.control.stage_solvers import (
+    DAQP_SETTINGS,
+    FEASIBILITY_TOLERANCE,
+    STAGE_SOLVERS,
+    StageSolver,
+    stage_solver,
+)
+from ivr_pin.control.strict_tick import FIRST_FAILED, PARTIAL, REFUSED, slot_count, strict_tick
 from ivr_pin.control.task_level import LinearInequalities, TaskLevel, check_stack
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
@@ -396,6 +404,7 @@ class StrictStackQP(_StackQP):
         ):
             raise InputError(f"rank_tolerance must be a number in [0, 1); got {rank_tolerance!r}")
         self.rank_tolerance = float(rank_tolerance)
+        self._slots: dict[tuple[int, int], DaqpSlots] = {}
 
     def step(
         self,
@@ -416,6 +425,69 @@ class StrictStackQP(_StackQP):
             InputError: a wrong shape or type, a NaN or an infinity, a bad ``dt``. (A solver
                 failure does not raise: see the module docstring.)
         """
+        if self.solver == "daqp":
+            return self._compiled_step(levels, q, dt, inequalities)
+        return self._staged_step(levels, q, dt, inequalities)
+
+    def _compiled_step(
+        self,
+        levels: Sequence[TaskLevel],
+        q: npt.ArrayLike,
+        dt: float,
+        inequalities: LinearInequalities | None,
+    ) -> QPStackStep:
+        """:meth:`step` with daqp: the stages built and solved in one compiled call
+        (:func:`~ivr_pin.control.strict_tick.strict_tick`); a stage whose data it refuses is
+        left to :meth:`_staged_step`, which says why."""
+        n = self.nq
+        qs, dt, lower, upper, c, d, relaxed, sigma_min, lam2 = self._prepare(
+            levels, q, dt, inequalities
+        )
+        rows, targets, ends, dampings = self._packing.pack(levels)
+        count = len(levels)
+        k = c.shape[0]
+        slots = self._slots.get((count, k))
+        if slots is None:
+            slots = DaqpSlots(slot_count(count, n), n, n + k, {**DAQP_SETTINGS, **self.settings})
+            self._slots[(count, k)] = slots
+        band_lower, band_upper = self._band_bounds(qs, dt, lower, upper)
+        answers = np.empty((count, n))
+        spread = np.empty(count)
+        outcome, level, code, flag, iterations, raised, retried, worst = strict_tick(
+            slots.handles, slots.data, slots.senses, rows, targets, ends, dampings, c, d,
+            lower, upper, band_lower, band_upper, lam2 + self.regularisation,
+            self.regularisation, self.rank_tolerance, FEASIBILITY_TOLERANCE, answers, spread,
+        )  # fmt: skip
+        if outcome == REFUSED:
+            return self._staged_step(levels, q, dt, inequalities)
+        relaxed += raised
+        self.retried_stages += retried
+        status = "solved" if flag == 0 else status_text(code, flag, worst)
+        if outcome == FIRST_FAILED:
+            return self._result(
+                None, f"level 1: {status}", levels, qs, dt, lower, upper, self._no_bound,
+                relaxed, sigma_min, lam2, iterations,
+            )  # fmt: skip
+        if outcome == PARTIAL:
+            self.solver_failures += 1
+            self.partial_steps += 1
+            return self._result(
+                answers[-1], f"level {level + 1}: {status}", levels, qs, dt, lower, upper,
+                spread, relaxed, sigma_min, lam2, iterations, solved=False,
+            )  # fmt: skip
+        return self._result(
+            answers[-1], status, levels, qs, dt, lower, upper, spread, relaxed, sigma_min,
+            lam2, iterations,
+        )  # fmt: skip
+
+    def _staged_step(
+        self,
+        levels: Sequence[TaskLevel],
+        q: npt.ArrayLike,
+        dt: float,
+        inequalities: LinearInequalities | None,
+    ) -> QPStackStep:
+        """:meth:`step` stage by stage, each stage by the solver's :class:`StageSolver`."""
         n = self.nq
         qs, dt, lower, upper, c, d, relaxed, sigma_min, lam2 = self._prepare(
             levels, q, dt, inequalities

@@ -15,8 +15,9 @@ others inequalities (velocity dampers). Bounds may be infinite; ``m`` may be 0; 
 
 :func:`stage_solver` makes one solver for a shape ``(n, m)``:
 
-- ``"daqp"``: a persistent ``daqp.Model``, an exact dual active-set method, set up at the first
-  solve and updated in place, warm-started from the previous solve's working set.
+- ``"daqp"``: a persistent daqp workspace, an exact dual active-set method, set up at the first
+  solve and updated in place, warm-started from the previous solve's working set; daqp's C
+  solver is called from a compiled kernel (:mod:`ivr_pin.control.daqp_native`).
 - ``"osqp"``: a persistent OSQP problem (ADMM), set up once with the full dense pattern of
   :math:`P`'s upper triangle and :math:`[I; A]`, updated in place each solve, warm-started from
   its previous primal and dual answer, with tight tolerances and solution polishing
@@ -40,18 +41,20 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-import daqp  # type: ignore[import-not-found]
 import numpy as np
 import numpy.typing as npt
 import osqp  # type: ignore[import-untyped]
 import qpsolvers
 import scipy.sparse as sp  # type: ignore[import-untyped]
 
-from ivr_pin.control.stage_kernels import (
-    STAGE_BAD_INPUT,
-    STAGE_OK,
-    daqp_stage,
-    stage_excess,
+from ivr_pin.control.daqp_native import (
+    BAD_INPUT,
+    CONTRADICTION,
+    SOLVED,
+    DaqpSlots,
+    exit_status,
+    solve_slot,
+    status_text,
 )
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
@@ -92,7 +95,7 @@ r"""The exponent :math:`\gamma` of :class:`OsqpStage`'s change of variables
 Vert^2`)."""
 
 DAQP_SETTINGS: dict[str, Any] = {"primal_tol": 1e-12, "sing_tol": 1e-14, "iter_limit": 1000}
-"""The persistent daqp model's settings (``settings=`` overrides any of them)."""
+"""The persistent daqp workspace's settings (``settings=`` overrides any of them)."""
 
 QPSOLVERS_SETTINGS: dict[str, dict[str, Any]] = {
     "osqp": {
@@ -168,11 +171,12 @@ def stage_solver(
     ``m`` rows of :math:`A` (``n >= 1``, ``m >= 0``).
 
     ``settings`` override the solver's defaults (:data:`OSQP_SETTINGS`, :data:`DAQP_SETTINGS`,
-    :data:`QPSOLVERS_SETTINGS`): OSQP's ``setup`` keywords, daqp's ``Model.settings`` keys, or
-    ``qpsolvers.solve_qp``'s solver keywords.
+    :data:`QPSOLVERS_SETTINGS`): OSQP's ``setup`` keywords, daqp's settings (the names in
+    :data:`~ivr_pin.control.daqp_native.SETTINGS`), or ``qpsolvers.solve_qp``'s solver keywords.
 
     Raises:
-        InputError: an unknown name (the message lists the available ones), or a bad ``n``/``m``.
+        InputError: an unknown name (the message lists the available ones), a bad ``n``/``m``,
+            or a daqp setting that is not supported.
     """
     for value, label, least in ((n, "n", 1), (m, "m", 0)):
         if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < least:
@@ -322,33 +326,26 @@ def answer(stage: _Stage, x: Any, solved: bool, status: str, iterations: int) ->
 
 # --- daqp ---------------------------------------------------------------------------------------
 
-_DAQP_EXIT = {
-    2: "soft optimal",
-    1: "optimal",
-    -1: "infeasible",
-    -2: "cycling",
-    -3: "unbounded",
-    -4: "iteration limit",
-    -5: "nonconvex",
-    -6: "overdetermined initial active set",
-    -7: "time limit",
-}
-
 
 class DaqpStage:
-    r"""A persistent ``daqp.Model`` for stages of shape ``(n, m)``.
+    r"""A persistent daqp workspace for stages of shape ``(n, m)``: each stage is solved by
+    daqp's C solver (``setup_daqp``, ``daqp_update_ldp``, ``daqp_solve``), called from one
+    compiled kernel (:func:`~ivr_pin.control.daqp_native.solve_slot`) that also checks the
+    stage and the answer.
 
     daqp takes the box as its first ``n`` ("simple") constraints and the rows of :math:`A`
     after them, each two-sided. A row or bound with equal sides is handed over as an equality
     (sense ``ACTIVE | IMMUTABLE``); a zero row as ``IMMUTABLE`` and inactive, so daqp never
-    touches it (its bounds were checked against 0 beforehand). The model is set up at the first
-    solve and updated in place after; its working set carries over from one solve to the next
-    (daqp's warm start) unless the pattern of equalities and zero rows changes, when it starts
-    from those alone. A warm-started solve that fails is repeated once from the equalities
-    alone, and then once more with ``primal_tol`` at :data:`FEASIBILITY_TOLERANCE` (at a
-    degenerate vertex 1e-12 was seen to call feasible stages infeasible). daqp needs :math:`P`
-    positive definite; a semidefinite :math:`P` is left to its
-    proximal-point iterations (``eps_prox``).
+    touches it (its bounds were checked against 0 beforehand). The workspace is set up at the
+    first solve and updated in place after; its working set carries over from one solve to the
+    next (daqp's warm start) unless the pattern of equalities and zero rows changes, when it
+    starts from those alone. A warm-started solve that fails is repeated once from the
+    equalities alone, and then once more with ``primal_tol`` at :data:`FEASIBILITY_TOLERANCE`
+    (at a degenerate vertex 1e-12 was seen to call feasible stages infeasible). These are
+    ``daqp.Model``'s steps, in its order, so the answers are the Model's. daqp needs :math:`P`
+    positive definite; a semidefinite :math:`P` is left to its proximal-point iterations
+    (``eps_prox``). ``settings`` may name the daqp settings in
+    :data:`~ivr_pin.control.daqp_native.SETTINGS` (others raise ``InputError``).
     """
 
     def __init__(self, n: int, m: int, settings: Mapping[str, Any]) -> None:
@@ -356,12 +353,8 @@ class DaqpStage:
         self.n = n
         self.m = m
         self.settings = {**DAQP_SETTINGS, **settings}
-        self._model: Any = None
-        self._last_sense: bytes | None = None
-        self._h = np.empty((n, n))
-        self._blower = np.empty(n + m)
-        self._bupper = np.empty(n + m)
-        self._sense = np.empty(n + m, dtype=np.int32)
+        self._slots = DaqpSlots(1, n, m, self.settings)
+        self._x = self._slots.x(0, n)
 
     def solve(
         self,
@@ -388,69 +381,21 @@ class DaqpStage:
             stage = checked_stage(n, m, p, q, lower, upper, a, a_lower, a_upper)
             p, q, lower, upper = stage.p, stage.q, stage.lower, stage.upper
             a, a_lower, a_upper = stage.a, stage.a_lower, stage.a_upper
-        # the checks in one compiled loop; a flagged stage is checked again in numpy, which
-        # names what is wrong
-        found = daqp_stage(
-            p, q, lower, upper, a, a_lower, a_upper, FEASIBILITY_TOLERANCE, self._h,
-            self._blower, self._bupper, self._sense,
+        slots = self._slots
+        code, flag, iterations, worst = solve_slot(
+            slots.handles, slots.data, slots.senses, 0, p, q, lower, upper, a, a_lower,
+            a_upper, FEASIBILITY_TOLERANCE,
         )  # fmt: skip
-        if found != STAGE_OK:
+        if code == SOLVED:
+            return StageAnswer(self._x.copy(), True, exit_status(flag), iterations)
+        if code in (BAD_INPUT, CONTRADICTION):
+            # the kernel's checks flagged the stage: numpy's name what is wrong
             stage = checked_stage(n, m, p, q, lower, upper, a, a_lower, a_upper)  # may raise
             why = contradiction(stage)
-            if found == STAGE_BAD_INPUT or why is None:  # pragma: no cover - the two agree
+            if code == BAD_INPUT or why is None:  # pragma: no cover - the two agree
                 raise InputError("the stage's data were refused, but pass numpy's checks")
             return StageAnswer(None, False, why, 0)
-        h, blower, bupper, sense = self._h, self._blower, self._bupper, self._sense
-        pattern = sense.tobytes()
-        try:
-            if self._model is None:
-                self._model = daqp.Model()
-                self._model.settings = self.settings
-                self._model.setup(h, q, a, bupper, blower, sense)
-                warm = False
-            elif pattern == self._last_sense:
-                # daqp's update fails on an A of no rows (an IndexError): leave it out then
-                self._model.update(H=h, f=q, A=a if m else None, bupper=bupper, blower=blower)
-                warm = True
-            else:
-                self._model.update(
-                    H=h, f=q, A=a if m else None, bupper=bupper, blower=blower, sense=sense
-                )
-                warm = False
-            self._last_sense = pattern
-            x, _, flag, info = self._model.solve()
-            iterations = int(info["iterations"])
-            if flag < 0 and warm:
-                self._model.update(sense=sense)
-                x, _, flag, info = self._model.solve()
-                iterations += int(info["iterations"])
-            if flag < 0:
-                # at a degenerate vertex (more active rows than variables, as a lower stage's
-                # z = 0 often is) a primal tolerance of 1e-12 can call a feasible stage
-                # infeasible; once more at the feasibility the answer is checked to anyway
-                self._model.settings = {**self.settings, "primal_tol": FEASIBILITY_TOLERANCE}
-                self._model.update(sense=sense)
-                x, _, flag, info = self._model.solve()
-                iterations += int(info["iterations"])
-                self._model.settings = self.settings
-                self._last_sense = None
-        except Exception as error:  # a solver's failure must not stop the stack
-            self._model = None
-            return StageAnswer(None, False, f"{type(error).__name__}: {error}", 0)
-        status = _DAQP_EXIT.get(int(flag), f"exit flag {flag}")
-        if flag <= 0 or x is None:
-            return StageAnswer(None, False, status, iterations)
-        x = np.array(x, dtype=np.float64)  # a fresh copy
-        if x.shape != (n,):
-            return StageAnswer(None, False, f"{status}, but not a finite answer", iterations)
-        worst = stage_excess(x, lower, upper, a, a_lower, a_upper)
-        if worst != worst:
-            return StageAnswer(None, False, f"{status}, but not a finite answer", iterations)
-        if worst > FEASIBILITY_TOLERANCE:
-            return StageAnswer(
-                None, False, f"{status}, but outside the bounds by {worst:.3g}", iterations
-            )
-        return StageAnswer(x, True, status, iterations)
+        return StageAnswer(None, False, status_text(code, flag, worst), iterations)
 
 
 # --- OSQP ---------------------------------------------------------------------------------------
