@@ -102,6 +102,7 @@ from ivr_pin.control.stack_qp_kernels import (
     prepare,
     reduced_stage,
     relax_jointly,
+    step_along,
     weighted_problem,
 )
 from ivr_pin.control.stage_solvers import (
@@ -579,7 +580,7 @@ class StrictStackQP(_StackQP):
                     relaxed, sigma_min, lam2, iterations, solved=False,
                 )  # fmt: skip
             x = answers[level]
-            x += basis[:, :free] @ found
+            step_along(basis, found, x)
             clip_into(x.copy(), lower, upper, x)
         spread = np.empty(count)
         disturbance(rows, ends, answers, x, spread)

@@ -320,6 +320,18 @@ reduced_stage = compiled(
 )  # fmt: skip
 
 
+def _step_along_py(basis: FloatArray, z: FloatArray, x: FloatArray) -> None:
+    r"""``x`` ← :math:`x + Zz`, ``Z`` the first ``len(z)`` columns of ``basis``."""
+    for j in range(x.shape[0]):
+        total = 0.0
+        for col in range(z.shape[0]):
+            total += basis[j, col] * z[col]
+        x[j] += total
+
+
+step_along = compiled(numba.void(F8_2D_IN, F8_1D_IN, F8_1D), _step_along_py)
+
+
 def _relax_jointly_py(d: FloatArray, upper: FloatArray) -> int:
     r"""``d`` and ``upper`` ← each bound raised to at least 0, so that zero meets every row of
     :math:`C\dot q \le d`; returns how many were raised."""

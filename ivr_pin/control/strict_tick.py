@@ -39,6 +39,7 @@ from ivr_pin.control.stack_qp_kernels import (
     null_basis,
     reduced_stage,
     relax_jointly,
+    step_along,
 )
 from ivr_pin.joint_vectors import FloatArray
 
@@ -190,12 +191,7 @@ def _strict_tick_py(
             disturbance(rows, ends, answers, x, spread)
             return PARTIAL, level, code, flag, iterations, relaxed, retried, worst
         x = answers[level]
-        z = slot_answer(handles, data, slot, free)
-        for j in range(n):
-            total = 0.0
-            for col in range(free):
-                total += basis[j, col] * z[col]
-            x[j] += total
+        step_along(basis, slot_answer(handles, data, slot, free), x)
         clip_into(x.copy(), lower, upper, x)
     disturbance(rows, ends, answers, x, spread)
     return DONE, count - 1, code, flag, iterations, relaxed, retried, worst

@@ -177,6 +177,29 @@ def test_every_stage_of_a_feasible_stack_is_solved() -> None:
     assert not failed, failed
 
 
+def test_the_compiled_tick_is_the_stage_by_stage_path_to_the_last_bit() -> None:
+    """StrictStackQP with daqp solves a tick in one compiled call (ivr_pin.control.strict_tick);
+    its stage-by-stage path (each stage a DaqpStage) takes the same steps: the same answers,
+    statuses and counters, bit for bit, tick after tick (both warm-started from the same ticks:
+    a stack of one shape, the inequalities' count varying)."""
+    rng = np.random.default_rng(1411)
+    for n, levels in ((4, 3), (7, 3), (7, 4)):
+        limits = random_limits(n, rng)
+        compiled, staged = StrictStackQP(limits), StrictStackQP(limits)
+        for _ in range(100):
+            case = random_case(rng, n=n, levels=levels, inequalities=int(rng.integers(0, 6)))
+            q = rng.uniform(limits.lower, limits.upper)
+            ours = compiled.step(case.levels, q, DT, case.inequalities)
+            theirs = staged._staged_step(case.levels, q, DT, case.inequalities)
+            assert np.array_equal(ours.dq, theirs.dq)
+            assert np.array_equal(ours.disturbance, theirs.disturbance, equal_nan=True)
+            assert (ours.solved, ours.status, ours.iterations, ours.relaxed) == (
+                theirs.solved, theirs.status, theirs.iterations, theirs.relaxed,
+            )  # fmt: skip
+        for counter in ("solver_failures", "partial_steps", "retried_stages", "clipped_steps"):
+            assert getattr(compiled, counter) == getattr(staged, counter), counter
+
+
 @pytest.mark.parametrize("kind", [StrictStackQP, WeightedStackQP])
 def test_a_reused_qp_solves_every_step(kind: type[StrictStackQP | WeightedStackQP]) -> None:
     # a regression test: DaqpStage's warm update with no rows (a first level without
