@@ -17,8 +17,10 @@ damper, :meth:`BoxClearanceTask.rows <ivr_pin.control.box_clearance_task.BoxClea
 
 - the projector stack (:class:`~ivr_pin.control.stack_projector.StackProjector`, one compiled
   kernel);
-- the strict QP (one stage per level) and the weighted QP, each with the persistent daqp model and
-  the persistent OSQP problem (:mod:`ivr_pin.control.stage_solvers`);
+- the strict QP (one stage per level) and the weighted QP, each with daqp (persistent workspaces,
+  its C solver called from compiled code: :mod:`ivr_pin.control.daqp_native`; the strict QP's
+  whole tick in one compiled call, :mod:`ivr_pin.control.strict_tick`) and with the persistent
+  OSQP problem (:mod:`ivr_pin.control.stage_solvers`);
 - pink, the reference: ``pink.solve_ik`` with daqp and with OSQP on a two-task weighted problem of
   the same size, the end effector (``FrameTask("red", position_cost=1, orientation_cost=0)`` at
   :math:`p + v\\,\\Delta t`) and a posture (``PostureTask``, cost :math:`\\sqrt{w_2}`), within the
