@@ -22,6 +22,16 @@ Two motion models (:class:`TargetFilter`'s ``motion``):
   within-reach orbit the worst error falls from 0.6 to 0.23 m (synthetic views, a sixth of the
   error ½ a t² that constant velocity leaves along the depth).
 
+**Two models.** A path that turns fast (1.5 m/s round a 3.4 m circle: a turning acceleration of
+0.64 m/s², a jerk of 0.28 m/s³) outruns a smooth model, which then leads it along the path (1.2
+cm there with q = 0.005), while a model agile enough to follow it (q = 0.5, 4 mm) has velocity
+and acceleration estimates too noisy to coast on: over 3 s of one view it drifts 0.7 m along
+the depth, the smooth one 0.27 m. So the sphere's filter runs both on the same measurements
+(``process_noise`` and ``coast_process_noise``): the agile one is the estimate in every frame
+that has a two-view fix, and in a frame without one the smooth one's state is taken over, which
+the agile one carries on from when fixes come back. Each is a plain Kalman filter of the
+equations below.
+
 Each frame brings one of three things:
 
 * **Two views** (or more): the triangulated position :math:`z = p + w`,
@@ -53,7 +63,13 @@ innovation and :math:`S = H P H^T + R` the innovation's covariance, one whose Ma
 distance :math:`\nu^T S^{-1} \nu` exceeds :data:`GATE_CHI2_POSITION` (3 degrees of freedom) or
 :data:`GATE_CHI2_PIXEL` (2) is not the target (the box's blob taken for the sphere, a stray
 orange thing, the two views' pixels of different things) and is left out; a two-view fix that
-fails the gate is then tried view by view, so a wrong blob in one view does not also lose the
+fails the gate is first tried as a **manoeuvre**, a sudden change Δv of the velocity since the
+last fix, τ ago, :math:`\Delta v \sim N(0, \sigma_{\Delta v}^2 I)` (:data:`MANOEUVRE_SPEED_STD`),
+which adds :math:`\sigma_{\Delta v}^2 \begin{bmatrix} \tau^2 I & \tau I \\ \tau I & I
+\end{bmatrix}` to the covariance of :math:`[p, v]`: a fix that passes the gate on that
+covariance is taken with it (the filter then learns the new velocity from the next few fixes
+instead of rejecting them all for :data:`REACQUIRE_S` and starting again at rest); one that
+does not is tried view by view, so a wrong blob in one view does not also lose the
 other. A filter that rejects everything for :data:`REACQUIRE_S` while two views keep agreeing
 on something is lost rather than right: it starts again at the next fix.
 
@@ -85,6 +101,11 @@ RADIUS_STEP_M = 1e-3
 REACQUIRE_S = 0.1
 """s: a filter whose every measurement has been gated out this long starts again at the next
 two-view fix (it is lost: a target that jumped, or a track that followed the wrong blob)."""
+MANOEUVRE_SPEED_STD = 1.0
+r"""m/s: the standard deviation :math:`\sigma_{\Delta v}` of a sudden change of the target's
+velocity (a manoeuvre: a thrown or pushed ball, a path's sharp turn) that a two-view fix failing
+the gate is tried against before it is left out (see the module's gate); the gate then takes
+velocity changes up to about 4.6 σ, 4.6 m/s, in a frame."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -149,8 +170,9 @@ class TargetFilter:
             acceleration).
         process_noise: spectral density q of the white acceleration (``"velocity"``, m²/s³;
             default 0.02, which suits the orbits' accelerations of about 0.1 m/s²) or of the
-            white jerk (``"acceleration"``, m²/s⁵; default 0.005). Smaller values smooth
-            more but lag manoeuvres, larger ones follow them with noisier velocities.
+            white jerk (``"acceleration"``, m²/s⁵; default 0.5, which follows a turn at
+            1.5 m/s on a 3.4 m circle to 4 mm). Smaller values smooth more but lag
+            manoeuvres, larger ones follow them with noisier velocities.
         measurement_noise: standard deviation σ of a triangulated position, m.
         initial_velocity_std: standard deviation of the unknown velocity at the first fix, m/s.
         pixel_noise_px: standard deviation σ_px of one view's pixel of the target's centre, px
@@ -161,6 +183,9 @@ class TargetFilter:
         target_radius: the target sphere's radius, m, to read its depth from a view's radius
             (see the module); None (the box) reads none.
         radius_noise_px: standard deviation σ_r of a view's radius after its bias, px.
+        coast_process_noise: q of the coasting model (see the module's two models), in the
+            units of ``process_noise``; default 0.005 with ``"acceleration"``, and with
+            ``"velocity"`` the same as ``process_noise``: a single model.
 
     Raises:
         InputError: an unknown motion, or a setting that is not a finite number > 0.
@@ -176,11 +201,14 @@ class TargetFilter:
         initial_acceleration_std: float = 0.5,
         target_radius: float | None = None,
         radius_noise_px: float = 0.05,
+        coast_process_noise: float | None = None,
     ) -> None:
         if motion not in MOTIONS:
             raise InputError(f"motion must be one of {MOTIONS}; got {motion!r}")
         if process_noise is None:
-            process_noise = 0.02 if motion == "velocity" else 0.005
+            process_noise = 0.02 if motion == "velocity" else 0.5
+        if coast_process_noise is None:
+            coast_process_noise = process_noise if motion == "velocity" else 0.005
         for name, value in (
             ("process_noise", process_noise),
             ("measurement_noise", measurement_noise),
@@ -189,6 +217,7 @@ class TargetFilter:
             ("initial_acceleration_std", initial_acceleration_std),
             ("target_radius", 1.0 if target_radius is None else target_radius),
             ("radius_noise_px", radius_noise_px),
+            ("coast_process_noise", coast_process_noise),
         ):
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise InputError(f"{name} must be a finite number > 0; got {value!r}")
@@ -200,12 +229,28 @@ class TargetFilter:
         self.initial_acceleration_std = float(initial_acceleration_std)
         self.target_radius = None if target_radius is None else float(target_radius)
         self.radius_noise_px = float(radius_noise_px)
+        self.coast_process_noise = float(coast_process_noise)
         self._order = 2 if motion == "velocity" else 3
         self._size = 3 * self._order
+        # the coasting model: the same filter, smoother, fed the same measurements
+        self._coast: TargetFilter | None = None
+        if self.coast_process_noise != self.process_noise:
+            self._coast = TargetFilter(
+                motion,
+                self.coast_process_noise,
+                measurement_noise,
+                initial_velocity_std,
+                pixel_noise_px,
+                initial_acceleration_std,
+                target_radius,
+                radius_noise_px,
+            )
         self.reset()
 
     def reset(self) -> None:
         """Forget the target: the next measurement starts the filter again."""
+        if self._coast is not None:
+            self._coast.reset()
         self._x = np.full(self._size, np.nan)
         self._p = np.eye(self._size)
         self._t: float | None = None
@@ -273,6 +318,7 @@ class TargetFilter:
         checked = [_view(view) for view in views]
         if self._t is not None and t < self._t:
             raise InputError(f"t must not go backwards: {t} s after {self._t} s")
+        coast = None if self._coast is None else self._coast.update(t, z, checked)
         if self._t is None:
             if z is None:
                 return self._estimate(t, coasting=True)
@@ -282,7 +328,7 @@ class TargetFilter:
         self._t = t
         gated = 0
         if z is not None:
-            if self._correct_position(z):
+            if self._correct_position(z) or self._correct_manoeuvre(z, t):
                 self._accepted()
                 self._last_seen = t
                 self._learn_radius_bias(checked)
@@ -291,6 +337,12 @@ class TargetFilter:
             if self._lost(t):
                 self._start(t, z)
                 return self._estimate(t, coasting=False, views=2, gated=gated)
+        if coast is not None and self._coast is not None and self._coast.initialised:
+            # no fix taken: the coasting model's state carries on, and is this filter's
+            self._x, self._p = self._coast._x.copy(), self._coast._p.copy()
+            if gated:
+                self._rejecting(t)
+            return coast
         used = 0
         for view in sorted(checked, key=self._pixel_distance):
             if used and z is not None:
@@ -368,6 +420,22 @@ class TargetFilter:
         """The Kalman update with the fix ``z`` (H = [I 0]), unless it fails the gate."""
         h = np.eye(3, self._size)
         return self._correct(z - self._x[:3], h, self.measurement_noise**2, GATE_CHI2_POSITION)
+
+    def _correct_manoeuvre(self, z: FloatArray, t: float) -> bool:
+        """The fix ``z`` as a manoeuvre (see the module's gate): the Kalman update on the
+        covariance widened by a velocity change since the last fix; nothing if it fails the
+        gate even so."""
+        since = t - self._last_seen
+        if not math.isfinite(since):
+            return False
+        jump = MANOEUVRE_SPEED_STD**2 * np.array([[since * since, since], [since, 1.0]])
+        widened = self._p.copy()
+        widened[:6, :6] += np.kron(jump, np.eye(3))
+        kept, self._p = self._p, widened
+        if self._correct_position(z):
+            return True
+        self._p = kept
+        return False
 
     def _pixel_model(self, view: TargetView) -> tuple[FloatArray, FloatArray] | None:
         """The innovation (2,) px and Jacobian H (2, n) px/m of one view at the prediction, or

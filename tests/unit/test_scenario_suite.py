@@ -123,8 +123,8 @@ def test_joint_limits_drives_joint_4_and_joint_1_into_their_limits(arm: ArmModel
     duration = entry("joint-limits").duration_s
     ts = times(duration)
     spheres = sphere_path("joint-limits", ts)
-    # nearest the hole in the reach halfway between waypoints (every 0.4 s)
-    midway = sphere_path("joint-limits", np.arange(0.2, duration, 0.4))
+    # nearest the hole in the reach halfway between waypoints (every 0.2 s)
+    midway = sphere_path("joint-limits", np.arange(0.1, duration, 0.2))
     assert reach_gap(arm, midway).max() < REACHED
     path = ik_path(arm, spheres)
     settled = ts >= 1.0

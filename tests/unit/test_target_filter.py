@@ -237,7 +237,9 @@ def test_the_filter_is_the_kalman_filter_of_its_matrices(motion: str) -> None:
     matrices give, written out."""
     rng = np.random.default_rng(7)
     q, sigma, velocity_std, acceleration_std = 0.05, 0.03, 1.5, 0.5
-    track = TargetFilter(motion, q, sigma, velocity_std, 0.5, acceleration_std)
+    track = TargetFilter(
+        motion, q, sigma, velocity_std, 0.5, acceleration_std, coast_process_noise=q
+    )
     order = 2 if motion == "velocity" else 3
     t, x, p = 0.0, np.zeros(3 * order), np.eye(3 * order)
     started = False
@@ -281,6 +283,78 @@ def test_the_filter_is_the_kalman_filter_of_its_matrices(motion: str) -> None:
         np.testing.assert_allclose(estimate.position, x[:3], rtol=1e-10, atol=1e-10)
         np.testing.assert_allclose(estimate.velocity, x[3:6], rtol=1e-10, atol=1e-10)
         np.testing.assert_allclose(track.covariance, p, rtol=1e-8, atol=1e-13)
+
+
+def test_fixes_are_followed_by_the_agile_model_and_gaps_by_the_coasting_one() -> None:
+    """With its two models the filter is, frame by frame, one of two plain Kalman filters fed
+    the same fixes: the agile one (its ``process_noise``) in a frame with a fix, the smooth one
+    (its ``coast_process_noise``) in a frame without, from which the agile one carries on."""
+    rng = np.random.default_rng(11)
+    track = TargetFilter("acceleration", process_noise=0.5, coast_process_noise=0.005)
+    agile = TargetFilter("acceleration", process_noise=0.5, coast_process_noise=0.5)
+    smooth = TargetFilter("acceleration", process_noise=0.005, coast_process_noise=0.005)
+    gaps = 0
+    for k in range(600):
+        t = k / 30
+        z = _orbit(t) + rng.normal(0, 0.004, 3) if (k // 20) % 3 else None
+        estimate, expected_smooth = track.update(t, z), smooth.update(t, z)
+        if z is None:
+            if not track.initialised:
+                continue
+            gaps += 1
+            expected = expected_smooth
+            agile._x, agile._p = smooth._x.copy(), smooth._p.copy()  # carries on from there
+            agile._t = t
+        else:
+            expected = agile.update(t, z)
+        np.testing.assert_allclose(estimate.position, expected.position, atol=1e-12)
+        np.testing.assert_allclose(estimate.velocity, expected.velocity, atol=1e-12)
+    assert gaps > 100
+
+
+def test_the_agile_model_follows_a_fast_turn_that_the_smooth_one_lags() -> None:
+    """The joint-limits scenario's sphere: 1.48 m/s round a circle of 3.4 m, fixes with 3 mm of
+    noise. The smooth model alone (the filter before issue 14's suite) leads the sphere by
+    1.2 cm along its path (its constant acceleration cannot follow the turning acceleration);
+    the filter's estimate is within 1 cm."""
+    rng = np.random.default_rng(2)
+    w = np.radians(25.0) / 1.0  # rad/s
+
+    def circle(t: float) -> np.ndarray:
+        return np.array([3.4 * np.cos(w * t), 3.4 * np.sin(w * t), 5.635])
+
+    errors: dict[float, list[float]] = {0.5: [], 0.005: []}
+    for q, found in errors.items():
+        track = TargetFilter("acceleration", process_noise=q)
+        for k in range(450):
+            estimate = track.update(k / 30, circle(k / 30) + rng.normal(0, 0.003, 3))
+            if k >= 150:
+                found.append(float(np.linalg.norm(estimate.position - circle(k / 30))))
+    assert np.sqrt(np.mean(np.square(errors[0.5]))) < 0.01
+    assert np.sqrt(np.mean(np.square(errors[0.005]))) > 0.01
+
+
+def test_a_sudden_reversal_is_taken_as_a_manoeuvre_not_gated() -> None:
+    """A target at 1.5 m/s that turns back at once (a velocity change of 3 m/s): every fix is
+    taken, the estimate is at most 7 cm off (the first fix after the turn) and back within 1 cm
+    0.6 s later (gating them all for REACQUIRE_S and starting again at rest, as the filter did,
+    left it 0.3–0.4 m off); a fix 1 m off for one frame is still gated."""
+    rng = np.random.default_rng(4)
+    velocity = np.array([1.5, 0.0, 0.0])
+
+    def path(t: float) -> np.ndarray:
+        start = np.array([0.0, 0.0, 6.0])
+        return start + velocity * (t if t < 5.0 else 10.0 - t)
+
+    track = TargetFilter("acceleration")
+    for k in range(240):
+        t = k / 30
+        estimate = track.update(t, path(t) + rng.normal(0, 0.003, 3))
+        assert estimate.gated == 0 and not estimate.coasting
+        error = np.linalg.norm(estimate.position - path(t))
+        assert error < (0.07 if t < 5.6 else 0.01)
+    estimate = track.update(8.0, path(8.0) + np.array([0.0, 1.0, 0.0]))
+    assert estimate.gated == 1
 
 
 def _outline_radius(camera: CameraModel, point: np.ndarray, radius: float) -> float:
