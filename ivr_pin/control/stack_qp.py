@@ -44,13 +44,19 @@ joint 2 into the gimbal lock or a joint into its stop, while the end effector ma
 **Weighted** (:class:`WeightedStackQP`): one QP,
 
 .. math::  \min_{\dot q}\; \sum_k w_k\lVert A_k\dot q - b_k\rVert^2
-           + (w_1\lambda^2 + \rho)\,\lVert\dot q\rVert^2
+           + \Bigl(w_1\lambda^2 + \sum_{k > 1,\, A_k \ne 0} w_k \mu_k^2 + \rho\Bigr)
+           \lVert\dot q\rVert^2
            \quad\text{s.t. the same bounds and inequalities},
 
-with :math:`w_1 \gg w_2 \gg \dots` (``weights``; the lower levels' :math:`\mu_k` are not used:
-the weighted cost moves continuously with its rows without them). Every level costs the ones
-above it a little, of order :math:`w_{k+1}/w_k`; as those ratios go to 0 (and where
-:math:`\lambda = 0`) the answer tends to the strict one.
+with :math:`w_1 \gg w_2 \gg \dots` (``weights``). Each level's damping counts with its own
+weight, and only while the level asks for something (a level of zero rows, a margin no joint is
+inside, damps nothing): without it a lower level's rows near a singularity of the levels above
+(the margin on q₂ near the gimbal lock, where only a fast counter-rotation of joints 1 and 3
+moves q₂ with the end effector still) were met by joint velocities of metres per second the
+servos cannot stop in time. Every level costs the ones above it a little, of order
+:math:`w_{k+1}/w_k`; as those ratios go to 0 the answer tends to the strict one where the
+levels are undamped (a damped level's :math:`w_k\mu_k^2` weighs on the levels below it as
+:math:`w_k \mu_k^2 / w_{k+1}`: in the weighted QP it damps them more than the strict QP does).
 
 **Feasibility of the inequalities.** A row of :math:`C\dot q \le d` that no velocity in the step
 interval meets (an estimate already inside the damper's margin) is relaxed to the least value
@@ -677,10 +683,11 @@ class WeightedStackQP(_StackQP):
     ) -> tuple[FloatArray | None, str, int, int]:
         """The weighted QP of ``levels``: ``(answer, status, iterations, rows relaxed)``."""
         rows, targets, ends, _ = self._packing.pack(levels)
-        weighted_problem(
-            rows, targets, ends, self._weights, len(levels),
-            self.weights[0] * lam2 + self.regularisation, self._p, self._f,
-        )  # fmt: skip
+        damping = self.weights[0] * lam2 + self.regularisation
+        for weight, level in zip(self.weights[1:], levels[1:], strict=False):
+            if level.damping and level.matrix.any():  # a level asking for nothing damps nothing
+                damping += weight * level.damping**2
+        weighted_problem(rows, targets, ends, self._weights, len(levels), damping, self._p, self._f)
         k = c.shape[0]
         a, a_lower, a_upper = self._stage_rows(k)
         a[:] = c

@@ -9,7 +9,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from scipy.optimize import lsq_linear  # type: ignore[import-untyped]
-from stack_cases import DT, StackCase, random_case, random_level, random_limits
+from stack_cases import DT, StackCase, random_case, random_level, random_limits, unlimited
 
 from ivr_pin import ArmModel, InputError
 from ivr_pin.control import (
@@ -27,7 +27,7 @@ from ivr_pin.control import (
     WeightedStackQP,
     step_bounds,
 )
-from ivr_pin.control.stack_qp import REGULARISATION
+from ivr_pin.control.stack_qp import DEFAULT_WEIGHTS, REGULARISATION
 from ivr_pin.joint_vectors import FloatArray
 
 HIERARCHY = 1e-9
@@ -307,6 +307,43 @@ def test_the_weighted_qp_tends_to_the_strict_one_as_the_weights_part() -> None:
         errors = weighted_distances(rng, {4: [2, 1, 2], 7: [3, 3, 2]}, (1e-1, 1e-2, 1e-3))
         assert errors[0] > errors[1] > errors[2], errors
         assert errors[2] < errors[0] / 10, errors  # O(ε): measured 0.49, 0.13, 0.015 at worst
+
+
+def test_the_weighted_qp_damps_each_level_that_asks_for_something_with_its_own_weight() -> None:
+    """Within bounds that never bind, the weighted QP's answer is the closed form of its cost,
+    (Σ wₖAₖᵀAₖ + (w₁λ² + Σ_{k>1, Aₖ≠0} wₖμₖ² + ρ) I)⁻¹ Σ wₖAₖᵀbₖ: each lower level's damping
+    counts with its own weight, and a level of zero rows (a margin no joint is inside) damps
+    nothing. Without that, a damped lower level near the gimbal lock asked joints 1 and 3 for
+    1.1 rad/s the servos could not stop in time (docs/design.md)."""
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        n = int(rng.choice([4, 7]))
+        levels = [TaskLevel(rng.normal(size=(2, n)), 0.1 * rng.normal(size=2))]
+        for _ in range(2):
+            rows = rng.normal(size=(int(rng.integers(1, 3)), n))
+            if rng.random() < 0.3:
+                rows[:] = 0.0
+            levels.append(
+                TaskLevel(rows, 0.1 * rng.normal(size=len(rows)), rng.choice([0, 0.05, 0.5]))
+            )
+        step = WeightedStackQP(unlimited(n)).step(levels, np.zeros(n), DT)
+        assert step.solved, step.status
+        weights = DEFAULT_WEIGHTS
+        hessian = sum(
+            w * level.matrix.T @ level.matrix for w, level in zip(weights, levels, strict=True)
+        )
+        gradient = sum(
+            w * level.matrix.T @ level.target for w, level in zip(weights, levels, strict=True)
+        )
+        damping = weights[0] * step.damping**2 + REGULARISATION
+        damping += sum(
+            w * level.damping**2
+            for w, level in zip(weights[1:], levels[1:], strict=True)
+            if level.matrix.any()
+        )
+        expected = np.linalg.solve(hessian + damping * np.eye(n), gradient)
+        # daqp's tolerances (measured: 2e-7 of the answer at worst)
+        np.testing.assert_allclose(step.dq, expected, atol=2e-6 * max(1.0, np.abs(expected).max()))
 
 
 def test_an_infeasible_row_is_relaxed_and_rows_that_contradict_are_relaxed_to_no_closer(
