@@ -378,7 +378,9 @@ class JointStateEstimator:
 
         Returns:
             The fit; it also becomes the next warm start. With no observation of a sphere that
-            the joints move, q is the previous estimate and ``converged`` is False.
+            the joints move, q is the prediction towards ``q_command`` when there is one (the
+            servos reach it within a frame), else the previous estimate, and ``converged`` is
+            False.
 
         Raises:
             InputError: an unknown camera or sphere, a pixel that is not a finite (u, v), a
@@ -393,11 +395,22 @@ class JointStateEstimator:
         count = len(observed.sphere)
         previous = self._q
         if count == 0 or not self._moves_anything(observed):
-            # nothing the joints move is visible: keep q, and let the next frame's prediction
-            # span the gap
-            rms = self._reprojection_rms(previous, observed) if count else math.nan
+            # nothing the joints move is visible. With a command the joints are where the
+            # servos took them, to the servo's error: the prediction is the estimate (keeping
+            # q instead left the controller steering from a pose the arm had left, 0.37 m off
+            # with the arm inside the box). Without one, keep q and let the next frame's
+            # prediction span the gap.
+            if command is not None:
+                interval = FRAME_INTERVAL if t is None or self._t is None else t - self._t
+                if t is not None:
+                    self._t = t
+                towards = self._project(command)
+                towards_std = np.hypot(COMMAND_STD, COMMAND_LAG * np.abs(towards - previous))
+                self._q = self._project(self.joint_filter.predict(interval, towards, towards_std))
+                self._prior_cache = None
+            rms = self._reprojection_rms(self._q, observed) if count else math.nan
             covariance = np.diag(self.joint_filter.angle_variance)
-            return JointStateEstimate(previous.copy(), rms, 0, count, False, False, covariance)
+            return JointStateEstimate(self._q.copy(), rms, 0, count, False, False, covariance)
         interval = FRAME_INTERVAL if t is None or self._t is None else t - self._t
         if t is not None:
             self._t = t

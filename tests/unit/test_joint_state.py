@@ -345,6 +345,30 @@ def test_nothing_to_fit_returns_the_previous_estimate(
     assert fit.observations == 4 and fit.reprojection_rms_px < 1e-9
 
 
+def test_nothing_to_fit_with_a_command_follows_the_command(
+    arm: ArmModel, estimator: JointStateEstimator
+) -> None:
+    """The arm inside the box, every moving sphere hidden, the servos following the controller's
+    commands: the estimate is where the commands took the joints (clipped into the limits),
+    not the last pose seen, and the next seen frame fits from there."""
+    start = np.array([-0.6, 0.3, 1.2, -1.3])
+    estimator.reset(start)
+    estimator.update(observe(arm, start), t=0.0, q_command=start)
+    q = start.copy()
+    hidden = {name: {s: None for s in JOINT_SPHERES} for name in CAMERAS}
+    for k in range(1, 31):
+        q = q + np.array([0.01, 0.005, -0.01, 0.02])
+        fit = estimator.update(hidden, t=k / 30, q_command=q)
+        assert not fit.converged and fit.iterations == 0
+        np.testing.assert_allclose(fit.q, q, atol=1e-12)
+    beyond = np.array([0.0, 3.0, 0.0, 0.0])  # past joint 2's limit: where the servo stops
+    fit = estimator.update(hidden, t=31 / 30, q_command=beyond)
+    np.testing.assert_allclose(fit.q, np.clip(beyond, arm.lower, arm.upper), atol=1e-12)
+    # seen again: the fit starts from the commands' pose and finds the true one
+    fit = estimator.update(observe(arm, q), t=32 / 30, q_command=q)
+    np.testing.assert_allclose(fit.q, q, atol=1e-6)
+
+
 def test_upright_arm_keeps_joint1(arm: ArmModel, rng: np.random.Generator) -> None:
     estimator = JointStateEstimator(arm, CAMERAS)
     for sigma in (0.0, 0.3):
