@@ -62,16 +62,18 @@ Each frame brings one of three things:
 innovation and :math:`S = H P H^T + R` the innovation's covariance, one whose Mahalanobis
 distance :math:`\nu^T S^{-1} \nu` exceeds :data:`GATE_CHI2_POSITION` (3 degrees of freedom) or
 :data:`GATE_CHI2_PIXEL` (2) is not the target (the box's blob taken for the sphere, a stray
-orange thing, the two views' pixels of different things) and is left out; a two-view fix that
-fails the gate is first tried as a **manoeuvre**, a sudden change Δv of the velocity since the
-last fix, τ ago, :math:`\Delta v \sim N(0, \sigma_{\Delta v}^2 I)` (:data:`MANOEUVRE_SPEED_STD`),
-which adds :math:`\sigma_{\Delta v}^2 \begin{bmatrix} \tau^2 I & \tau I \\ \tau I & I
-\end{bmatrix}` to the covariance of :math:`[p, v]`: a fix that passes the gate on that
-covariance is taken with it (the filter then learns the new velocity from the next few fixes
-instead of rejecting them all for :data:`REACQUIRE_S` and starting again at rest); one that
-does not is tried view by view, so a wrong blob in one view does not also lose the
-other. A filter that rejects everything for :data:`REACQUIRE_S` while two views keep agreeing
-on something is lost rather than right: it starts again at the next fix.
+orange thing, the two views' pixels of different things) and is left out. A two-view fix that
+fails the gate the frame after one that failed it too (one stray fix, a link cutting the
+sphere's outline, stays an outlier) is tried as a **manoeuvre**: a sudden change Δv of the
+velocity since the last fix taken, τ ago, :math:`\Delta v \sim N(0, \sigma_{\Delta v}^2 I)`
+(:data:`MANOEUVRE_SPEED_STD`), which adds :math:`\sigma_{\Delta v}^2 \begin{bmatrix} \tau^2 I
+& \tau I \\ \tau I & I \end{bmatrix}` to the covariance of :math:`[p, v]`; a fix that passes
+the gate on that covariance is taken with it. One that does not is tried view by view, so a
+wrong blob in one view does not also lose the other. A filter that rejects everything for
+:data:`REACQUIRE_S` while two views keep agreeing on something is lost rather than right: it
+starts again at the next fix, moving as the last two rejected fixes say (a target that turned
+back or was thrown faster than the gate lets a track follow is then picked up at its new
+velocity, not at rest).
 
 Units: positions m, velocities m/s, pixels px (OpenCV's convention, :mod:`ivr_pin.camera`).
 """
@@ -103,9 +105,8 @@ REACQUIRE_S = 0.1
 two-view fix (it is lost: a target that jumped, or a track that followed the wrong blob)."""
 MANOEUVRE_SPEED_STD = 1.0
 r"""m/s: the standard deviation :math:`\sigma_{\Delta v}` of a sudden change of the target's
-velocity (a manoeuvre: a thrown or pushed ball, a path's sharp turn) that a two-view fix failing
-the gate is tried against before it is left out (see the module's gate); the gate then takes
-velocity changes up to about 4.6 σ, 4.6 m/s, in a frame."""
+velocity (a manoeuvre: a path's sharp turn, a ball pushed) that a second two-view fix in a row
+failing the gate is tried against (see the module's gate)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -256,6 +257,7 @@ class TargetFilter:
         self._t: float | None = None
         self._last_seen = -math.inf
         self._rejecting_since: float | None = None  # first frame of an unbroken run of gating
+        self._rejected_fix: tuple[float, FloatArray] | None = None  # its latest fix (t, z)
         self._radius_bias: dict[str, tuple[float, float]] = {}  # camera: (bias px, weight)
         self._transition: tuple[float, FloatArray, FloatArray] | None = None  # dt, F, Q
 
@@ -328,14 +330,16 @@ class TargetFilter:
         self._t = t
         gated = 0
         if z is not None:
-            if self._correct_position(z) or self._correct_manoeuvre(z, t):
+            manoeuvre = self._rejecting_since is not None  # the fix before failed too
+            if self._correct_position(z) or (manoeuvre and self._correct_manoeuvre(z, t)):
                 self._accepted()
                 self._last_seen = t
                 self._learn_radius_bias(checked)
                 return self._estimate(t, coasting=False, views=2)
             gated += 1
+            rejected, self._rejected_fix = self._rejected_fix, (t, z)
             if self._lost(t):
-                self._start(t, z)
+                self._start(t, z, rejected)
                 return self._estimate(t, coasting=False, views=2, gated=gated)
         if coast is not None and self._coast is not None and self._coast.initialised:
             # no fix taken: the coasting model's state carries on, and is this filter's
@@ -363,18 +367,25 @@ class TargetFilter:
 
     # -- internals ------------------------------------------------------------------------
 
-    def _start(self, t: float, z: FloatArray) -> None:
-        """Start at the fix ``z`` with an unknown velocity."""
+    def _start(
+        self, t: float, z: FloatArray, before: tuple[float, FloatArray] | None = None
+    ) -> None:
+        """Start at the fix ``z`` with an unknown velocity, about zero or, given the fix
+        ``before`` it (time s, (3,) m), the one the two make."""
         self._x = np.concatenate([z, np.zeros(self._size - 3)])
+        if before is not None and 0.0 < t - before[0] <= 2 * REACQUIRE_S:
+            self._x[3:6] = (z - before[1]) / (t - before[0])
         variances = [self.measurement_noise**2] * 3 + [self.initial_velocity_std**2] * 3
         if self._order == 3:
             variances += [self.initial_acceleration_std**2] * 3
         self._p = np.diag(variances)
         self._t = self._last_seen = t
         self._rejecting_since = None
+        self._rejected_fix = None
 
     def _accepted(self) -> None:
         self._rejecting_since = None
+        self._rejected_fix = None
 
     def _rejecting(self, t: float) -> None:
         if self._rejecting_since is None:
@@ -423,8 +434,8 @@ class TargetFilter:
 
     def _correct_manoeuvre(self, z: FloatArray, t: float) -> bool:
         """The fix ``z`` as a manoeuvre (see the module's gate): the Kalman update on the
-        covariance widened by a velocity change since the last fix; nothing if it fails the
-        gate even so."""
+        covariance widened by a velocity change since the last fix taken; nothing if it fails
+        the gate even so."""
         since = t - self._last_seen
         if not math.isfinite(since):
             return False

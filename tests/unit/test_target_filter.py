@@ -334,27 +334,33 @@ def test_the_agile_model_follows_a_fast_turn_that_the_smooth_one_lags() -> None:
     assert np.sqrt(np.mean(np.square(errors[0.005]))) > 0.01
 
 
-def test_a_sudden_reversal_is_taken_as_a_manoeuvre_not_gated() -> None:
-    """A target at 1.5 m/s that turns back at once (a velocity change of 3 m/s): every fix is
-    taken, the estimate is at most 7 cm off (the first fix after the turn) and back within 1 cm
-    0.6 s later (gating them all for REACQUIRE_S and starting again at rest, as the filter did,
-    left it 0.3–0.4 m off); a fix 1 m off for one frame is still gated."""
+def test_a_sudden_reversal_is_followed_and_a_faster_one_picked_up_at_its_new_velocity() -> None:
+    """A target at 1.5 m/s that turns back at once (its velocity changes by 3 m/s): every fix
+    is taken (the second after the turn as a manoeuvre), the estimate is at most 7 cm off and
+    within 1 cm 0.1 s later. At 3 m/s (a change of 6 m/s) the fixes fail the gate for
+    REACQUIRE_S and the filter starts again moving at the velocity of the last two, within 1 cm
+    at once (starting at rest, as it did, left it 0.3-0.6 m off for a second). A single fix
+    0.2 m off is still gated, the track kept."""
     rng = np.random.default_rng(4)
-    velocity = np.array([1.5, 0.0, 0.0])
+    for speed, worst in ((1.5, 0.07), (3.0, 0.61)):
+        velocity = np.array([speed, 0.0, 0.0])
 
-    def path(t: float) -> np.ndarray:
-        start = np.array([0.0, 0.0, 6.0])
-        return start + velocity * (t if t < 5.0 else 10.0 - t)
+        def path(t: float, velocity: np.ndarray = velocity) -> np.ndarray:
+            return np.array([0.0, 0.0, 6.0]) + velocity * (t if t < 5.0 else 10.0 - t)
 
-    track = TargetFilter("acceleration")
-    for k in range(240):
-        t = k / 30
-        estimate = track.update(t, path(t) + rng.normal(0, 0.003, 3))
-        assert estimate.gated == 0 and not estimate.coasting
-        error = np.linalg.norm(estimate.position - path(t))
-        assert error < (0.07 if t < 5.6 else 0.01)
-    estimate = track.update(8.0, path(8.0) + np.array([0.0, 1.0, 0.0]))
+        track = TargetFilter("acceleration")
+        gated = 0
+        for k in range(240):
+            t = k / 30
+            estimate = track.update(t, path(t) + rng.normal(0, 0.003, 3))
+            gated += estimate.gated
+            error = np.linalg.norm(estimate.position - path(t))
+            assert error < (worst if t < 5.0 + 1 / 30 + REACQUIRE_S + 1e-9 else 0.01), (speed, t)
+        assert gated == (0 if speed < 2 else 4)  # 3 frames, and the fix it restarts at
+    estimate = track.update(8.0, path(8.0) + np.array([0.0, 0.2, 0.0]))
     assert estimate.gated == 1
+    estimate = track.update(8.0 + 1 / 30, path(8.0 + 1 / 30))
+    assert estimate.gated == 0 and np.linalg.norm(estimate.position - path(8.0 + 1 / 30)) < 0.01
 
 
 def _outline_radius(camera: CameraModel, point: np.ndarray, radius: float) -> float:
