@@ -46,11 +46,7 @@ class JointMarginTask:
         margins: :math:`m_j > 0`, rad, one per joint; ``None`` takes :data:`DEFAULT_MARGINS`
             (then :data:`DEFAULT_MARGIN` for any joint beyond the fourth).
         gain: :math:`k`, 1/s.
-        damping: the level's damping :math:`\mu` (rad/rad). Near the gimbal lock the margin
-            on q₂ can be kept with the end effector still only by a fast counter-rotation of
-            joints 1 and 3 (the level's rows, projected past the end effector's, are nearly
-            zero there); damped by 0.5 the level asks for at most about its own target's
-            speed.
+        damping: the level's damping :math:`\mu` (rad/rad).
 
     Raises:
         InputError: a margin count that is not one per joint, or a bad number.
@@ -62,7 +58,7 @@ class JointMarginTask:
         margins: Sequence[float] | None = None,
         *,
         gain: float = 2.0,
-        damping: float = 0.5,
+        damping: float = 0.05,
     ) -> None:
         n = len(limits.lower)
         if margins is None:

@@ -44,19 +44,21 @@ joint 2 into the gimbal lock or a joint into its stop, while the end effector ma
 **Weighted** (:class:`WeightedStackQP`): one QP,
 
 .. math::  \min_{\dot q}\; \sum_k w_k\lVert A_k\dot q - b_k\rVert^2
-           + \Bigl(w_1\lambda^2 + \sum_{k > 1,\, A_k \ne 0} w_k \mu_k^2 + \rho\Bigr)
-           \lVert\dot q\rVert^2
+           + \Bigl(w_1\lambda^2 + \sum_{k > 1,\, A_k \ne 0} w_k \max(\mu_k, \mu_0)^2
+           + \rho\Bigr) \lVert\dot q\rVert^2
            \quad\text{s.t. the same bounds and inequalities},
 
-with :math:`w_1 \gg w_2 \gg \dots` (``weights``). Each level's damping counts with its own
-weight, and only while the level asks for something (a level of zero rows, a margin no joint is
-inside, damps nothing): without it a lower level's rows near a singularity of the levels above
-(the margin on q₂ near the gimbal lock, where only a fast counter-rotation of joints 1 and 3
-moves q₂ with the end effector still) were met by joint velocities of metres per second the
-servos cannot stop in time. Every level costs the ones above it a little, of order
-:math:`w_{k+1}/w_k`; as those ratios go to 0 the answer tends to the strict one where the
-levels are undamped (a damped level's :math:`w_k\mu_k^2` weighs on the levels below it as
-:math:`w_k \mu_k^2 / w_{k+1}`: in the weighted QP it damps them more than the strict QP does).
+with :math:`w_1 \gg w_2 \gg \dots` (``weights``). Each level below the first is damped with its
+own weight, by its own μ_k but at least μ₀ (``lower_level_damping``, 0.5), and only while it
+asks for something (a level of zero rows, a margin no joint is inside, damps nothing). The one
+solve has no band to keep its lower levels out of the joints' margins, and near a singularity
+of the levels above their rows are met by fast internal motion: on gimbal-lock, undamped, the
+margin on q₂ asked joints 1 and 3 for 1.1 rad/s of counter-rotation, stopped at once, and
+joint 1's acceleration limit carried it 0.11 rad past the command, unseen by the cameras at the
+lock (0.26 m off). The price is a gentler clearance than the strict QP's. Every level costs the
+ones above it a little, of order :math:`w_{k+1}/w_k`; as those ratios go to 0 the answer tends
+to the strict one where the levels are undamped (with ``lower_level_damping=0``; a damped
+level's :math:`w_k\mu_k^2` weighs on the levels below it as :math:`w_k \mu_k^2 / w_{k+1}`).
 
 **Feasibility of the inequalities.** A row of :math:`C\dot q \le d` that no velocity in the step
 interval meets (an estimate already inside the damper's margin) is relaxed to the least value
@@ -127,6 +129,9 @@ DEFAULT_SOLVER = "daqp"
 """The stages' solver unless another is named."""
 DEFAULT_WEIGHTS = (1.0, 1e-4, 1e-7)
 """The weighted QP's :math:`w_k` for a stack of up to three levels."""
+LOWER_LEVEL_DAMPING = 0.5
+"""The weighted QP's least damping μ of each level below the first (rad/rad; see
+:class:`WeightedStackQP`)."""
 REGULARISATION = 1e-9
 """:math:`\\rho`, in the units of :math:`A^\\top A`."""
 BOUND_TOLERANCE = 1e-9
@@ -607,6 +612,8 @@ class WeightedStackQP(_StackQP):
         solver, settings, regularisation, bound_tolerance: as for :class:`StrictStackQP`.
         measure_disturbance: also solve the stack cut after each level, to report
             ``disturbance`` (costs one more solve per level).
+        lower_level_damping: μ₀, the least damping of each level below the first (rad/rad,
+            ≥ 0; see the module docstring).
 
     Raises:
         InputError: an unknown solver, a bad weight or number.
@@ -623,8 +630,16 @@ class WeightedStackQP(_StackQP):
         regularisation: float = REGULARISATION,
         bound_tolerance: float = BOUND_TOLERANCE,
         measure_disturbance: bool = False,
+        lower_level_damping: float = LOWER_LEVEL_DAMPING,
     ) -> None:
         super().__init__(limits, damping, solver, settings, regularisation, bound_tolerance)
+        if not (
+            isinstance(lower_level_damping, int | float) and 0 <= lower_level_damping < math.inf
+        ):
+            raise InputError(
+                f"lower_level_damping must be a finite number >= 0; got {lower_level_damping!r}"
+            )
+        self.lower_level_damping = float(lower_level_damping)
         values = tuple(weights)
         if not values or any(
             isinstance(w, bool) or not (isinstance(w, int | float) and 0 < w < math.inf)
@@ -685,8 +700,8 @@ class WeightedStackQP(_StackQP):
         rows, targets, ends, _ = self._packing.pack(levels)
         damping = self.weights[0] * lam2 + self.regularisation
         for weight, level in zip(self.weights[1:], levels[1:], strict=False):
-            if level.damping and level.matrix.any():  # a level asking for nothing damps nothing
-                damping += weight * level.damping**2
+            if level.matrix.any():  # a level asking for nothing damps nothing
+                damping += weight * max(level.damping, self.lower_level_damping) ** 2
         weighted_problem(rows, targets, ends, self._weights, len(levels), damping, self._p, self._f)
         k = c.shape[0]
         a, a_lower, a_upper = self._stage_rows(k)

@@ -27,7 +27,7 @@ from ivr_pin.control import (
     WeightedStackQP,
     step_bounds,
 )
-from ivr_pin.control.stack_qp import DEFAULT_WEIGHTS, REGULARISATION
+from ivr_pin.control.stack_qp import DEFAULT_WEIGHTS, LOWER_LEVEL_DAMPING, REGULARISATION
 from ivr_pin.joint_vectors import FloatArray
 
 HIERARCHY = 1e-9
@@ -287,7 +287,9 @@ def weighted_distances(
     errors = []
     for eps in epsilons:
         weights = tuple(eps**k for k in range(len(levels)))
-        step = WeightedStackQP(limits, weights=weights, regularisation=1e-14).step(levels, q, DT)
+        step = WeightedStackQP(
+            limits, weights=weights, regularisation=1e-14, lower_level_damping=0.0
+        ).step(levels, q, DT)
         assert step.solved
         errors.append(float(np.abs(step.dq - strict.dq).max()))
     return errors
@@ -311,10 +313,10 @@ def test_the_weighted_qp_tends_to_the_strict_one_as_the_weights_part() -> None:
 
 def test_the_weighted_qp_damps_each_level_that_asks_for_something_with_its_own_weight() -> None:
     """Within bounds that never bind, the weighted QP's answer is the closed form of its cost,
-    (Σ wₖAₖᵀAₖ + (w₁λ² + Σ_{k>1, Aₖ≠0} wₖμₖ² + ρ) I)⁻¹ Σ wₖAₖᵀbₖ: each lower level's damping
-    counts with its own weight, and a level of zero rows (a margin no joint is inside) damps
-    nothing. Without that, a damped lower level near the gimbal lock asked joints 1 and 3 for
-    1.1 rad/s the servos could not stop in time (docs/design.md)."""
+    (Σ wₖAₖᵀAₖ + (w₁λ² + Σ_{k>1, Aₖ≠0} wₖ max(μₖ, μ₀)² + ρ) I)⁻¹ Σ wₖAₖᵀbₖ: each lower level's
+    damping counts with its own weight, at least μ₀, and a level of zero rows (a margin no joint
+    is inside) damps nothing. Without that the margin level near the gimbal lock asked joints 1
+    and 3 for 1.1 rad/s the servos could not stop in time (docs/design.md)."""
     rng = np.random.default_rng(3)
     for _ in range(200):
         n = int(rng.choice([4, 7]))
@@ -337,7 +339,7 @@ def test_the_weighted_qp_damps_each_level_that_asks_for_something_with_its_own_w
         )
         damping = weights[0] * step.damping**2 + REGULARISATION
         damping += sum(
-            w * level.damping**2
+            w * max(level.damping, LOWER_LEVEL_DAMPING) ** 2
             for w, level in zip(weights[1:], levels[1:], strict=True)
             if level.matrix.any()
         )
