@@ -380,9 +380,10 @@ for entry in suite:
 # * **The hierarchy.** The strict QP and the projector keep each level exactly: the end
 #   effector's disturbance is rounding. The weighted QP trades the levels by their weights: the
 #   clearance bends the end effector's velocity by about the weight ratio (its disturbance of
-#   level 1 is not zero), and the margins bend the clearance. Its one cost also leaves out the
-#   lower levels' damping μ (`WeightedStackQP`'s docstring): a weak clearance row counts in
-#   full, not damped, and its arm takes another path round the box (its least clearance below).
+#   level 1 is not zero), and the margins bend the clearance. Its one cost damps each lower
+#   level, with its own weight, by at least μ₀ = 0.5 (`WeightedStackQP`'s docstring; the strict
+#   QP damps them by their own μ = 0.05): a gentler clearance, and its arm takes another path
+#   round the box (its least clearance below).
 # * **The gimbal lock.** The projector's and the strict QP's lower levels keep to the margin
 #   band: on `gimbal-lock`, where the sphere can be reached with joint 2 off the lock, they keep
 #   it off, while `none` (the least motion) and the weighted QP (the band only as its weighted

@@ -265,8 +265,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--variant",
         choices=VARIANTS,
         default="none",
-        help="spend the spare degree of freedom keeping the green joint from the box: by the "
-        "null-space projector, a weighted or a strict QP (OSQP); none (default) does not",
+        help="spend the spare degree of freedom on the task stack (the whole arm kept from the "
+        "box, the joints from their end stops): by recursive projectors, a weighted or a strict "
+        "QP (each stage solved by daqp); none (default) does not",
     )
     track.add_argument(
         "--faults",
