@@ -404,9 +404,9 @@ class JointStateEstimator:
                 interval = FRAME_INTERVAL if t is None or self._t is None else t - self._t
                 if t is not None:
                     self._t = t
-                towards = self._project(command)
-                towards_std = np.hypot(COMMAND_STD, COMMAND_LAG * np.abs(towards - previous))
-                self._q = self._project(self.joint_filter.predict(interval, towards, towards_std))
+                reached = self._project(command)
+                spread = np.hypot(COMMAND_STD, COMMAND_LAG * np.abs(reached - previous))
+                self._q = self._project(self.joint_filter.predict(interval, reached, spread))
                 self._prior_cache = None
             rms = self._reprojection_rms(self._q, observed) if count else math.nan
             covariance = np.diag(self.joint_filter.angle_variance)
