@@ -10,7 +10,8 @@ geometry: ``arm_box_min_m``, ``arm_box_penetration_frames``), at what cost to th
 (``step_median_us``, ``step_p99_us``) and how often a QP failed (``solver_failures``).
 
 Goals: each null-space variant keeps ``tracking_rms_m`` within 10 % of ``none``'s and the whole
-arm's ``arm_box_min_m`` no lower than ``none``'s (to 1 cm); the QP variants have no joint-limit
+arm's ``arm_box_min_m`` no lower than ``none``'s (to 1 cm) or, where ``none`` stays farther than
+:data:`BOX_NEAR_M` (the clearance task's reach), than that; the QP variants have no joint-limit
 violations and no frame inside the box (:func:`comparison_goals`). Where the box comes near the
 arm the suite asks more (:func:`suite_goals`).
 
@@ -127,11 +128,14 @@ def comparison_goals(per_variant: dict[str, dict[str, object]]) -> dict[str, dic
     """For each null-space variant, whether it meets each goal against ``none`` (empty when
     ``none`` was not run): tracking within :data:`TRACKING_TOLERANCE` of ``none``'s, the whole
     arm's least clearance from the box no more than :data:`CLEARANCE_TOLERANCE` below
-    ``none``'s, and for the QPs no joint-limit violation and no frame inside the box."""
+    ``none``'s or :data:`BOX_NEAR_M`, whichever is less (beyond it the clearance task does not
+    act, and a variant that tracks differently may pass nearer a box it never needs to avoid),
+    and for the QPs no joint-limit violation and no frame inside the box."""
     if "none" not in per_variant:
         return {}
     baseline = per_variant["none"]
-    rms, closest = _number(baseline, "tracking_rms_m"), _number(baseline, "arm_box_min_m")
+    rms = _number(baseline, "tracking_rms_m")
+    closest = min(_number(baseline, "arm_box_min_m"), BOX_NEAR_M)
     goals = {}
     for name, metrics in per_variant.items():
         if name == "none":

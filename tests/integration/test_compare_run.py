@@ -7,7 +7,7 @@ import pytest
 
 from ivr_pin import InputError
 from ivr_pin.runs.cli import main
-from ivr_pin.runs.compare import comparison_goals, run_comparison
+from ivr_pin.runs.compare import BOX_NEAR_M, comparison_goals, run_comparison
 
 ISSUE_KEYS = (
     "tracking_rms_m",
@@ -42,7 +42,10 @@ def test_the_compare_command_scores_every_variant_on_the_same_run(
     # orbits the box stays beyond the clearance's reach, so it may not cost anything
     for name in ("projector", "qp-strict"):
         assert rows[name]["tracking_rms_m"] <= rows["none"]["tracking_rms_m"] * 1.1
-        assert rows[name]["arm_box_min_m"] >= rows["none"]["arm_box_min_m"] - 0.01
+        # nearer than none's only beyond the clearance's reach (BOX_NEAR_M), where it does not act
+        closest = min(rows["none"]["arm_box_min_m"], BOX_NEAR_M)
+        assert rows[name]["arm_box_min_m"] >= closest - 0.01
+        assert metrics["goals"][name]["arm_box_min_not_below_none"]
     assert rows["qp-strict"]["arm_box_penetration_frames"] == 0
     assert set(metrics["goals"]) == {"projector", "qp-strict"}
     assert (tmp_path / "green_box.png").stat().st_size > 10_000
@@ -69,13 +72,13 @@ def test_the_goals_are_judged_against_none() -> None:
             "arm_box_penetration_frames": inside,
         }
 
-    none = row(0.40, 1.3)
+    none = row(0.40, 0.8)
     goals = comparison_goals(
         {
             "none": none,
-            "projector": row(0.43, 1.295),  # within 10 %, and within 1 cm of none's: met
+            "projector": row(0.43, 0.795),  # within 10 %, and within 1 cm of none's: met
             "qp-weighted": row(0.45, 1.6),  # 12.5 % worse tracking: missed
-            "qp-strict": row(0.40, 1.2, violations=3, inside=2),  # closer, limits, inside
+            "qp-strict": row(0.40, 0.7, violations=3, inside=2),  # closer, limits, inside
         }
     )
     assert goals["projector"] == {
@@ -92,3 +95,9 @@ def test_the_goals_are_judged_against_none() -> None:
         "no_penetration_frames": False,
     }
     assert comparison_goals({"projector": row(0.4, 4.0)}) == {}
+    # none far from the box (beyond the clearance's reach): a variant need only stay beyond it
+    far = {"none": row(0.4, 1.7), "projector": row(0.4, 1.2), "qp-strict": row(0.4, 0.95)}
+    goals = comparison_goals(far)
+    assert goals["projector"]["arm_box_min_not_below_none"]
+    assert not goals["qp-strict"]["arm_box_min_not_below_none"]
+    assert pytest.approx(1.0) == BOX_NEAR_M

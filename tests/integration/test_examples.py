@@ -56,9 +56,13 @@ def test_kinematics_pinocchio_equals_the_hand_written_k_and_j() -> None:
 def test_null_space_step_meets_the_end_effector_and_moves_the_arm_from_the_box() -> None:
     out = run_example("null_space_step.py")
     alone = figure(rf"moves {NUMBER} mm away \(end effector alone\)", out)
-    for name in ("projector", "weighted QP", "strict QP"):
-        assert figure(rf"{name}: .*max \|J q̇ - v\| = {NUMBER} m/s", out) < 1e-7
-        assert figure(rf"moves {NUMBER} mm away \({name}\)", out) > alone + 10.0
+    # the weighted QP trades a little of the first level (its lower levels' least damping,
+    # w₂μ₀² = 2.5e-5 of the first's weight) and moves the arm away more gently (measured: 4.7e-6
+    # m/s, 6 mm more than alone; the projector and the strict QP 3e-16 and 2e-10, 11.8 mm more)
+    bounds = {"projector": (1e-7, 10.0), "weighted QP": (1e-5, 4.0), "strict QP": (1e-7, 10.0)}
+    for name, (residual, farther) in bounds.items():
+        assert figure(rf"{name}: .*max \|J q̇ - v\| = {NUMBER} m/s", out) < residual
+        assert figure(rf"moves {NUMBER} mm away \({name}\)", out) > alone + farther
     assert figure(rf"projector against strict QP: max \|Δq̇\| = {NUMBER}", out) < 1e-6
 
 
