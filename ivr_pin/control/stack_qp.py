@@ -666,7 +666,13 @@ class WeightedStackQP(_StackQP):
         qs, dt, lower, upper, c, d, relaxed, sigma_min, lam2 = self._prepare(
             levels, q, dt, inequalities
         )
-        x, status, iterations, raised = self._weighted(levels, lam2, lower, upper, c, d, 0)
+        # the cost's damping for the stack cut after each level (see the module docstring)
+        damping = [self.weights[0] * lam2 + self.regularisation]
+        for weight, level in zip(self.weights[1:], levels[1:], strict=False):
+            asks = level.matrix.any()  # a level asking for nothing damps nothing
+            term = weight * max(level.damping, self.lower_level_damping) ** 2 if asks else 0.0
+            damping.append(damping[-1] + term)
+        x, status, iterations, raised = self._weighted(levels, damping[-1], lower, upper, c, d, 0)
         relaxed += raised
         if x is None:
             return self._result(
@@ -677,7 +683,9 @@ class WeightedStackQP(_StackQP):
         if self.measure_disturbance:
             disturbance[-1] = 0.0
             for k in range(len(levels) - 1):
-                cut, _, used, _ = self._weighted(levels[: k + 1], lam2, lower, upper, c, d, k + 1)
+                cut, _, used, _ = self._weighted(
+                    levels[: k + 1], damping[k], lower, upper, c, d, k + 1
+                )
                 iterations += used
                 if cut is not None:
                     disturbance[k] = float(np.linalg.norm(levels[k].matrix @ (x - cut)))
@@ -689,19 +697,16 @@ class WeightedStackQP(_StackQP):
     def _weighted(
         self,
         levels: Sequence[TaskLevel],
-        lam2: float,
+        damping: float,
         lower: FloatArray,
         upper: FloatArray,
         c: FloatArray,
         d: FloatArray,
         stage: int,
     ) -> tuple[FloatArray | None, str, int, int]:
-        """The weighted QP of ``levels``: ``(answer, status, iterations, rows relaxed)``."""
+        """The weighted QP of ``levels`` with the cost's ``damping`` (the factor of ‖q̇‖²):
+        ``(answer, status, iterations, rows relaxed)``."""
         rows, targets, ends, _ = self._packing.pack(levels)
-        damping = self.weights[0] * lam2 + self.regularisation
-        for weight, level in zip(self.weights[1:], levels[1:], strict=False):
-            if level.matrix.any():  # a level asking for nothing damps nothing
-                damping += weight * max(level.damping, self.lower_level_damping) ** 2
         weighted_problem(rows, targets, ends, self._weights, len(levels), damping, self._p, self._f)
         k = c.shape[0]
         a, a_lower, a_upper = self._stage_rows(k)
