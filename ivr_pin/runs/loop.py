@@ -128,7 +128,7 @@ def start_loop(
     null_space = null_space_controller(variant, JointLimits.from_arm(world.arm))
     start = np.zeros(world.arm.nq) if q0 is None else np.asarray(q0, dtype=np.float64)
     world.reset(start)
-    perception = Perception(world.camera_models(), world.arm)
+    perception = Perception(world.camera_models(), world.arm, drive=world.drive)
     perception.reset(start)
     tracker = TargetTracker(world.arm, gains, null_space=null_space)
     tracker.reset(start)

@@ -11,6 +11,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ivr_pin.camera import CameraModel
+from ivr_pin.drive import DriveProfile, JointReference
 from ivr_pin.errors import InputError, SimulationError
 from ivr_pin.ground_truth import GroundTruth
 from ivr_pin.joint_vectors import FloatArray, as_joint_vector
@@ -19,7 +20,6 @@ from ivr_pin.resources import data_dir
 from ivr_pin.scenario import Scenario
 from ivr_pin.sim.build import ARM_PREFIX, VELOCITY_MARGIN, build_world_model
 from ivr_pin.sim.lighting import AmbientSweep
-from ivr_pin.sim.reference import JointReference
 
 # MuJoCo's camera looks along its -z with y up; OpenCV's along +z with y down.
 _MUJOCO_TO_OPENCV = np.diag([1.0, -1.0, -1.0])
@@ -108,8 +108,20 @@ class World:
         self._sphere_mocap = self._mocap_id("sphere")
         self._box_mocap = self._mocap_id("box")
         self._base = self._world.base_position
+        self.drive = DriveProfile(
+            VELOCITY_MARGIN * self.arm.velocity_limit,
+            self._world.acceleration_limit,
+            float(self.model.opt.timestep),
+            self.arm.lower,
+            self.arm.upper,
+        )
+        """The servos' trajectory generator: its limits and step (what a
+        :class:`~ivr_pin.drive.DriveReplica` needs to replay it from the commands)."""
         self._reference = JointReference(
-            VELOCITY_MARGIN * self.arm.velocity_limit, self._world.acceleration_limit
+            self.drive.velocity_limit,
+            self.drive.acceleration_limit,
+            self.drive.lower,
+            self.drive.upper,
         )
         self._command = np.zeros(self.arm.nq)
         self._end_time = 0.0
@@ -229,6 +241,12 @@ class World:
             sphere=self.data.mocap_pos[self._sphere_mocap] - self._base,
             box=self.data.mocap_pos[self._box_mocap] - self._base,
         )
+
+    @property
+    def reference_position(self) -> FloatArray:
+        """(4,) rad: where the drives' references are (the servos' set points, which the joints
+        follow to their tracking error); a copy."""
+        return self._reference.position.copy()
 
     @property
     def joint_velocity(self) -> FloatArray:

@@ -55,6 +55,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ivr_pin.camera import CameraModel
+from ivr_pin.drive import DriveProfile, DriveReplica
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray, as_joint_vector
 from ivr_pin.model import JOINT_SPHERES, ArmModel
@@ -90,9 +91,12 @@ COMMAND_STD = 0.003
 """rad: how far a servo can be from a small command a frame later (in the closed loop, 3e-4 to
 3e-3 rad RMS by joint, servo lag included): the least spread of the prediction at a command."""
 COMMAND_LAG = 0.3
-"""The share of a commanded step (the command less the last estimate, rad) a servo can still be
-short of it a frame later (measured in the closed loop: 0.14 typically, 0.3 at the 95th
-percentile): it widens the prediction at a command for large steps."""
+"""How far a servo can be off its prediction a frame later, as a share of the prediction's move
+over the frame (rad): with a drive, of its reference's move (measured in the closed loop, the
+arm off its reference by 0.06 of that move typically, 0.1–0.8 at the 95th percentile, joint 2
+the worst, off most where a joint meets its end stop); without one, of the step from the last
+estimate to the command (0.14 typically, 0.3 at the 95th percentile). It widens the
+prediction for large moves."""
 FRAME_INTERVAL = 1 / 30
 """Seconds between frames that :meth:`JointStateEstimator.update` assumes when given no time
 (the World's camera rate)."""
@@ -235,6 +239,11 @@ class JointStateEstimator:
             σₐ = 0.3 rad/s^(3/2), τ = 2 s, 1 rad and 1 rad/s of uncertainty after a reset).
         restart_rms_px: RMS reprojection error above which the fit is retried from the
             closed-form pose, px.
+        drive: the arm's drive (its trajectory generator's limits and step), when the caller
+            passes commands: the prediction at a command is then where the drive's reference
+            has gone (:class:`~ivr_pin.drive.DriveReplica`, to :data:`COMMAND_STD`), not the
+            command itself. Without it a servo is taken to reach a command within a frame, to
+            :data:`COMMAND_LAG` of the step.
 
     Raises:
         InputError: no cameras, an object that is not a CameraModel, a sphere the model has no
@@ -255,6 +264,7 @@ class JointStateEstimator:
         pixel_noise_px: float = 0.3,
         joint_filter: DampedRateFilter | None = None,
         restart_rms_px: float = 1.0,
+        drive: DriveProfile | None = None,
     ) -> None:
         if not cameras:
             raise InputError("JointStateEstimator needs at least one camera; got none")
@@ -327,6 +337,13 @@ class JointStateEstimator:
         self._initial = self._checked_q(np.zeros(arm.nq) if initial is None else initial, "initial")
         self._q = self._initial.copy()
         self.joint_filter.reset(self._q, angle_std=COLD_ANGLE_STD if self._cold else None)
+        if drive is not None and drive.velocity_limit.shape != (arm.nq,):
+            raise InputError(
+                f"drive has {drive.velocity_limit.shape[0]} joints; the model has {arm.nq}"
+            )
+        self._replica = None if drive is None else DriveReplica(drive, self._q)
+        # the last expected_pose: its time, command, pose and the drive's move to it
+        self._expected: tuple[float | None, FloatArray, FloatArray, FloatArray] | None = None
 
     @property
     def cold(self) -> bool:
@@ -349,6 +366,47 @@ class JointStateEstimator:
         self._cold = q is None
         self._t = None
         self.joint_filter.reset(self._q, angle_std=COLD_ANGLE_STD if self._cold else None)
+        self._restart_drive(self._q)
+
+    def expected_pose(self, q_command: npt.ArrayLike, t: float | None = None) -> FloatArray:
+        """Where the joints are at ``t`` (s) having followed ``q_command`` (rad) since the last
+        frame: the drive's reference (given a ``drive``), else the command; inside the limits.
+
+        The drive's replica moves once per frame: asked again for the same ``t`` and command
+        (as :meth:`update` does after the perception's look ahead), it answers the same;
+        without a ``t`` every call is a new frame, :data:`FRAME_INTERVAL` on.
+
+        Raises:
+            InputError: a ``q_command`` that is not a finite (nq,) array, or a ``t`` that is
+                not finite.
+        """
+        if t is not None and not math.isfinite(t):
+            raise InputError(f"t must be a finite time, s; got {t!r}")
+        command = self._project(as_joint_vector(q_command, self.arm.nq, "q_command"))
+        if self._replica is None:
+            return command
+        cached = self._expected
+        if t is None or cached is None or cached[0] != t or not np.array_equal(cached[1], command):
+            interval = FRAME_INTERVAL if t is None or self._t is None else t - self._t
+            before = self._replica.position
+            pose = self._project(self._replica.follow(command, interval))
+            cached = self._expected = (t, command, pose, np.abs(pose - before))
+        return cached[2].copy()
+
+    def _at_command(
+        self, command: FloatArray, t: float | None, previous: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """The prediction at a command and its spread (rad), from the last frame's time."""
+        towards = self.expected_pose(command, t)
+        # the drive's own move over the frame, else the step from the last estimate
+        moved = np.abs(towards - previous) if self._expected is None else self._expected[3]
+        return towards, np.hypot(COMMAND_STD, COMMAND_LAG * moved)
+
+    def _restart_drive(self, q: FloatArray) -> None:
+        """The drive's replica standing still at ``q`` (a reset, a cold start's first fit)."""
+        if self._replica is not None:
+            self._replica.reset(q)
+        self._expected = None
 
     def update(
         self,
@@ -366,21 +424,21 @@ class JointStateEstimator:
                 come :data:`FRAME_INTERVAL` apart.
             q_command: the joint position command the arm's servos have been following since
                 the previous frame (rad), when the caller is the controller: the joints are
-                predicted to be there (a servo reaches its command within a frame) instead of
-                where their rates would take them. Without it a commanded jerk, which no
-                smooth-motion model foresees, would be half believed and half lagged. The
-                prediction's standard deviation is then at most
-                :math:`\sqrt{\sigma_c^2 + (\lambda\,|q_c - \hat q|)^2}` per joint
-                (:data:`COMMAND_STD`, :data:`COMMAND_LAG`, the step from the last estimate):
-                a joint the images have not seen for seconds is still known to the servo's
-                error, which holds it where only two pixels (green in one view, red inside
-                the orange sphere) are left for four joints.
+                predicted where it took them (:meth:`expected_pose`: the drive's reference
+                given a ``drive``, else the command itself) instead of where their rates would
+                take them. Without it a commanded jerk, which no smooth-motion model foresees,
+                would be half believed and half lagged. The prediction's standard deviation is
+                then at most :math:`\sqrt{\sigma_c^2 + (\lambda\,m)^2}` per joint
+                (:data:`COMMAND_STD`, :data:`COMMAND_LAG`; m the drive's move over the frame,
+                or without a drive the step from the last estimate to the command): a joint
+                the images have not seen for seconds is still known to the servo's error,
+                which holds it where only two pixels (green in one view, red inside the orange
+                sphere) are left for four joints.
 
         Returns:
             The fit; it also becomes the next warm start. With no observation of a sphere that
-            the joints move, q is the prediction towards ``q_command`` when there is one (the
-            servos reach it within a frame), else the previous estimate, and ``converged`` is
-            False.
+            the joints move, q is the prediction at ``q_command`` when there is one, else the
+            previous estimate, and ``converged`` is False.
 
         Raises:
             InputError: an unknown camera or sphere, a pixel that is not a finite (u, v), a
@@ -402,25 +460,21 @@ class JointStateEstimator:
             # prediction span the gap.
             if command is not None:
                 interval = FRAME_INTERVAL if t is None or self._t is None else t - self._t
+                reached, spread = self._at_command(command, t, previous)
                 if t is not None:
                     self._t = t
-                reached = self._project(command)
-                spread = np.hypot(COMMAND_STD, COMMAND_LAG * np.abs(reached - previous))
                 self._q = self._project(self.joint_filter.predict(interval, reached, spread))
                 self._prior_cache = None
             rms = self._reprojection_rms(self._q, observed) if count else math.nan
             covariance = np.diag(self.joint_filter.angle_variance)
             return JointStateEstimate(self._q.copy(), rms, 0, count, False, False, covariance)
         interval = FRAME_INTERVAL if t is None or self._t is None else t - self._t
+        towards, towards_std = (
+            (None, None) if command is None else self._at_command(command, t, previous)
+        )
         if t is not None:
             self._t = t
         joints = self.joint_filter
-        towards = None if command is None else self._project(command)
-        towards_std = (
-            None
-            if towards is None
-            else np.hypot(COMMAND_STD, COMMAND_LAG * np.abs(towards - previous))
-        )
         start = self._project(joints.predict(interval, towards, towards_std))
         self._prior_cache = None
         rejected: tuple[tuple[str, str], ...] = ()
@@ -473,6 +527,9 @@ class JointStateEstimator:
         covariance = self._covariance(fit)
         joints.correct_to(fit.q, variances)
         self._q = fit.q
+        if cold:
+            # the drive's reference was never known: it stands at the first fit
+            self._restart_drive(fit.q)
         return JointStateEstimate(
             q=fit.q.copy(),
             reprojection_rms_px=rms,

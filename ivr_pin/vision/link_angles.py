@@ -98,7 +98,8 @@ def pose_from_links(v: FloatArray, w: FloatArray, q1_hint: float) -> FloatArray 
     :math:`w \propto -\sin q_4\, R_3 e_y + \cos q_4\, R_3 e_z`: so :math:`R_3 e_y = \pm n`,
     n the unit part of w normal to v, and since :math:`R_3 e_y = R_z(q_1)[0, \cos q_2,
     \sin q_2]`, :math:`q_1 = \operatorname{atan2}(-n_x, n_y)` or that + π (the mirror
-    twin); the one nearer ``q1_hint`` is taken. With w along v (q₄ = 0) q₁ is free and
+    twin); the one nearer ``q1_hint`` is taken, reading a pose at joint 1's seam (±π) on the
+    hint's side. With w along v (q₄ = 0) q₁ is free and
     ``q1_hint`` is kept. The rest is :func:`joint_angles_arctan2`'s exact method after undoing
     joint 1. None if either vector is zero.
     """
@@ -110,14 +111,33 @@ def pose_from_links(v: FloatArray, w: FloatArray, q1_hint: float) -> FloatArray 
     normal = w / length_w - float(d @ w / length_w) * d
     q1 = q1_hint
     if float(np.linalg.norm(normal)) > 1e-6:
-        q1 = math.atan2(-normal[0], normal[1])
-        twin = q1 - math.copysign(math.pi, q1)
-        if abs(twin - q1_hint) < abs(q1 - q1_hint):  # not round the seam: joint 1 stops there
-            q1 = twin
+        q1 = _nearest_joint1(math.atan2(-normal[0], normal[1]), q1_hint)
     c1, s1 = math.cos(q1), math.sin(q1)
     undo = np.array([[c1, s1, 0.0], [-s1, c1, 0.0], [0.0, 0.0, 1.0]])  # R_z(−q1)
     q2, q3, q4 = _link_angles(undo @ v, undo @ w, exact=True)
     return np.array([q1, q2, q3, q4])
+
+
+SEAM_TOLERANCE = 0.1
+"""rad: how far past ±π a reading of joint 1 may lie and still be the seam's other side (the
+same pose as just inside it; the end stop keeps the joint within the limits to much less)."""
+
+
+def _nearest_joint1(q1: float, hint: float) -> float:
+    """The reading of joint 1 nearest ``hint``: ``q1`` or its mirror twin ``q1 ± π``, taken
+    round the seam at ±π when that lies within :data:`SEAM_TOLERANCE` of the limits.
+
+    Joint 1 stops at ±π and cannot pass from one side to the other, but a pose at the seam
+    reads as either (atan2 gives −π + ε for an arm at π − ε's neighbour π + ε): which side it is
+    on is the track's (the hint's), not atan2's.
+    """
+    candidates = [
+        reading + turn
+        for reading in (q1, q1 - math.copysign(math.pi, q1))
+        for turn in (-2 * math.pi, 0.0, 2 * math.pi)
+        if abs(reading + turn) <= math.pi + SEAM_TOLERANCE
+    ]
+    return min(candidates, key=lambda reading: abs(reading - hint))
 
 
 def _centre(spheres: Mapping[str, npt.ArrayLike], name: str) -> FloatArray:

@@ -21,6 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ivr_pin.camera import CameraModel
+from ivr_pin.drive import DriveProfile
 from ivr_pin.errors import InputError
 from ivr_pin.ground_truth import BOX_HALF_SIZES
 from ivr_pin.joint_vectors import FloatArray
@@ -233,6 +234,10 @@ class Perception:
             the last frame, so that a region or a sphere's blob that repeats keeps its blobs
             or its centre, and the still spheres are looked for only every
             :data:`STATIC_EVERY` frames. False looks at every frame afresh.
+        drive: the arm's drive, in a closed loop that passes its commands: the joint fit then
+            predicts the arm where the drive's reference has taken it (see
+            :class:`~ivr_pin.vision.joint_state.JointStateEstimator`), as the World exports it
+            (``World.drive``).
     """
 
     def __init__(
@@ -242,6 +247,7 @@ class Perception:
         *,
         regions_of_interest: bool = True,
         reuse_last_frame: bool = True,
+        drive: DriveProfile | None = None,
     ) -> None:
         if len(cameras) < 2:
             raise InputError(f"perception needs at least two cameras; got {list(cameras)}")
@@ -249,7 +255,7 @@ class Perception:
         self.arm = ArmModel() if arm is None else arm
         self.regions_of_interest = bool(regions_of_interest)
         self.reuse_last_frame = bool(reuse_last_frame)
-        self.joint_state = JointStateEstimator(self.arm, self.cameras)
+        self.joint_state = JointStateEstimator(self.arm, self.cameras, drive=drive)
         # the sphere's filter follows its acceleration: seen by one camera alone, its depth is
         # the prediction's, and the orbits curve (see ivr_pin.vision.target_filter)
         # and, seen by one camera, reads its depth from its outline's radius too
@@ -455,18 +461,15 @@ class Perception:
         self, t: float, q_command: npt.ArrayLike | None
     ) -> dict[str, dict[str, SphereVisibility]]:
         """What each camera should show of each joint sphere at ``t``
-        (:func:`~ivr_pin.vision.visibility.predict_visibility`): the arm at the command it
-        follows (else at the last estimate), the targets at their filters' predictions.
+        (:func:`~ivr_pin.vision.visibility.predict_visibility`): the arm where the command it
+        follows has taken it (:meth:`JointStateEstimator.expected_pose`; else at the last
+        estimate), the targets at their filters' predictions.
 
         Empty before the first estimate has a pose, and after a cold reset (no idea of the
         pose: nothing can be predicted)."""
-        q = self._q
-        if q_command is not None:
-            command = np.asarray(q_command, dtype=np.float64)
-            if command.shape == q.shape and np.isfinite(command).all():
-                q = command
         if self.joint_state.cold:
             return {}
+        q = self._q if q_command is None else self.joint_state.expected_pose(q_command, t)
         positions = self.arm.frame_positions(q)
         # yellow is left out of the joint fit: it only stands in front of the others
         spheres = [SphereBody(s, positions[s], r) for s, r in SPHERE_RADII.items() if s != "yellow"]

@@ -304,3 +304,32 @@ def test_the_arms_clearance_from_the_box_is_mujocos_own(rng: np.random.Generator
         assert ours == pytest.approx(theirs, abs=1e-6 if theirs > 0 else 1e-4)
         overlapping += ours < 0
     assert 5 <= overlapping <= 35
+
+
+def test_the_drive_replayed_from_the_commands_is_the_worlds_reference(
+    world: World, rng: np.random.Generator
+) -> None:
+    """A DriveReplica of World.drive, told each 30 Hz command and the time it took, is the
+    world's reference to the bit (joint 1 pressed on its stops too: commands past the limits
+    are clipped, and the reference brakes to a stop on them); at a gentle 0.5 rad/s the arm
+    rides on it within 2 centiradians, closer than to the commands, which run ahead of it."""
+    from ivr_pin.drive import DriveReplica
+
+    world.reset(STRETCHED)
+    replica = DriveReplica(world.drive, STRETCHED)
+    command, off_reference, off_command = STRETCHED.copy(), 0.0, 0.0
+    lower, upper = world.arm.lower, world.arm.upper
+    for frame in range(300):
+        if frame % 30 == 0:
+            goal = rng.uniform(1.3 * lower, 1.3 * upper)
+        command = np.clip(command + np.clip(goal - command, -0.5 / 30, 0.5 / 30), lower, upper)
+        before = world.t
+        world.step(command, 1 / 30)
+        position = replica.follow(np.clip(command, lower, upper), world.t - before)
+        np.testing.assert_array_equal(position, world.reference_position)
+        assert np.all(position >= lower) and np.all(position <= upper)
+        q = world.truth().q
+        off_reference = max(off_reference, float(np.abs(q - position).max()))
+        off_command = max(off_command, float(np.abs(q - command).max()))
+    assert off_reference < 0.03  # measured 0.017
+    assert off_command > 3 * off_reference  # measured 0.097
