@@ -229,8 +229,10 @@ class JointStateEstimator:
         max_iterations: Levenberg–Marquardt steps per pass.
         step_tolerance: converged once the largest joint step is below this, rad.
         joint1_min_sensitivity: σ₁ below which joint 1 is held at its prediction and flagged
-            unobservable, px/rad (at 1 px/rad, 0.3 px of pixel noise or bias would move q₁ by
-            0.3 rad).
+            unobservable, px/rad (at 2 px/rad, 0.3 px of pixel noise or bias would move q₁ by
+            0.15 rad). Holding sooner keeps a joint 1 that stands still from picking up a rate
+            from its weak neighbours on the way into a weak pose, and costs a joint 1 that
+            moves, which coasts on its rate while held (docs/design.md has both measured).
         hold_tolerance_px: how much worse (residual norm, px) the held fit may explain the
             pixels than the free one and still be kept.
         pixel_noise_px: σ_px, the standard deviation of a sphere centre's pixel, px: what
@@ -259,7 +261,7 @@ class JointStateEstimator:
         initial: npt.ArrayLike | None = None,
         max_iterations: int = 50,
         step_tolerance: float = 1e-8,
-        joint1_min_sensitivity: float = 1.0,
+        joint1_min_sensitivity: float = 2.0,
         hold_tolerance_px: float = 1.0,
         pixel_noise_px: float = 0.3,
         joint_filter: DampedRateFilter | None = None,

@@ -79,8 +79,9 @@ Units: positions m, velocities m/s, pixels px (OpenCV's convention, :mod:`ivr_pi
 """
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 import numpy.typing as npt
@@ -103,6 +104,9 @@ RADIUS_STEP_M = 1e-3
 REACQUIRE_S = 0.1
 """s: a filter whose every measurement has been gated out this long starts again at the next
 two-view fix (it is lost: a target that jumped, or a track that followed the wrong blob)."""
+RAY_DEPTH_STD = 0.2
+"""The depth's standard deviation, as a share of the distance, of a filter started again on one
+view's ray (see :class:`TargetFilter`)."""
 MANOEUVRE_SPEED_STD = 1.0
 r"""m/s: the standard deviation :math:`\sigma_{\Delta v}` of a sudden change of the target's
 velocity (a manoeuvre: a path's sharp turn, a ball pushed) that a second two-view fix in a row
@@ -256,6 +260,8 @@ class TargetFilter:
         self._p = np.eye(self._size)
         self._t: float | None = None
         self._last_seen = -math.inf
+        self._last_taken = -math.inf  # the last measurement taken (a fix or a view), s
+        self._taken_at = np.full(3, np.nan)  # the position after it, m
         self._rejecting_since: float | None = None  # first frame of an unbroken run of gating
         self._rejected_fix: tuple[float, FloatArray] | None = None  # its latest fix (t, z)
         self._radius_bias: dict[str, tuple[float, float]] = {}  # camera: (bias px, weight)
@@ -332,7 +338,7 @@ class TargetFilter:
         if z is not None:
             manoeuvre = self._rejecting_since is not None  # the fix before failed too
             if self._correct_position(z) or (manoeuvre and self._correct_manoeuvre(z, t)):
-                self._accepted()
+                self._accepted(t)
                 self._last_seen = t
                 self._learn_radius_bias(checked)
                 return self._estimate(t, coasting=False, views=2)
@@ -348,20 +354,32 @@ class TargetFilter:
                 self._rejecting(t)
             return coast
         used = 0
-        for view in sorted(checked, key=self._pixel_distance):
+        # a lone view failing the gate the frame after a measurement failed it too is tried as
+        # a manoeuvre, as a fix is: a target that stopped dead while one camera saw it
+        manoeuvre = z is None and self._rejecting_since is not None
+        views = sorted(checked, key=self._pixel_distance)
+        for view in views:
             if used and z is not None:
                 gated += 1  # the views disagree (the fix failed): only the likelier one is taken
                 continue
-            if self._correct_pixel(view):
+            if self._correct_pixel(view) or (
+                manoeuvre
+                and self._as_manoeuvre(t - self._last_taken, partial(self._correct_pixel, view))
+            ):
                 used += 1
             else:
                 gated += 1
         if used and z is None:
-            self._accepted()
+            self._accepted(t)
         elif gated:
             # with a fix that failed the gate, a view that passed alone does not prove the track
             # right (one view leaves the depth free): the clock towards "lost" runs on, or the
             # filter would follow one camera's ray away from a target that jumped
+            if z is None and views and self._lost(t):
+                # lost with one view left: start again on its ray (the prediction had run off
+                # along a path the target left, and the gate held every view out of it)
+                self._start_on_ray(t, views[0])
+                return self._estimate(t, coasting=True, views=1, gated=gated)
             self._rejecting(t)
         return self._estimate(t, coasting=True, views=min(used, 1), gated=gated)
 
@@ -380,12 +398,13 @@ class TargetFilter:
             variances += [self.initial_acceleration_std**2] * 3
         self._p = np.diag(variances)
         self._t = self._last_seen = t
-        self._rejecting_since = None
-        self._rejected_fix = None
+        self._accepted(t)
 
-    def _accepted(self) -> None:
+    def _accepted(self, t: float) -> None:
         self._rejecting_since = None
         self._rejected_fix = None
+        self._last_taken = t
+        self._taken_at = self._x[:3].copy()
 
     def _rejecting(self, t: float) -> None:
         if self._rejecting_since is None:
@@ -433,20 +452,45 @@ class TargetFilter:
         return self._correct(z - self._x[:3], h, self.measurement_noise**2, GATE_CHI2_POSITION)
 
     def _correct_manoeuvre(self, z: FloatArray, t: float) -> bool:
-        """The fix ``z`` as a manoeuvre (see the module's gate): the Kalman update on the
-        covariance widened by a velocity change since the last fix taken; nothing if it fails
-        the gate even so."""
-        since = t - self._last_seen
+        """The fix ``z`` as a manoeuvre (see the module's gate), since the last fix taken."""
+        return self._as_manoeuvre(t - self._last_seen, lambda: self._correct_position(z))
+
+    def _as_manoeuvre(self, since: float, correct: Callable[[], bool]) -> bool:
+        """A measurement as a manoeuvre (see the module's gate): ``correct`` (a Kalman update)
+        run on the covariance widened by a velocity change ``since`` s ago; nothing if it
+        fails the gate even so."""
         if not math.isfinite(since):
             return False
         jump = MANOEUVRE_SPEED_STD**2 * np.array([[since * since, since], [since, 1.0]])
         widened = self._p.copy()
         widened[:6, :6] += np.kron(jump, np.eye(3))
         kept, self._p = self._p, widened
-        if self._correct_position(z):
+        if correct():
             return True
         self._p = kept
         return False
+
+    def _start_on_ray(self, t: float, view: TargetView) -> None:
+        """Start again on ``view``'s ray, at rest with an unknown velocity: at the depth its
+        outline's radius gives (a camera whose radius bias is learnt), else at the distance
+        from the camera of the last position taken, :data:`RAY_DEPTH_STD` sure of it along the
+        ray (relative) and to the pixel across it."""
+        camera = view.camera
+        ray = camera.R.T @ np.linalg.solve(camera.K, np.append(view.pixel, 1.0))
+        ray /= np.linalg.norm(ray)
+        centre = camera.position
+        distance = float(np.linalg.norm(self._taken_at - centre))
+        learnt = self._radius_bias.get(camera.name)
+        if self.target_radius is not None and learnt and view.radius_px - learnt[0] > 0:
+            # the outline's radius is about f ρ / d (at the image's centre; the first fixes
+            # then correct the depth)
+            distance = float(camera.K[1, 1]) * self.target_radius / (view.radius_px - learnt[0])
+        seen = self._last_seen
+        self._start(t, centre + distance * ray)
+        self._last_seen = seen  # a view is not a two-view fix
+        across = (self.pixel_noise_px * distance / float(camera.K[1, 1])) ** 2
+        along = (RAY_DEPTH_STD * distance) ** 2
+        self._p[:3, :3] = across * np.eye(3) + (along - across) * np.outer(ray, ray)
 
     def _pixel_model(self, view: TargetView) -> tuple[FloatArray, FloatArray] | None:
         """The innovation (2,) px and Jacobian H (2, n) px/m of one view at the prediction, or

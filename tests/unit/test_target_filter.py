@@ -402,3 +402,41 @@ def test_the_outline_radius_holds_the_depth_of_one_view() -> None:
                 )
     assert worst[True] < 0.1
     assert worst[False] > 2 * worst[True]
+
+
+def test_a_target_that_stops_dead_in_one_view_is_found_again() -> None:
+    """The soak's sphere: a hop at 4.7 m/s seen by both cameras, then by camera1 alone (the box
+    spoils camera2's view) as it stops dead, then by nobody for 1.5 s, then by camera1 again
+    (with its outline's radius) and later by both. Before, the lone view failed the gate once
+    the sphere stopped, the filter coasted on at 4.7 m/s and never took a view again: 14 m off
+    by 4 s. Now the lone view is taken as a manoeuvre and, once the track has run too far
+    for that, the filter starts again on its ray."""
+    rng = np.random.default_rng(8)
+    start, velocity, stop = np.array([0.0, 3.0, 7.5]), np.array([1.6, -4.4, 0.4]), 1.0
+
+    def path(t: float) -> np.ndarray:
+        return start + velocity * min(t, stop)
+
+    for gap in (False, True):
+        track = TargetFilter("acceleration", target_radius=0.4)
+        errors = []
+        for k in range(150):
+            t = k / 30
+            truth = path(t)
+            both = t < stop - 0.5 or t > 4.0
+            seen = [CAMERA1, CAMERA2] if both else [] if gap and 1.2 < t < 2.7 else [CAMERA1]
+            views = [
+                TargetView(
+                    c,
+                    c.project(truth) + rng.normal(0, 0.2, 2),
+                    _outline_radius(c, truth, 0.4) - 0.05,
+                )
+                for c in seen
+            ]
+            fix = truth + rng.normal(0, 0.004, 3) if both else None
+            errors.append(float(np.linalg.norm(track.update(t, fix, views).position - truth)))
+        errors_at = np.array(errors)
+        if not gap:
+            assert errors_at[round(1.5 * 30) :].max() < 0.05  # one view, stopped (7 mm)
+        assert errors_at[round(3.2 * 30) : round(4.0 * 30)].max() < 0.05  # found again (7 mm)
+        assert errors_at[round(4.2 * 30) :].max() < 0.02  # and by two
