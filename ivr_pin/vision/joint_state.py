@@ -243,9 +243,10 @@ class JointStateEstimator:
             closed-form pose, px.
         drive: the arm's drive (its trajectory generator's limits and step), when the caller
             passes commands: the prediction at a command is then where the drive's reference
-            has gone (:class:`~ivr_pin.drive.DriveReplica`, to :data:`COMMAND_STD`), not the
-            command itself. Without it a servo is taken to reach a command within a frame, to
-            :data:`COMMAND_LAG` of the step.
+            has gone (:class:`~ivr_pin.drive.DriveReplica`; spread :data:`COMMAND_STD` plus
+            :data:`COMMAND_LAG` of the reference's move), not the command itself. Without it
+            a servo is taken to reach a command within a frame, to :data:`COMMAND_LAG` of the
+            step.
 
     Raises:
         InputError: no cameras, an object that is not a CameraModel, a sphere the model has no
@@ -401,7 +402,11 @@ class JointStateEstimator:
         """The prediction at a command and its spread (rad), from the last frame's time."""
         towards = self.expected_pose(command, t)
         # the drive's own move over the frame, else the step from the last estimate
-        moved = np.abs(towards - previous) if self._expected is None else self._expected[3]
+        moved = (
+            np.abs(towards - previous)
+            if self._replica is None or self._expected is None
+            else self._expected[3]
+        )
         return towards, np.hypot(COMMAND_STD, COMMAND_LAG * moved)
 
     def _restart_drive(self, q: FloatArray) -> None:
