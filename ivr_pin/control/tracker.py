@@ -13,7 +13,10 @@ Each step, at the estimated joints :math:`\hat q` (rad) and for the target :math
    (:mod:`ivr_pin.control.box_clearance_task`: a task level, and in the QPs a hard velocity
    damper); (3) the joints' margins from their end stops
    (:mod:`ivr_pin.control.joint_margin_task`);
-4. the command is :math:`q_{cmd} = \hat q + \dot q\,\Delta t`, within the joint limits;
+4. the command is :math:`q_{cmd} = q_b + \dot q\,\Delta t`, within the joint limits, built on
+   the pose :math:`q_b` the drive's reference has reached when one is given (the servos' own
+   target, where the last commands have taken them; see :meth:`TargetTracker.step`), else on
+   the estimate :math:`q_b = \hat q`;
 5. the PID's integrator advances, unless the step was saturated and that would wind it up.
 
 The controller sees only estimates: it never reads the simulator's ground truth.
@@ -52,6 +55,10 @@ from ivr_pin.model import ArmModel
 _FLOAT64 = np.dtype(np.float64)
 STACK_LEVELS = ("end effector", "box clearance", "joint margins")
 """The levels of the stack the tracker builds, highest first."""
+REFERENCE_LEAD = 0.1
+"""rad: the farthest, per joint, a command's base is taken ahead of the estimate towards the
+drive's reference. A servo that falls further behind its reference (its effort saturated, the
+arm stretched out of reach) is not fed more: the commands would wind up ahead of it."""
 _MAX_TASK_SPEED = 1e150
 """m/s: a task velocity beyond this (an overflowed or absurd estimate) is refused: the
 resolved-rate step would overflow in turn."""
@@ -197,8 +204,19 @@ class TargetTracker:
         dt: float,
         obstacle: npt.ArrayLike | None = None,
         obstacle_velocity: npt.ArrayLike | None = None,
+        q_reference: npt.ArrayLike | None = None,
     ) -> JointCommand:
         """One control step.
+
+        Where the command is built. The task error, the Jacobian and the stack's tasks are
+        taken at the estimate :math:`\\hat q`: the loop closes on what is seen. The joint
+        velocity is integrated from ``q_reference``, where the drive's trajectory generator has
+        taken the servos' target, when it is given: a servo lags its reference, so commands
+        built on the estimate of a lagging arm fall short of the velocities they were solved
+        for, step after step, while commands built on the reference integrate them (where the
+        drive saturates, its reference stays behind the command, and where the servo cannot
+        follow its reference the base stays within :data:`REFERENCE_LEAD` of the estimate: the
+        commands do not wind up). The joint limits then bound the command from that pose.
 
         Args:
             q_estimate: the estimated joints :math:`\\hat q`, ``(nq,)`` rad.
@@ -210,6 +228,10 @@ class TargetTracker:
                 clearance level this step.
             obstacle_velocity: the box's velocity, ``(3,)`` m/s (its filter's); ``None`` or
                 non-finite: taken as at rest.
+            q_reference: the drive's reference now, ``(nq,)`` rad (for the World's servos,
+                :class:`~ivr_pin.drive.DriveReplica` replays it from the commands sent), taken
+                no further than :data:`REFERENCE_LEAD` from ``q_estimate``; ``None`` or
+                non-finite: the command is built on the estimate.
 
         Returns:
             The command; ``refused`` when an input was not finite (see the module docstring).
@@ -253,13 +275,14 @@ class TargetTracker:
             # command can be computed from them, so they are refused as a non-finite one is
             return self._refuse(q, dt)
         self._unmeasured_time = 0.0
+        base = q_array if q_reference is None else self._base(q_reference, q_array)
         values = np.empty(self._command_size)
         disturbance = None
         if self.null_space is None:
-            _, lam, saturated = self.rate.solve(jacobian, v, q_array, dt, values)
+            _, lam, saturated = self.rate.solve(jacobian, v, base, dt, values)
         else:
             lam, saturated = self._null_space_step(
-                jacobian, v, q_array, dt, obstacle, obstacle_velocity, values
+                jacobian, v, q_array, base, dt, obstacle, obstacle_velocity, values
             )
             disturbance = self._disturbance
         values[self._error_at :] = (*error, *v)
@@ -273,13 +296,14 @@ class TargetTracker:
         jacobian: FloatArray,
         v: tuple[float, float, float],
         q: FloatArray,
+        base: FloatArray,
         dt: float,
         obstacle: npt.ArrayLike | None,
         obstacle_velocity: npt.ArrayLike | None,
         values: FloatArray,
     ) -> tuple[float, bool]:
-        """The null-space controller's step into ``values`` (command, then velocities):
-        ``(damping, saturated)``."""
+        """The null-space controller's step into ``values`` (command, then velocities), its
+        tasks at ``q`` and its command built on ``base``: ``(damping, saturated)``."""
         assert self.null_space is not None
         n = self.nq
         levels = [TaskLevel(jacobian, np.array(v), name="end effector")]
@@ -305,7 +329,7 @@ class TargetTracker:
         if self.margins is not None:
             levels.append(self.margins.level(q))
             places.append(2)
-        result = self.null_space.step(levels, q, dt, damper)
+        result = self.null_space.step(levels, base, dt, damper)
         # each level's disturbance at its place in STACK_LEVELS (NaN: not in the stack)
         spread = np.full(len(STACK_LEVELS), np.nan)
         spread[places] = result.disturbance
@@ -320,6 +344,20 @@ class TargetTracker:
         wanted = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
         saturated = not missed <= SHORTFALL * wanted + SHORTFALL_FLOOR
         return result.damping, saturated
+
+    def _base(self, q_reference: npt.ArrayLike, q: FloatArray) -> FloatArray:
+        """The pose a command is built on: the drive's reference if finite, no further than
+        :data:`REFERENCE_LEAD` from ``q`` per joint; else ``q``."""
+        reference = (
+            q_reference
+            if type(q_reference) is np.ndarray
+            and q_reference.dtype is _FLOAT64
+            and q_reference.shape == self._q_shape
+            else np.array(_floats(q_reference, self.nq, "q_reference"))
+        )
+        if not np.isfinite(reference).all():
+            return q
+        return np.clip(reference, q - REFERENCE_LEAD, q + REFERENCE_LEAD)
 
     @property
     def solver_failures(self) -> int:

@@ -6,6 +6,9 @@ estimated joints and the filtered sphere (position and velocity) into a joint po
 the World's servos follow it over the next frame, the physics stepping at 500 Hz. Perception is
 told the command the arm was following: its joint filters predict the arm there rather than on a
 smooth path (a controller's 30 Hz velocity steps are jerks that no smooth-motion model foresees).
+Perception replays the servos' reference from the commands (:class:`~ivr_pin.drive.DriveReplica`),
+and the controller builds each command on that reference rather than on the estimate of an arm
+that lags it (:meth:`~ivr_pin.control.TargetTracker.step`).
 The controller never reads ground truth; ``state_feedback=True`` swaps in the true joint angles
 (the targets still come from the cameras), only to compare. Ground truth is read for scoring.
 
@@ -98,6 +101,10 @@ def closed_loop(
         vision_ms = (time.perf_counter() - began) * 1e3
         truth = world.truth()
         q_control = truth.q if state_feedback else estimate.q
+        # where the servos' reference stands (replayed from the commands): the command's base
+        reference = (
+            None if q_command is None else perception.joint_state.expected_pose(q_command, world.t)
+        )
         began = time.perf_counter_ns()
         command = tracker.step(
             q_control,
@@ -106,6 +113,7 @@ def closed_loop(
             dt,
             obstacle=estimate.box.position,
             obstacle_velocity=estimate.box.velocity,
+            q_reference=reference,
         )
         step_us = (time.perf_counter_ns() - began) / 1e3
         yield LoopFrame(images, seen, faults, estimate, truth, command, step_us, vision_ms)

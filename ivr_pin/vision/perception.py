@@ -101,7 +101,8 @@ TARGET_CONTAMINATING = frozenset({"box"})
 take that view's pixel of it out of the sphere's filter: the box's outline, of the same colour,
 cuts the sphere's, and the circle found in what is left drifts with the part hidden (a depth
 error, and a velocity, that the other view alone could not correct). A joint sphere or a link
-in front cuts it with another colour, which the trimmed circle fit handles."""
+in front cuts it with another colour, which the trimmed circle fit handles as long as at least
+:data:`MIN_VISIBLE_FRACTION` of it shows (else the view is left out as well)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -341,8 +342,7 @@ class Perception:
         views: dict[str, TargetObservation] = {}
         hidden: list[tuple[str, str]] = []
         geometry = self._frame_geometry(t)
-        visibility = self._visibility(t, q_command)
-        target_visibility = self._target_visibility(t)
+        visibility, target_visibility = self._visibility(t, q_command)
         occluded: list[tuple[str, str]] = []
         refresh = self._frame % STATIC_EVERY == 0  # look for the still spheres this frame
         self._frame += 1
@@ -459,47 +459,52 @@ class Perception:
 
     def _visibility(
         self, t: float, q_command: npt.ArrayLike | None
-    ) -> dict[str, dict[str, SphereVisibility]]:
-        """What each camera should show of each joint sphere at ``t``
-        (:func:`~ivr_pin.vision.visibility.predict_visibility`): the arm where the command it
+    ) -> tuple[dict[str, dict[str, SphereVisibility]], dict[str, SphereVisibility]]:
+        """What each camera should show of each joint sphere, and of the orange sphere, at
+        ``t`` (:func:`~ivr_pin.vision.visibility.predict_views`): the arm where the command it
         follows has taken it (:meth:`JointStateEstimator.expected_pose`; else at the last
         estimate), the targets at their filters' predictions.
 
-        Empty before the first estimate has a pose, and after a cold reset (no idea of the
-        pose: nothing can be predicted)."""
-        if self.joint_state.cold:
-            return {}
-        q = self._q if q_command is None else self.joint_state.expected_pose(q_command, t)
-        positions = self.arm.frame_positions(q)
-        # yellow is left out of the joint fit: it only stands in front of the others
-        spheres = [SphereBody(s, positions[s], r) for s, r in SPHERE_RADII.items() if s != "yellow"]
-        scene: list[Body] = [
-            SphereBody("yellow", positions["yellow"], SPHERE_RADII["yellow"]),
-            *(
-                LinkBody(f"{a}-{b}", positions[a], positions[b], r, (a, b))
-                for (a, b), r in LINK_RADII.items()
-            ),
-        ]
+        The joint spheres' part is empty before the estimate has a pose and after a cold reset
+        (no idea of the pose: nothing can be predicted); the orange sphere's is empty until its
+        filter has a position, and has the arm in front of it only where the pose is known.
+        Whatever stands in front hides part of the orange sphere (a joint sphere and its link
+        can cover nearly all of it, and the sliver left has no outline to place the centre
+        by); only the box spoils it however much shows (:data:`TARGET_CONTAMINATING`)."""
+        spheres: list[SphereBody] = []
+        scene: list[Body] = []
+        if not self.joint_state.cold:
+            q = self._q if q_command is None else self.joint_state.expected_pose(q_command, t)
+            positions = self.arm.frame_positions(q)
+            # yellow is left out of the joint fit: it only stands in front of the others
+            spheres = [
+                SphereBody(s, positions[s], r) for s, r in SPHERE_RADII.items() if s != "yellow"
+            ]
+            scene = [
+                SphereBody("yellow", positions["yellow"], SPHERE_RADII["yellow"]),
+                *(
+                    LinkBody(f"{a}-{b}", positions[a], positions[b], r, (a, b))
+                    for (a, b), r in LINK_RADII.items()
+                ),
+            ]
+        target = None
         if self.sphere_filter.initialised:
-            scene.append(SphereBody("sphere", self.sphere_filter.predict(t), TARGET_RADIUS))
+            target = SphereBody("sphere", self.sphere_filter.predict(t), TARGET_RADIUS)
         if self.box_filter.initialised:
             scene.append(BoxBody("box", self.box_filter.predict(t), np.array(BOX_HALF_SIZES)))
-        return predict_views(self.cameras, spheres, scene)
-
-    def _target_visibility(self, t: float) -> dict[str, SphereVisibility]:
-        """What each camera should show of the orange sphere at ``t`` with the box (both at
-        their filters' predictions) as the one body that can spoil it
-        (:data:`TARGET_CONTAMINATING`); empty until both filters have a position. The arm is
-        left out: it cuts the sphere's outline with other colours, which the trimmed fit
-        handles, and red, inside it, would have rays cast every frame for nothing."""
-        if not (self.sphere_filter.initialised and self.box_filter.initialised):
-            return {}
-        sphere = SphereBody("sphere", self.sphere_filter.predict(t), TARGET_RADIUS)
-        box = BoxBody("box", self.box_filter.predict(t), np.array(BOX_HALF_SIZES))
-        return {
-            name: predicted["sphere"]
-            for name, predicted in predict_views(self.cameras, [sphere], [box]).items()
-        }
+        if not spheres and target is None:
+            return {}, {}
+        # the joint spheres and the orange sphere, each against all the other bodies
+        views = predict_views(
+            self.cameras, spheres if target is None else [*spheres, target], scene
+        )
+        joints = (
+            {name: {s: v for s, v in seen.items() if s != "sphere"} for name, seen in views.items()}
+            if spheres
+            else {}
+        )
+        sphere = {} if target is None else {name: seen["sphere"] for name, seen in views.items()}
+        return joints, sphere
 
     def _still_there(self, image: Image, before: Mapping[str, SphereObservation]) -> bool:
         """Whether every still sphere seen last frame still shows its colour at its centre (a

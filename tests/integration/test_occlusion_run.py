@@ -1,9 +1,11 @@
-"""The closed loop with the box hiding the green joint sphere from camera1 (issue 14, point 1).
+"""The closed loop with the target or a joint sphere hidden in one view (issue 14, point 1).
 
 Six seconds of sim/scenarios/occlusion-camera1.toml from t = 24 s, the arm starting where it
 tracks the sphere there (its true pose in a full run), so that no settling is needed: the box
 passes over green in camera1's view while red sits inside the orange sphere, hidden in both
-views, and green's one remaining view and the command carry the joints.
+views, and green's one remaining view and the command carry the joints. Two seconds of
+sim/scenarios/joint-limits.toml from t = 5 s, where the green sphere and its link pass in front
+of the orange sphere in camera1's view.
 """
 
 import numpy as np
@@ -47,3 +49,24 @@ def test_the_joints_stay_right_while_the_box_hides_green_in_one_view() -> None:
     assert np.sqrt(np.mean(error**2, axis=0)).max() <= JOINT_RMS_GOAL
     assert error.max() <= JOINT_WORST_GOAL
     assert np.sqrt(np.mean(np.square(tracking))) <= TRACKING_RMS_GOAL
+
+
+def test_the_target_passing_behind_the_arm_in_one_view_is_held_by_the_other() -> None:
+    # a 20 px sliver of the sphere showing beside green was taken for the sphere: the
+    # estimate jumped 0.19 m, then 0.66 m as the arm followed it
+    start_t, start_q = 5.0, np.array([1.2087, 0.0608, 0.5714, -1.5643])  # a full run's, at 5 s
+    scenario = load_scenario(data_dir("sim") / "scenarios" / "joint-limits.toml")
+    errors, occluded_frames = [], 0
+    with World(scenario=scenario) as world:
+        world.reset(start_q, t=start_t)
+        perception = Perception(world.camera_models(), world.arm, drive=world.drive)
+        perception.reset(start_q)
+        tracker = TargetTracker(world.arm)
+        tracker.reset(start_q)
+        for frame in closed_loop(world, perception, tracker, 60):
+            estimate, truth = frame.estimate, frame.truth
+            occluded_frames += ("camera1", "sphere") in estimate.occluded
+            if truth.t >= start_t + 0.5:
+                errors.append(np.linalg.norm(estimate.sphere.position - truth.sphere))
+    assert occluded_frames >= 10  # the premise: the arm hides most of it from camera1
+    assert max(errors) < 0.08

@@ -15,7 +15,10 @@ import numpy as np
 import pytest
 
 from ivr_pin import ArmModel, InputError
-from ivr_pin.control import JointCommand, PIDGains, TargetTracker
+from ivr_pin.control import JointCommand, JointLimits, PIDGains, TargetTracker
+from ivr_pin.control.tracker import REFERENCE_LEAD
+from ivr_pin.control.variants import null_space_controller
+from ivr_pin.drive import DriveProfile, DriveReplica
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.trajectories import original_sphere
 
@@ -260,3 +263,119 @@ def test_a_joint_command_is_frozen(arm: ArmModel) -> None:
 def test_control_never_imports_mujoco() -> None:
     code = "import sys, ivr_pin.control; assert 'mujoco' not in sys.modules, 'mujoco'"
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def random_reference_cases(
+    arm: ArmModel, count: int, seed: int
+) -> list[tuple[FloatArray, FloatArray, FloatArray]]:
+    """``count`` (estimate, reference, target) triples: the estimate at least 0.3 rad inside the
+    limits, the reference within 0.05 rad of it, the target 0.2-1 m from the end effector."""
+    rng = np.random.default_rng(seed)
+    cases = []
+    for _ in range(count):
+        q = rng.uniform(arm.lower + 0.3, arm.upper - 0.3)
+        reference = q + rng.uniform(-0.05, 0.05, 4)
+        direction = rng.normal(size=3)
+        reach = rng.uniform(0.2, 1.0) * direction / np.linalg.norm(direction)
+        target = arm.frame_position(q, "red") + reach
+        cases.append((q, reference, target))
+    return cases
+
+
+@pytest.mark.parametrize("variant", ["none", "projector", "qp-strict"])
+def test_a_command_is_solved_at_the_estimate_and_built_on_the_drives_reference(
+    arm: ArmModel, variant: str
+) -> None:
+    limits = JointLimits.from_arm(arm)
+    for q, reference, target in random_reference_cases(arm, 40, seed=3):
+        plain = TargetTracker(arm, null_space=null_space_controller(variant, limits))
+        built = TargetTracker(arm, null_space=null_space_controller(variant, limits))
+        alone = plain.step(q, target, np.zeros(3), DT)
+        on_reference = built.step(q, target, np.zeros(3), DT, q_reference=reference)
+        # the same error and velocities (no limit near either pose), integrated from elsewhere
+        np.testing.assert_array_equal(on_reference.error, alone.error)
+        np.testing.assert_allclose(on_reference.dq, alone.dq, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(alone.q, q + alone.dq * DT, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(
+            on_reference.q, reference + on_reference.dq * DT, rtol=0, atol=1e-12
+        )
+
+
+@pytest.mark.parametrize("variant", ["none", "qp-strict"])
+def test_a_command_built_on_a_reference_at_a_limit_stays_within_it(
+    arm: ArmModel, variant: str
+) -> None:
+    limits = JointLimits.from_arm(arm)
+    rng = np.random.default_rng(5)
+    for _ in range(40):
+        q = rng.uniform(arm.lower + 0.1, arm.upper - 0.1)
+        # the reference on a random joint's stop, the target pulling that way hard
+        reference = q.copy()
+        joint = int(rng.integers(4))
+        side = arm.upper if rng.random() < 0.5 else arm.lower
+        reference[joint] = side[joint]
+        nudged = q.copy()
+        nudged[joint] += 0.5 * np.sign(side[joint] - q[joint])
+        target = arm.frame_position(nudged, "red")
+        tracker = TargetTracker(arm, null_space=null_space_controller(variant, limits))
+        command = tracker.step(q, target, np.zeros(3), DT, q_reference=reference)
+        assert np.all(command.q >= arm.lower - 1e-12) and np.all(command.q <= arm.upper + 1e-12)
+
+
+def test_a_non_finite_reference_builds_on_the_estimate_and_a_wrong_one_raises(
+    arm: ArmModel,
+) -> None:
+    q, target = np.array([0.1, 0.3, 0.4, -0.9]), np.array([2.0, 1.0, 6.0])
+    alone = TargetTracker(arm).step(q, target, np.zeros(3), DT)
+    for reference in (np.full(4, np.nan), [0.1, math.inf, 0.4, -0.9]):
+        command = TargetTracker(arm).step(q, target, np.zeros(3), DT, q_reference=reference)
+        np.testing.assert_array_equal(command.q, alone.q)
+    for wrong in (np.zeros(3), "none", [[0.0] * 4]):
+        with pytest.raises(InputError, match="q_reference"):
+            TargetTracker(arm).step(q, target, np.zeros(3), DT, q_reference=wrong)
+
+
+def test_behind_a_lagging_servo_commands_built_on_its_reference_track_closer(
+    arm: ArmModel,
+) -> None:
+    """The arm follows the drive's reference through a first-order lag (a position servo's):
+    built on the seen arm, each command falls short of the velocity it was solved for."""
+    profile = DriveProfile(np.full(4, 4.0), np.full(4, 30.0), 0.002, arm.lower, arm.upper)
+    lag_s = 0.08
+    target = sphere_target()
+    errors = {}
+    for on_reference in (False, True):  # reachable poses only
+        tracker = TargetTracker(arm)
+        drive = DriveReplica(profile, np.zeros(4))
+        q = np.zeros(4)
+        command = None
+        error = []
+        for k in range(round(20.0 / DT)):
+            position, velocity = target(k * DT)
+            reference: FloatArray | None = (
+                drive.position if on_reference and command is not None else None
+            )
+            command = tracker.step(q, position, velocity, DT, q_reference=reference)
+            if k * DT >= 5.0 and np.linalg.norm(position - SHOULDER) >= REACH[0]:
+                error.append(np.linalg.norm(command.error))
+            # the drive's reference over the frame, the arm a lag behind it
+            for _ in range(round(DT / profile.timestep)):
+                drive.follow(command.q, profile.timestep)
+                q = q + (drive.position - q) * profile.timestep / lag_s
+        errors[on_reference] = rms(np.array(error))
+    assert errors[True] < 0.5 * errors[False], errors
+
+
+def test_a_reference_far_ahead_of_the_estimate_is_taken_no_further_than_the_lead(
+    arm: ArmModel,
+) -> None:
+    """A servo that cannot follow its reference (its effort saturated) is not fed more: the
+    command is built at most REFERENCE_LEAD ahead of the estimate, per joint."""
+    rng = np.random.default_rng(11)
+    for _ in range(40):
+        q = rng.uniform(arm.lower + 0.5, arm.upper - 0.5)
+        reference = q + rng.choice([-1.0, 1.0], 4) * rng.uniform(0.2, 0.4, 4)
+        target = arm.frame_position(q, "red") + rng.normal(scale=0.3, size=3)
+        command = TargetTracker(arm).step(q, target, np.zeros(3), DT, q_reference=reference)
+        base = q + np.sign(reference - q) * REFERENCE_LEAD
+        np.testing.assert_allclose(command.q, base + command.dq * DT, rtol=0, atol=1e-12)
