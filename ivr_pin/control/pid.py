@@ -15,6 +15,16 @@ re-acquired track) moves :math:`e` but kicks nothing through the derivative.
 
 Units: :math:`K_p` in 1/s, :math:`K_i` in 1/s², :math:`K_d` dimensionless.
 
+Approach. The proportional term is limited in norm to
+:math:`\sqrt{2 a \lVert e \rVert}`: the speed from which the end effector can still stop
+within :math:`\lVert e \rVert` at the deceleration :math:`a` (``approach_acceleration``,
+m/s²) that the joints' drives allow. The proportional law asks for :math:`K_p \lVert e \rVert`,
+more than that beyond :math:`\lVert e \rVert = 2a/K_p^2` (0.2 m for the defaults); a velocity
+asked for there cannot be taken off in time, the arm overshoots by the stopping distance
+:math:`v^2/2a`, and the next approach overshoots again (a limit cycle of metres: the servos here
+brake at 5.5 rad/s², 2.1 rad from full speed). Within that error the law is the PID's; the
+integral and the derivative are never limited (the derivative brakes a moving arm at zero error).
+
 Anti-windup, by conditional integration: the integrator is advanced after the command is known,
 and while the command is saturated (the joints could not deliver the task velocity: a target
 out of reach, joints at their limits or speed) or the error is larger than ``integral_band``
@@ -123,7 +133,15 @@ class TaskSpacePID:
         derivative_time_constant: float = 0.1,
         integral_limit: float = 0.5,
         integral_band: float = 0.1,
+        approach_acceleration: float = 10.0,
     ) -> None:
+        if isinstance(approach_acceleration, bool) or not (
+            isinstance(approach_acceleration, int | float) and approach_acceleration > 0
+        ):
+            raise InputError(
+                f"approach_acceleration must be a number > 0 (m/s², inf for no limit); "
+                f"got {approach_acceleration!r}"
+            )
         for name, value in (
             ("derivative_time_constant", derivative_time_constant),
             ("integral_limit", integral_limit),
@@ -135,6 +153,8 @@ class TaskSpacePID:
         self.derivative_time_constant = float(derivative_time_constant)
         self.integral_limit = float(integral_limit)
         self.integral_band = float(integral_band)
+        self.approach_acceleration = float(approach_acceleration)
+        self._twice_acceleration = 2.0 * self.approach_acceleration
         # the largest |∫e| per axis, m·s; zero where Ki = 0 (nothing is integrated there)
         bounds = [self.integral_limit / ki if ki > 0 else 0.0 for ki in self.gains.ki]
         self._integral_bound = (bounds[0], bounds[1], bounds[2])
@@ -185,11 +205,16 @@ class TaskSpacePID:
             dx, dy, dz = kd[0] * (vx - mx), kd[1] * (vy - my), kd[2] * (vz - mz)
         kp, ki, ff = gains.kp, gains.ki, gains.feedforward
         ix, iy, iz = self.integral
-        return (
-            ff * vx + kp[0] * error[0] + ki[0] * ix + dx,
-            ff * vy + kp[1] * error[1] + ki[1] * iy + dy,
-            ff * vz + kp[2] * error[2] + ki[2] * iz + dz,
-        )
+        ex, ey, ez = error[0], error[1], error[2]
+        kx, ky, kz = kp[0] * ex, kp[1] * ey, kp[2] * ez
+        # the approach: no faster than the end effector can stop from within the error
+        asked = kx * kx + ky * ky + kz * kz
+        allowed = self._twice_acceleration * math.sqrt(ex * ex + ey * ey + ez * ez)
+        if asked > allowed:  # |P|² against (√(2a|e|))²
+            scale = math.sqrt(allowed / asked)
+            kx, ky, kz = scale * kx, scale * ky, scale * kz
+        fx, fy, fz = kx + ki[0] * ix + dx, ky + ki[1] * iy + dy, kz + ki[2] * iz + dz
+        return (ff * vx + fx, ff * vy + fy, ff * vz + fz)
 
     def integrate(self, error: Sequence[float], dt: float, saturated: bool) -> None:
         """Advance :math:`\\int e\\,dt` by ``error`` (m) over ``dt`` (s), with anti-windup.

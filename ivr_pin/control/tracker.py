@@ -110,6 +110,8 @@ class TargetTracker:
         derivative_time_constant: the PID's velocity filter, s.
         integral_limit: the largest integral contribution per axis, m/s.
         integral_band: the integral grows only while the error is at most this, m.
+        approach_acceleration: the deceleration the PID plans a large error's approach with,
+            m/s² (:class:`~ivr_pin.control.pid.TaskSpacePID`; ``math.inf``: none).
         null_space: solves the task stack (a
             :class:`~ivr_pin.control.stack_projector.StackProjector`, a
             :class:`~ivr_pin.control.stack_qp.WeightedStackQP` or ``StrictStackQP``); ``None``
@@ -134,6 +136,7 @@ class TargetTracker:
         derivative_time_constant: float = 0.1,
         integral_limit: float = 0.5,
         integral_band: float = 0.1,
+        approach_acceleration: float = 10.0,
         null_space: NullSpaceController | None = None,
         clearance: BoxClearanceTask | None = None,
         margins: JointMarginTask | None = None,
@@ -153,6 +156,7 @@ class TargetTracker:
             derivative_time_constant=derivative_time_constant,
             integral_limit=integral_limit,
             integral_band=integral_band,
+            approach_acceleration=approach_acceleration,
         )
         self.limits = JointLimits.from_arm(self.arm) if limits is None else limits
         self.rate = ResolvedRate(self.limits, damping)

@@ -43,6 +43,15 @@ def test_the_random_targets_hold_within_reach_and_the_box_keeps_near(arm: ArmMod
     assert not np.allclose(other.sphere(7.0), scenario.sphere(7.0))
 
 
+def test_the_strict_qp_reaches_a_hold_past_the_box_without_swinging_past_it() -> None:
+    # seed 0's first hop takes the sphere 4.8 m, past the box: before the PID planned its
+    # approach at the drives' deceleration, the strict QP came too fast to stop and swung
+    # past the sphere by up to 5 m for seconds (the hold missed, its p95 error 1.8 m)
+    report = run_soak(0.2, seed=0, variant="qp-strict")
+    assert report.holds == 1 and report.missed_holds == ()
+    assert report.settled_p95_m < 0.02
+
+
 def test_a_short_soak_runs_clean_and_judges_itself(tmp_path: Path) -> None:
     report = run_soak(0.2, seed=2)  # 12 s: one hold judged, 7-9 s
     assert report.frames == 360 and report.non_finite_commands == 0 and report.refused_steps == 0

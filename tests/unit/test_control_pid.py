@@ -1,6 +1,7 @@
 """The task-space PID: its presets, feed-forward, a derivative that does not kick, anti-windup."""
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -97,3 +98,23 @@ def test_an_axis_without_ki_integrates_nothing() -> None:
     for _ in range(10):
         pid.integrate((0.01, 0.01, 0.01), DT, saturated=False)
     assert pid.integral[1] == 0.0 and pid.integral[0] > 0.0
+
+
+def test_the_proportional_term_approaches_no_faster_than_it_can_stop() -> None:
+    """|P| = min(Kp |e|, √(2a|e|)) along the error: the P law within 2a/Kp², the braking
+    speed beyond it; the feed-forward is never limited."""
+    rng = np.random.default_rng(2)
+    kp, a = 10.0, 10.0
+    for _ in range(200):
+        error = rng.normal(size=3) * 10.0 ** rng.uniform(-3, 1)
+        target_speed = rng.normal(size=3)
+        pid = TaskSpacePID(PIDGains.uniform(kp, 0.0, 0.0), approach_acceleration=a)
+        v = np.array(pid.velocity(tuple(error), (0.0, 0.0, 0.0), tuple(target_speed), DT))
+        distance = np.linalg.norm(error)
+        expected = min(kp * distance, np.sqrt(2 * a * distance)) * error / distance
+        np.testing.assert_allclose(v - target_speed, expected, rtol=1e-12, atol=1e-15)
+    unlimited = TaskSpacePID(PIDGains.uniform(kp, 0.0, 0.0), approach_acceleration=math.inf)
+    assert unlimited.velocity((4.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0, 0, 0), DT)[0] == 40.0
+    for wrong in (0.0, -1.0, math.nan, "10"):
+        with pytest.raises(InputError, match="approach_acceleration"):
+            TaskSpacePID(approach_acceleration=wrong)  # type: ignore[arg-type]

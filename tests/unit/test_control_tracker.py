@@ -161,7 +161,8 @@ def test_a_target_out_of_reach_stretches_the_arm_without_winding_up_and_tracking
 
     back, _ = closed_loop(tracker, sphere, 3.0, q0=q, t0=10.0)
     assert np.max(back.errors[back.times >= 11.5]) < 0.01
-    assert np.max(back.errors[back.times >= 11.0]) < 0.05
+    # the approach is planned at 10 m/s² (no overshoot of the drive's stopping distance)
+    assert np.max(back.errors[back.times >= 11.25]) < 0.05
 
 
 def test_a_non_finite_estimate_is_refused_and_the_command_held_without_a_jump(
@@ -379,3 +380,4 @@ def test_a_reference_far_ahead_of_the_estimate_is_taken_no_further_than_the_lead
         command = TargetTracker(arm).step(q, target, np.zeros(3), DT, q_reference=reference)
         base = q + np.sign(reference - q) * REFERENCE_LEAD
         np.testing.assert_allclose(command.q, base + command.dq * DT, rtol=0, atol=1e-12)
+
