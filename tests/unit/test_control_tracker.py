@@ -380,4 +380,3 @@ def test_a_reference_far_ahead_of_the_estimate_is_taken_no_further_than_the_lead
         command = TargetTracker(arm).step(q, target, np.zeros(3), DT, q_reference=reference)
         base = q + np.sign(reference - q) * REFERENCE_LEAD
         np.testing.assert_allclose(command.q, base + command.dq * DT, rtol=0, atol=1e-12)
-
