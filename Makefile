@@ -27,11 +27,11 @@ typecheck: install
 	$(BIN)/mypy
 
 unit: install
-	$(BIN)/pytest
+	$(BIN)/pytest -n auto --dist loadfile
 
 # The inner loop: tests/unit only (no MuJoCo world, no command line), well under a minute.
 quick: install
-	$(BIN)/pytest -m "not slow" -q
+	$(BIN)/pytest -n auto -m "not slow" -q
 
 bench: install
 	$(BIN)/ivr-pin bench --json out/bench/bench.json
