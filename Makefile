@@ -12,7 +12,7 @@ export MUJOCO_GL ?= egl
 
 # The main job: the scenario suite (box-sweep, joint-limits, gimbal-lock, out-of-reach and the
 # occlusion ones, 12-18 s each), the closed loop once per scenario and null-space variant, one
-# table and the goals (about 5 minutes on an idle 2-core machine; longer while it is busy). The
+# table and the goals (about 12 minutes on a 2-core machine: 9360 frames at 13 a second). The
 # original orbits' comparison is in `make pictures`.
 demo: install
 	$(BIN)/ivr-pin compare --suite --out out/demo
