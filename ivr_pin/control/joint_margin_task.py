@@ -45,7 +45,9 @@ class JointMarginTask:
         limits: the joints' limits.
         margins: :math:`m_j > 0`, rad, one per joint; ``None`` takes :data:`DEFAULT_MARGINS`
             (then :data:`DEFAULT_MARGIN` for any joint beyond the fourth).
-        gain: :math:`k`, 1/s.
+        gain: :math:`k`, 1/s. Kept low: near the gimbal lock a small :math:`|q_2|` velocity
+            is a fast counter-rotation of joints 1 and 3, which can run a joint into its stop
+            (docs/design.md, "Joints seen through occlusion").
         damping: the level's damping :math:`\mu` (rad/rad).
 
     Raises:
@@ -57,7 +59,7 @@ class JointMarginTask:
         limits: JointLimits,
         margins: Sequence[float] | None = None,
         *,
-        gain: float = 2.0,
+        gain: float = 1.0,
         damping: float = 0.05,
     ) -> None:
         n = len(limits.lower)
