@@ -29,7 +29,7 @@ typecheck: install
 unit: install
 	$(BIN)/pytest -n auto --dist loadfile
 
-# The inner loop: tests/unit only (no MuJoCo world, no command line), well under a minute.
+# The inner loop: tests/unit only (no MuJoCo world, no command line), about 75 s on 2 cores.
 quick: install
 	$(BIN)/pytest -n auto -m "not slow" -q
 
