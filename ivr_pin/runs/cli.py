@@ -388,6 +388,15 @@ def build_parser() -> argparse.ArgumentParser:
         "out-of-reach, occlusion-camera1/2 where present)",
     )
     compare.add_argument("--video", action="store_true", help="also write each run's two views")
+    compare.add_argument(
+        "--workers",
+        type=_positive_int,
+        metavar="N",
+        default=None,
+        help="with --suite or several --scenario files: runs side by side, one process each "
+        "(default: one per available core; 1 runs them here, one after the other). The results "
+        "are the same; the step timings then measure a shared machine",
+    )
     compare.set_defaults(run=compare_command)
 
     sweep = commands.add_parser(

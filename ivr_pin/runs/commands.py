@@ -332,6 +332,7 @@ def compare_command(args: argparse.Namespace) -> int:
 def _compare_suite(args: argparse.Namespace, files: list[str]) -> int:
     """``compare --suite`` or ``compare --scenario A B ...``: one table of scenario × variant."""
     from ivr_pin.runs.compare import run_suite, suite_table
+    from ivr_pin.runs.local_cluster import available_cores
     from ivr_pin.runs.loop import CAMERA_RATE
     from ivr_pin.runs.scenario_suite import scenarios_from_files, suite_scenarios
     from ivr_pin.runs.track import GAINS
@@ -345,16 +346,14 @@ def _compare_suite(args: argparse.Namespace, files: list[str]) -> int:
         )
         for s in scenarios
     }
-    order = [(s.name, v) for s in scenarios for v in variants]
-    done_before: dict[tuple[str, str], int] = {}
-    total = 0
-    for scenario, variant in order:
-        done_before[scenario, variant] = total
-        total += frames[scenario]
+    total = sum(frames[s.name] for s in scenarios) * len(variants)
+    done_by_run: dict[tuple[str, str], int] = {}
+    workers = available_cores() if args.workers is None else args.workers
     with Progress(total, "compare", "frame") as bar:
 
         def progress(scenario: str, variant: str, done: int, _: int) -> None:
-            bar.update_to(done_before[scenario, variant] + done, note=f"{scenario} {variant}")
+            done_by_run[scenario, variant] = done
+            bar.update_to(sum(done_by_run.values()), note=f"{scenario} {variant}")
 
         summary = run_suite(
             scenarios,
@@ -364,6 +363,7 @@ def _compare_suite(args: argparse.Namespace, files: list[str]) -> int:
             duration=args.duration,
             video=args.video,
             progress=progress,
+            workers=workers,
         )
     print(suite_table(summary))
     print(out / "suite.json")
@@ -375,9 +375,9 @@ def _compare_suite(args: argparse.Namespace, files: list[str]) -> int:
 
 def sweep_command(args: argparse.Namespace) -> int:
     """``sweep``: variants × gains × seeds × scenarios, serially or on Dask."""
-    import os
     import time
 
+    from ivr_pin.runs.local_cluster import available_cores
     from ivr_pin.runs.sweep import (
         SERIAL,
         EpisodeError,
@@ -402,7 +402,7 @@ def sweep_command(args: argparse.Namespace) -> int:
     # every scenario file is read here, before a cluster starts (run_sweep would, after)
     validate_episodes(grid)
     scheduler = args.scheduler
-    workers = args.workers if args.workers is not None else min(len(grid), os.cpu_count() or 1)
+    workers = args.workers if args.workers is not None else min(len(grid), available_cores())
     out = _output_dir(args.out)
     where = (
         "serially" if scheduler == SERIAL

@@ -31,8 +31,10 @@ import numpy as np
 from ivr_pin.control import PIDGains
 from ivr_pin.control.variants import VARIANTS
 from ivr_pin.errors import InputError
+from ivr_pin.runs.local_cluster import check_workers
 from ivr_pin.runs.plots import plot_distances, plot_scenario_runs, plot_suite
 from ivr_pin.runs.scenario_suite import SuiteScenario
+from ivr_pin.runs.suite_runs import SuiteRun, run_suite_runs
 from ivr_pin.runs.track import run_tracking
 from ivr_pin.runs.tracking_log import TrackingLog
 from ivr_pin.runs.tracking_metrics import GIMBAL_LOCK_JOINT, GIMBAL_LOCK_MARGIN_RAD, SETTLE_S
@@ -81,11 +83,7 @@ def run_comparison(
     Raises:
         InputError: an unknown or repeated variant.
     """
-    unknown = [v for v in variants if v not in VARIANTS]
-    if unknown or len(set(variants)) != len(variants) or not variants:
-        raise InputError(
-            f"variants must be distinct names from {', '.join(VARIANTS)}; got {list(variants)!r}"
-        )
+    _check_variants(variants)
     logs = {}
     for variant in variants:
         logs[variant] = run_tracking(
@@ -98,6 +96,14 @@ def run_comparison(
             q0=None if q0 is None else np.asarray(q0, dtype=np.float64),
         )
     return logs
+
+
+def _check_variants(variants: Sequence[str]) -> None:
+    unknown = [v for v in variants if v not in VARIANTS]
+    if unknown or len(set(variants)) != len(variants) or not variants:
+        raise InputError(
+            f"variants must be distinct names from {', '.join(VARIANTS)}; got {list(variants)!r}"
+        )
 
 
 def _named(progress: Callable[[str, int, int], None], name: str) -> Callable[[int, int], None]:
@@ -220,6 +226,7 @@ def run_suite(
     duration: float | None = None,
     video: bool = False,
     progress: SuiteProgress | None = None,
+    workers: int = 1,
 ) -> dict[str, object]:
     """Run every scenario × variant, write each scenario's files and the suite's, return the
     suite summary (:func:`suite_summary`).
@@ -237,10 +244,15 @@ def run_suite(
         gains: the PID's gains (default :meth:`PIDGains.default`).
         duration: s for every scenario; ``None``: each scenario's own ``duration_s``.
         video: also write each run's two views.
-        progress: called after every frame (:data:`SuiteProgress`).
+        progress: called after every frame (:data:`SuiteProgress`); with ``workers`` > 1, once
+            as each run ends.
+        workers: runs side by side, each in a process of its own (1: here, one after the
+            other; :mod:`ivr_pin.runs.suite_runs`). The logs are the same either way; the step
+            and vision timings then measure a shared machine.
 
     Raises:
-        InputError: no scenario, two with the same name, a bad variant or a duration ≤ 0.
+        InputError: no scenario, two with the same name, a bad variant, a duration ≤ 0 or
+            ``workers`` not an integer ≥ 1.
         TrajectoryError: a scenario file that is not a valid scenario (before anything runs).
     """
     names = [s.name for s in scenarios]
@@ -248,20 +260,44 @@ def run_suite(
         raise InputError(f"the suite needs scenarios with distinct names; got {names!r}")
     if duration is not None and not (math.isfinite(duration) and duration > 0.0):
         raise InputError(f"duration must be a finite number of seconds > 0; got {duration!r}")
-    loaded = [load_scenario(s.path) for s in scenarios]  # every file read before any run
+    _check_variants(variants)
+    check_workers(workers)
+    for entry in scenarios:  # every file read before any run
+        load_scenario(entry.path)
     out.mkdir(parents=True, exist_ok=True)
-    results = []
-    for entry, scenario in zip(scenarios, loaded, strict=True):
-        logs = run_comparison(
+    runs = [
+        SuiteRun(
+            entry.name,
+            str(Path(entry.path).absolute()),
+            variant,
             entry.duration_s if duration is None else duration,
-            variants,
             gains,
-            scenario=scenario,
-            video_dir=out / entry.name if video else None,
-            progress=None if progress is None else _for_scenario(progress, entry.name),
-            q0=entry.start_q,
+            entry.start_q,
+            str(out / entry.name / variant) if video else None,
         )
-        results.append(write_scenario_outputs(entry, logs, out / entry.name))
+        for entry in scenarios
+        for variant in variants
+    ]
+    finished: dict[str, dict[str, TrackingLog]] = {entry.name: {} for entry in scenarios}
+    by_name = {entry.name: entry for entry in scenarios}
+    results_by_name: dict[str, dict[str, object]] = {}
+
+    def write_when_complete(run: SuiteRun, log: TrackingLog) -> None:
+        logs = finished[run.scenario]
+        logs[run.variant] = log
+        if len(logs) == len(variants):  # a scenario is written as soon as it has run
+            in_order = {variant: logs[variant] for variant in variants}
+            results_by_name[run.scenario] = write_scenario_outputs(
+                by_name[run.scenario], in_order, out / run.scenario
+            )
+            finished[run.scenario] = {}  # its logs are no longer needed
+
+    def run_progress(run: SuiteRun, done: int, total: int) -> None:
+        if progress is not None:
+            progress(run.scenario, run.variant, done, total)
+
+    run_suite_runs(runs, workers, run_progress, write_when_complete)
+    results = [results_by_name[entry.name] for entry in scenarios]
     summary = suite_summary(results, duration)
     (out / "suite.json").write_text(json.dumps(summary, indent=2, allow_nan=True) + "\n")
     plot_suite(
@@ -272,10 +308,6 @@ def run_suite(
         "The suite: every scenario × variant",
     )
     return summary
-
-
-def _for_scenario(progress: SuiteProgress, name: str) -> Callable[[str, int, int], None]:
-    return lambda variant, done, total: progress(name, variant, done, total)
 
 
 def write_scenario_outputs(

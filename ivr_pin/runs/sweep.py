@@ -33,7 +33,6 @@ paths; an episode that fails there is reported by :class:`EpisodeError`, naming 
 """
 
 import itertools
-import logging
 import math
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -46,6 +45,7 @@ import numpy as np
 from ivr_pin.control.variants import VARIANTS
 from ivr_pin.errors import InputError, IvrPinError
 from ivr_pin.joint_vectors import FloatArray
+from ivr_pin.runs.local_cluster import check_workers, local_client
 from ivr_pin.runs.track import GAINS, run_tracking
 from ivr_pin.runs.tracking_metrics import tracking_metrics
 from ivr_pin.scenario import load_scenario
@@ -342,8 +342,7 @@ def run_sweep(
         EpisodeError: an episode failed; the rest are cancelled.
     """
     validate_episodes(episodes)
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise InputError(f"workers must be an integer ≥ 1; got {workers!r}")
+    check_workers(workers)
     if scheduler == SERIAL:
         return _run_serial(episodes, progress)
     return _run_on_dask(episodes, scheduler, min(workers, len(episodes)), progress)
@@ -365,24 +364,10 @@ def _run_serial(episodes: Sequence[Episode], progress: Progress | None) -> list[
 def _run_on_dask(
     episodes: Sequence[Episode], address: str | None, workers: int, progress: Progress | None
 ) -> list[EpisodeResult]:
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
-    # distributed leaves many functions unannotated: its calls below are ignored by name
     if address is None:
-        with (
-            LocalCluster(  # type: ignore[no-untyped-call]
-                n_workers=workers,
-                threads_per_worker=1,
-                # a process per worker: MuJoCo's GL context and the World are per process
-                processes=True,
-                # no dashboard, and its HTTP server on a free port: the default 8787 may be
-                # taken (another cluster), and distributed then warns
-                dashboard_address=None,
-                scheduler_kwargs={"dashboard": False, "dashboard_address": ":0"},
-                silence_logs=logging.ERROR,
-            ) as cluster,
-            Client(cluster) as client,  # type: ignore[no-untyped-call]
-        ):
+        with local_client(workers) as client:
             return _gather(client, episodes, progress)
     try:
         remote = Client(address, timeout="10s")  # type: ignore[no-untyped-call]
