@@ -96,7 +96,9 @@ class JointMarginTask:
             hi - m if bounded else hi
             for hi, m, bounded in zip(self._upper, self._margins, self._bounded, strict=True)
         )
-        return JointLimits(lower, upper, self.limits.velocity, self.limits.continuous)
+        return JointLimits(
+            lower, upper, self.limits.velocity, self.limits.continuous, self.limits.acceleration
+        )
 
     def level(self, q: npt.ArrayLike) -> TaskLevel:
         """The task level at ``q`` (``(n,)`` rad): ``n`` rows, zero outside the margins.

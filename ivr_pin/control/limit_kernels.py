@@ -21,19 +21,27 @@ def _step_bounds_py(
 ) -> None:
     """``lower``, ``upper`` ← the joint-velocity interval of each joint for a step of ``dt``."""
     n = q.shape[0]
+    windowed = limits.shape[0] > 5
     for j in range(n):
         speed = limits[2, j]
         if limits[3, j] != 0.0:
-            lower[j] = -speed
-            upper[j] = speed
-            continue
-        lo = max(-speed, (limits[0, j] - q[j]) / dt)
-        hi = min(speed, (limits[1, j] - q[j]) / dt)
-        if lo > hi:
-            # q is beyond a limit by more than one step's speed: the position bound wins
-            back = (limits[1, j] - q[j]) / dt if q[j] > limits[1, j] else (limits[0, j] - q[j]) / dt
-            lo = back
-            hi = back
+            lo = -speed
+            hi = speed
+        else:
+            lo = max(-speed, (limits[0, j] - q[j]) / dt)
+            hi = min(speed, (limits[1, j] - q[j]) / dt)
+            if lo > hi:
+                # q is beyond a limit by more than one step's speed: the position bound wins
+                stop = limits[1, j] if q[j] > limits[1, j] else limits[0, j]
+                lo = (stop - q[j]) / dt
+                hi = lo
+        if windowed and limits[4, j] > 0.0:
+            # the velocities the drive reaches from the last one within the step, where they
+            # meet the interval; the nearest end of the interval where they do not
+            reach = limits[4, j] * dt
+            centre = limits[5, j]
+            lo, hi = min(max(lo, centre - reach), hi), max(min(hi, centre + reach), lo)
+            lo = min(lo, hi)
         lower[j] = lo
         upper[j] = hi
 

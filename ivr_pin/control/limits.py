@@ -16,6 +16,21 @@ as in :class:`~ivr_pin.control.resolved_rate.ResolvedRate`: the interval is the 
 that brings the joint back onto its limit in one step, even though it is faster than
 :math:`\bar v_j`.
 
+**The acceleration window.** A drive changes a joint's velocity by at most
+:math:`a_j\,\Delta t` in a step (its trajectory generator, :mod:`ivr_pin.drive`). A command
+beyond that is not followed as solved: each joint lags by its own share, so the arm's motion
+leaves the direction the controller chose for it (on a soak, an arm within 0.26 m of the sphere
+was thrown 3 m off by commands reversing at 5 rad/s that the joints, at 5.5 rad/s², followed a
+tenth of). With :attr:`JointLimits.acceleration` the interval is narrowed to the velocities
+within :math:`a_j\,\Delta t` of the drive's velocity now, :math:`\dot q^{-}_j` (the stack
+controllers take their own last command's):
+
+.. math::  \dot q_j \in \bigl[\dot q^{-}_j - a_j\Delta t,\ \dot q^{-}_j + a_j\Delta t\bigr]
+           \cap \bigl[\dot q_{lo,j},\ \dot q_{hi,j}\bigr] ,
+
+and where the two do not meet (a limit the joint cannot brake for within the step), the end of
+the position and velocity interval nearest the window: the limits win.
+
 Every controller of this package that takes joint limits (the null-space projector, both QPs)
 keeps its joint velocities inside these intervals; the compiled kernels read the limits in the
 layout of :func:`limits_array` (:mod:`ivr_pin.control.limit_kernels`).
@@ -39,7 +54,7 @@ _TAU = 2.0 * math.pi
 
 @dataclass(frozen=True)
 class JointLimits:
-    """Position and velocity limits of each joint.
+    """Position, velocity and (optionally) acceleration limits of each joint.
 
     Attributes:
         lower: lowest position of each joint, rad.
@@ -47,17 +62,22 @@ class JointLimits:
         velocity: largest speed, rad/s (> 0).
         continuous: whether the joint's range is a whole turn with no end stop (the command is
             wrapped into ``[lower, upper)`` instead of stopped at a limit).
+        acceleration: the drive's acceleration limit of each joint, rad/s² (> 0), or ``None``
+            (the step interval then has no acceleration window: see the module docstring).
     """
 
     lower: tuple[float, ...]
     upper: tuple[float, ...]
     velocity: tuple[float, ...]
     continuous: tuple[bool, ...]
+    acceleration: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         n = 0
-        for name in ("lower", "upper", "velocity", "continuous"):
+        for name in ("lower", "upper", "velocity", "continuous", "acceleration"):
             values = getattr(self, name)
+            if name == "acceleration" and values is None:
+                continue
             if isinstance(values, str) or not isinstance(values, Sequence | np.ndarray):
                 raise InputError(
                     f"JointLimits.{name} must be a sequence, one value per joint; got {values!r}"
@@ -81,6 +101,13 @@ class JointLimits:
                 )
             if not (math.isfinite(speed) and speed > 0):
                 raise InputError(f"joint {j + 1}: velocity limit must be finite > 0; got {speed}")
+            if self.acceleration is not None and not (
+                math.isfinite(self.acceleration[j]) and self.acceleration[j] > 0
+            ):
+                raise InputError(
+                    f"joint {j + 1}: acceleration limit must be finite > 0; got "
+                    f"{self.acceleration[j]}"
+                )
             if self.continuous[j] and not hi - lo >= _TAU - 1e-9:
                 raise InputError(
                     f"joint {j + 1}: a continuous joint needs a range of a whole turn; got "
@@ -121,14 +148,32 @@ class StepBounds:
 
 
 def limits_array(limits: JointLimits) -> FloatArray:
-    """The ``(4, n)`` layout the kernels read: lower, upper (rad), velocity (rad/s), continuous
-    (1.0 or 0.0). Read-only."""
+    """The ``(6, n)`` layout the kernels read: lower, upper (rad), velocity (rad/s), continuous
+    (1.0 or 0.0), acceleration (rad/s²; 0.0 without one) and the acceleration window's centre
+    (rad/s; 0.0 here, the arm at rest: a controller keeps its own copy and writes its last
+    velocity there, :func:`window_from`). Read-only."""
+    n = len(limits.lower)
+    acceleration = (0.0,) * n if limits.acceleration is None else limits.acceleration
     array = np.array(
-        [limits.lower, limits.upper, limits.velocity, [float(c) for c in limits.continuous]],
+        [
+            limits.lower,
+            limits.upper,
+            limits.velocity,
+            [float(c) for c in limits.continuous],
+            acceleration,
+            (0.0,) * n,
+        ],
         dtype=np.float64,
     )
     array.flags.writeable = False
     return array
+
+
+def window_from(array: FloatArray, velocity: npt.ArrayLike) -> None:
+    """Centre the acceleration window of a writable :func:`limits_array` copy on ``velocity``
+    (``(n,)`` rad/s, the drive's velocity now); a non-finite entry centres it on 0."""
+    centre = np.asarray(velocity, dtype=np.float64)
+    array[5] = np.where(np.isfinite(centre), centre, 0.0)
 
 
 def step_bounds(limits: JointLimits, q: npt.ArrayLike, dt: float) -> StepBounds:

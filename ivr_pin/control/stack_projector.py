@@ -51,6 +51,7 @@ a task only.
 One compiled kernel does it all (:mod:`ivr_pin.control.stack_projector_kernels`).
 """
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -110,7 +111,9 @@ class StackProjector:
     The maths and the handling of limits are in this module's docstring.
 
     Args:
-        limits: the joints' limits.
+        limits: the joints' limits; their acceleration, if any, is not used (no acceleration
+            window, :mod:`ivr_pin.control.limits`: a level is scaled as a whole into the
+            interval, and a window narrow beside the level's step scales it to little).
         damping: the first level's damping law; ``None`` takes :class:`Damping`'s defaults.
         rank_tolerance: relative size below which a projected singular value counts as zero.
         lower_level_limits: limits the levels below the first keep to where the levels above
@@ -136,13 +139,21 @@ class StackProjector:
         self.rank_tolerance = float(rank_tolerance)
         self.fallbacks = 0
         """How many steps fell back to ResolvedRate's limited first level."""
-        self._limits = limits_array(limits)
+        # no acceleration window: a level's step is scaled as a whole into the step interval,
+        # and a window, narrow beside the velocities a level asks for, scaled the end effector's
+        # step down whenever the null space had moved the step before (box-sweep: 6.0 -> 33 mm)
+        self._limits = limits_array(dataclasses.replace(limits, acceleration=None))
         self.lower_level_limits = lower_level_limits
         self._band = (
-            self._limits if lower_level_limits is None else limits_array(lower_level_limits)
+            self._limits
+            if lower_level_limits is None
+            else limits_array(dataclasses.replace(lower_level_limits, acceleration=None))
         )
         self._fixed = np.zeros(self.nq, dtype=bool)
         self._packing = StackPacking(self.nq)
+
+    def reset(self) -> None:
+        """Nothing to forget: a step depends on its inputs alone."""
 
     def step(
         self,

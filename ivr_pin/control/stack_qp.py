@@ -98,7 +98,7 @@ from ivr_pin.control.damping import Damping
 from ivr_pin.control.daqp_native import DaqpSlots, status_text
 from ivr_pin.control.inputs import float_array, time_step
 from ivr_pin.control.limit_kernels import finish, step_bounds_kernel
-from ivr_pin.control.limits import JointLimits, limits_array
+from ivr_pin.control.limits import JointLimits, limits_array, window_from
 from ivr_pin.control.resolved_rate import ResolvedRate
 from ivr_pin.control.stack_packing import StackPacking
 from ivr_pin.control.stack_qp_kernels import (
@@ -218,9 +218,10 @@ class _StackQP:
         """Steps whose solve failed (the safe command was sent instead)."""
         self.clipped_steps = 0
         """Steps whose solved output exceeded a bound by more than ``bound_tolerance``."""
-        self._limits = limits_array(limits)
+        # writable copies: the acceleration window's centre is this controller's last velocity
+        self._limits = limits_array(limits).copy()
         self.lower_level_limits = lower_level_limits
-        self._band = None if lower_level_limits is None else limits_array(lower_level_limits)
+        self._band = None if lower_level_limits is None else limits_array(lower_level_limits).copy()
         self._solvers: dict[tuple[int, int, int], StageSolver] = {}
         self._packing = StackPacking(self.nq)
         self._p = np.empty((self.nq, self.nq))
@@ -235,6 +236,18 @@ class _StackQP:
         ``solver_failures``)."""
         self.retried_stages = 0
         """Lower stages solved on the second try, with a stronger pull towards the level above."""
+
+    def reset(self) -> None:
+        """The arm at rest: the acceleration window centred on zero velocity."""
+        self._recentre(np.zeros(self.nq))
+
+    def _recentre(self, dq: FloatArray) -> None:
+        """Centre the acceleration window on ``dq``, the velocity just commanded."""
+        if self.limits.acceleration is None:
+            return
+        window_from(self._limits, dq)
+        if self._band is not None:
+            window_from(self._band, dq)
 
     def _reduced(self, free: int, m: int) -> _ReducedBuffers:
         """Buffers of a reduced stage with ``free`` variables and ``m`` rows: ``P``, ``f``,
@@ -438,8 +451,11 @@ class StrictStackQP(_StackQP):
                 failure does not raise: see the module docstring.)
         """
         if self.solver == "daqp":
-            return self._compiled_step(levels, q, dt, inequalities)
-        return self._staged_step(levels, q, dt, inequalities)
+            result = self._compiled_step(levels, q, dt, inequalities)
+        else:
+            result = self._staged_step(levels, q, dt, inequalities)
+        self._recentre(result.dq)
+        return result
 
     def _compiled_step(
         self,
@@ -529,8 +545,9 @@ class StrictStackQP(_StackQP):
                 iterations += used
                 if found is None and k:
                     # the inequalities may not hold together (a damper's rows with the arm
-                    # already inside the box): each relaxed to "no closer" (0 meets them all)
-                    relaxed += relax_jointly(d, a_upper[:k])
+                    # already inside the box): each relaxed to "no closer" than the slowest
+                    # velocity of the step interval takes it (which then meets them all)
+                    relaxed += relax_jointly(c, lower, upper, d, a_upper[:k])
                     found, status, used = self._solve(
                         0, p, f, lower, upper, a[:k], a_lower[:k], a_upper[:k]
                     )
@@ -659,6 +676,17 @@ class WeightedStackQP(_StackQP):
     ) -> QPStackStep:
         """One step; arguments and errors as for :meth:`StrictStackQP.step`; also InputError
         for a stack longer than ``weights``."""
+        result = self._weighted_step(levels, q, dt, inequalities)
+        self._recentre(result.dq)
+        return result
+
+    def _weighted_step(
+        self,
+        levels: Sequence[TaskLevel],
+        q: npt.ArrayLike,
+        dt: float,
+        inequalities: LinearInequalities | None,
+    ) -> QPStackStep:
         if len(levels) > len(self.weights):
             raise InputError(
                 f"a stack of {len(levels)} levels needs as many weights; got {self.weights}"
@@ -718,7 +746,7 @@ class WeightedStackQP(_StackQP):
         )
         raised = 0
         if x is None and k:
-            raised = relax_jointly(d, a_upper)
+            raised = relax_jointly(c, lower, upper, d, a_upper)
         if raised:
             # rows that do not hold together, relaxed to "no closer" (see the module docstring)
             x, status, used = self._solve(

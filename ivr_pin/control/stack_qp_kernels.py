@@ -332,16 +332,24 @@ def _step_along_py(basis: FloatArray, z: FloatArray, x: FloatArray) -> None:
 step_along = compiled(numba.void(F8_2D_IN, F8_1D_IN, F8_1D), _step_along_py)
 
 
-def _relax_jointly_py(d: FloatArray, upper: FloatArray) -> int:
-    r"""``d`` and ``upper`` ← each bound raised to at least 0, so that zero meets every row of
-    :math:`C\dot q \le d`; returns how many were raised."""
+def _relax_jointly_py(
+    c: FloatArray, lower: FloatArray, upper: FloatArray, d: FloatArray, row_upper: FloatArray
+) -> int:
+    r"""``d`` and ``row_upper`` ← each bound of :math:`C\dot q \le d` raised to at least
+    :math:`C_i\dot q_0`, with :math:`\dot q_0` the slowest velocity of the step interval
+    ``[lower, upper]`` (zero clipped into it; zero itself unless a joint's interval excludes
+    it), so that :math:`\dot q_0` meets every row; returns how many were raised."""
+    n = lower.shape[0]
     raised = 0
     for i in range(d.shape[0]):
-        if d[i] < 0.0:
-            d[i] = 0.0
-            upper[i] = 0.0
+        least = 0.0
+        for j in range(n):
+            least += c[i, j] * min(upper[j], max(lower[j], 0.0))
+        if d[i] < least:
+            d[i] = least
+            row_upper[i] = least
             raised += 1
     return raised
 
 
-relax_jointly = compiled(numba.int64(F8_1D, F8_1D), _relax_jointly_py)
+relax_jointly = compiled(numba.int64(F8_2D_IN, F8_1D_IN, F8_1D_IN, F8_1D, F8_1D), _relax_jointly_py)

@@ -125,7 +125,7 @@ def _strict_tick_py(
                 return REFUSED, 0, code, flag, iterations, relaxed, retried, worst
             if code != SOLVED and k > 0:
                 # the inequalities may not hold together: each relaxed to "no closer"
-                relaxed += relax_jointly(d, a_upper[:k])
+                relaxed += relax_jointly(c, lower, upper, d, a_upper[:k])
                 code, flag, used, worst = solve_slot(
                     handles, data, senses, 0, p, f, lower, upper, a[:k], a_lower[:k],
                     a_upper[:k], tolerance,

@@ -190,6 +190,8 @@ class TargetTracker:
                 holds nothing.
         """
         self.pid.reset()
+        if self.null_space is not None:
+            self.null_space.reset()
         self.refusals = 0
         self._unmeasured_time = 0.0
         self.last_command = None

@@ -71,6 +71,11 @@ class NullSpaceController(Protocol):
         hard where the formulation can hold them."""
         ...
 
+    def reset(self) -> None:
+        """Forget the motion: the arm at rest (the acceleration window's centre, where the
+        controller keeps one)."""
+        ...
+
 
 def null_space_controller(
     variant: str,

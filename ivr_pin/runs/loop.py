@@ -22,6 +22,7 @@ degree of freedom.
 :func:`~ivr_pin.runs.soak.run_soak` streams through a long one.
 """
 
+import dataclasses
 import time
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
@@ -133,7 +134,12 @@ def start_loop(
     Raises:
         InputError: an unknown ``variant``.
     """
-    null_space = null_space_controller(variant, JointLimits.from_arm(world.arm))
+    # the stack controllers keep each step's velocity within what the drive can reach in it
+    limits = dataclasses.replace(
+        JointLimits.from_arm(world.arm),
+        acceleration=tuple(float(a) for a in world.drive.acceleration_limit),
+    )
+    null_space = null_space_controller(variant, limits)
     start = np.zeros(world.arm.nq) if q0 is None else np.asarray(q0, dtype=np.float64)
     world.reset(start)
     perception = Perception(world.camera_models(), world.arm, drive=world.drive)
