@@ -6,9 +6,11 @@ on-disk cache beside its module after the first time), so no step of a run pays 
 compilation. Inputs are typed as read-only ``'A'``-layout arrays, which accept any strides (a
 row slice of Pinocchio's ``6 × n`` Jacobian) and read-only and writable arrays alike.
 
-Layout of ``limits`` wherever a kernel takes it: a ``(4, n)`` array whose rows are the lower and
-upper position limits (rad), the velocity limits (rad/s) and 1.0 for a continuous joint (0.0 for
-one with end stops), as :func:`ivr_pin.control.limits.limits_array` makes it.
+Layout of ``limits`` wherever a kernel takes it: a ``(6, n)`` array whose rows are the lower and
+upper position limits (rad), the velocity limits (rad/s), 1.0 for a continuous joint (0.0 for
+one with end stops), the acceleration limits (rad/s², 0.0: none) and the acceleration window's
+centre (rad/s), as :func:`ivr_pin.control.limits.limits_array` makes it. Kernels that know
+nothing of the window read the first four rows only.
 """
 
 import math
