@@ -12,8 +12,8 @@ export MUJOCO_GL ?= egl
 
 # The main job: the scenario suite (box-sweep, joint-limits, gimbal-lock, out-of-reach and the
 # occlusion ones, 12-18 s each), the closed loop once per scenario and null-space variant, one
-# table and the goals (about 12 minutes on a 2-core machine: 9360 frames at 13 a second). The
-# original orbits' comparison is in `make pictures`.
+# table and the goals (about 4 minutes on a 2-core machine: 9360 frames, the runs side by side,
+# one process per core). The original orbits' comparison is in `make pictures`.
 demo: install
 	$(BIN)/ivr-pin compare --suite --out out/demo
 

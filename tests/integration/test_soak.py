@@ -18,6 +18,9 @@ from ivr_pin.runs.soak import (
     random_targets,
     run_soak,
 )
+from ivr_pin.runs.track import run_tracking
+from ivr_pin.scenario import Scenario
+from ivr_pin.trajectories import WaypointTrajectory
 from ivr_pin.workspace import reach_gap
 
 
@@ -50,6 +53,25 @@ def test_the_strict_qp_reaches_a_hold_past_the_box_without_swinging_past_it() ->
     report = run_soak(0.2, seed=0, variant="qp-strict")
     assert report.holds == 1 and report.missed_holds == ()
     assert report.settled_p95_m < 0.02
+
+
+def test_the_strict_qp_follows_a_hop_with_the_box_without_entering_it() -> None:
+    # seed 0's hop at 524 s, replayed from the arm's pose then: the sphere goes 5.2 m in 1 s
+    # with the box, which ends 1.7 m under it; commands that outran the drives' acceleration
+    # (reversing at 5 rad/s on joints that change speed by 0.18 rad/s a frame) were followed a
+    # joint at a time, off their direction: the arm entered the box (0.23 m deep, 4 frames),
+    # swung 2.3 m off and missed that hold in the soak
+    times = (0.0, 2.0, 3.0, 7.0)
+    sphere = ((2.401, 1.052, 6.874),) * 2 + ((-2.232, 3.156, 5.934),) * 2
+    box = ((2.06, -0.375, 7.704),) * 2 + ((-2.731, 3.217, 4.305),) * 2
+    scenario = Scenario(WaypointTrajectory(times, sphere), WaypointTrajectory(times, box))
+    log = run_tracking(
+        7.0, scenario=scenario, q0=np.array([1.307, -0.212, 0.404, 1.341]), variant="qp-strict"
+    )
+    assert log.arm_box_clearance.min() > 0.05
+    held = log.t >= 5.0  # the second half of the hold, as the soak judges it
+    error = np.linalg.norm(log.end_effector - log.sphere_true, axis=1)
+    assert np.median(error[held]) < 0.02 and error[held].max() < 0.05
 
 
 def test_a_short_soak_runs_clean_and_judges_itself(tmp_path: Path) -> None:
