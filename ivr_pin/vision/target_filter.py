@@ -56,6 +56,10 @@ Each frame brings one of three things:
   the mean of :math:`r_{seen} - r(p)` (an exponential average over :data:`RADIUS_BIAS_FRAMES`
   radii) and taken off in its one-view frames; a camera with no bias learnt yet gives no
   radius.
+* **Views that are not triangulated** (a view the caller trusts less, given with its own
+  ``pixel_std``: the orange sphere with the box's image touching it) are fused as one view is,
+  pixel by pixel with that σ, after the others: with one other view they fix the depth that
+  view leaves free.
 * **Nothing**: the prediction alone, its covariance growing with :math:`Q`.
 
 **Gate.** Every measurement is first checked against the prediction: with :math:`\nu` its
@@ -122,11 +126,14 @@ class TargetView:
         pixel: (2,) ``(u, v)`` px.
         radius_px: the radius of a free circle fit to the target sphere's outline, px, where
             it is whole enough to be measured; NaN otherwise (and for the box).
+        pixel_std: the pixel's standard deviation, px, where it is less precise than the
+            filter's ``pixel_noise_px`` (a view the box's image touches); NaN: the filter's.
     """
 
     camera: CameraModel
     pixel: FloatArray
     radius_px: float = math.nan
+    pixel_std: float = math.nan
 
 
 @dataclass(frozen=True, eq=False)
@@ -141,7 +148,7 @@ class FilteredTarget:
             along one view's ray a prediction).
         seconds_since_seen: time since the last two-view fix, s (inf before the first).
         views: how many views' measurements the filter took this frame: 2 for a triangulated
-            fix, 1 for one view's pixel, 0 for none.
+            fix or two views' pixels, 1 for one view's pixel, 0 for none.
         gated: how many measurements this frame the gate left out (a fix, and/or views' pixels).
         position_covariance: (3, 3) m², the position's covariance after this frame (NaN before
             the first measurement).
@@ -381,7 +388,7 @@ class TargetFilter:
                 self._start_on_ray(t, views[0])
                 return self._estimate(t, coasting=True, views=1, gated=gated)
             self._rejecting(t)
-        return self._estimate(t, coasting=True, views=min(used, 1), gated=gated)
+        return self._estimate(t, coasting=True, views=min(used, 2), gated=gated)
 
     # -- internals ------------------------------------------------------------------------
 
@@ -544,7 +551,7 @@ class TargetFilter:
         if model is None:
             return None
         innovation, jacobian = model
-        variances = np.full(2, self.pixel_noise_px**2)
+        variances = np.full(2, self._pixel_variance(view))
         learnt = self._radius_bias.get(view.camera.name)
         if self.target_radius is not None and math.isfinite(view.radius_px) and learnt:
             radius, gradient = self._radius_model(view.camera, self._x[:3])
@@ -562,8 +569,13 @@ class TargetFilter:
         if model is None:
             return math.inf
         innovation, jacobian = model
-        s = jacobian @ self._p @ jacobian.T + self.pixel_noise_px**2 * np.eye(2)
+        s = jacobian @ self._p @ jacobian.T + self._pixel_variance(view) * np.eye(2)
         return float(innovation @ np.linalg.solve(s, innovation))
+
+    def _pixel_variance(self, view: TargetView) -> float:
+        """px²: the view's own pixel variance where it gives one, else the filter's."""
+        std = view.pixel_std if math.isfinite(view.pixel_std) else self.pixel_noise_px
+        return std * std
 
     def _correct_pixel(self, view: TargetView) -> bool:
         """The extended Kalman update with one view's pixel (and radius), unless it fails the
@@ -633,7 +645,12 @@ def _view(view: object) -> TargetView:
     radius = view.radius_px
     if not isinstance(radius, int | float) or not (math.isnan(radius) or radius > 0):
         raise InputError(f"a view's radius must be a number > 0 px, or NaN; got {radius!r}")
-    return view if pixel is view.pixel else TargetView(view.camera, pixel, float(radius))
+    std = view.pixel_std
+    if not isinstance(std, int | float) or not (math.isnan(std) or 0 < std < math.inf):
+        raise InputError(f"a view's pixel_std must be a finite number > 0 px, or NaN; got {std!r}")
+    if pixel is view.pixel:
+        return view
+    return TargetView(view.camera, pixel, float(radius), float(std))
 
 
 class ConstantVelocityFilter(TargetFilter):
