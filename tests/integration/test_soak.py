@@ -74,6 +74,26 @@ def test_the_strict_qp_follows_a_hop_with_the_box_without_entering_it() -> None:
     assert np.median(error[held]) < 0.02 and error[held].max() < 0.05
 
 
+def test_a_sphere_beside_the_box_in_one_view_keeps_its_depth_from_that_view() -> None:
+    # seed 0's hop at 394 s, replayed: the sphere stops 2 m from the box, whose image touches
+    # the sphere's in camera2, while the end effector cuts its outline in camera1. With
+    # camera2's view left out, camera1 alone had no depth and the estimate ran 0.9 m along its
+    # ray, the arm after it (the soak missed that hold); camera2's pixel, from the sphere's arc
+    # beside the box, is now fused at 1 px
+    times = (0.0, 2.0, 3.0, 7.0)
+    sphere = ((0.362, -2.777, 7.41),) * 2 + ((-3.369, -3.24, 5.587),) * 2
+    box = ((0.318, -2.531, 9.116),) * 2 + ((-2.725, -5.18, 5.859),) * 2
+    scenario = Scenario(WaypointTrajectory(times, sphere), WaypointTrajectory(times, box))
+    log = run_tracking(
+        7.0, scenario=scenario, q0=np.array([1.798, 0.498, -0.588, -1.037]), variant="qp-strict"
+    )
+    held = log.t >= 4.0
+    estimate = np.linalg.norm(log.sphere_estimated - log.sphere_true, axis=1)
+    assert estimate[held].max() < 0.05
+    error = np.linalg.norm(log.end_effector - log.sphere_true, axis=1)
+    assert np.median(error[log.t >= 5.0]) < 0.02
+
+
 def test_a_short_soak_runs_clean_and_judges_itself(tmp_path: Path) -> None:
     report = run_soak(0.2, seed=2)  # 12 s: one hold judged, 7-9 s
     assert report.frames == 360 and report.non_finite_commands == 0 and report.refused_steps == 0

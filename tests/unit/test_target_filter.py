@@ -440,3 +440,45 @@ def test_a_target_that_stops_dead_in_one_view_is_found_again() -> None:
             assert errors_at[round(1.5 * 30) :].max() < 0.05  # one view, stopped (7 mm)
         assert errors_at[round(3.2 * 30) : round(4.0 * 30)].max() < 0.05  # found again (7 mm)
         assert errors_at[round(4.2 * 30) :].max() < 0.02  # and by two
+
+
+def test_a_less_precise_second_view_fixes_the_depth_that_one_view_leaves_free() -> None:
+    """The soak's hold at 394 s: the sphere stops dead beside the box; camera1 sees it with its
+    outline cut (no radius), camera2 only through the box's touch (the pixel of the sphere's
+    arc, within 0.4 px, given 1 px). The stop leaves the track a velocity of 0.5 m/s along
+    camera1's ray: alone, camera1 lets it run on along that ray; with camera2's pixel (not
+    triangulated, its own σ) the depth is held."""
+    rng = np.random.default_rng(9)
+    still = np.array([0.5, 2.0, 7.3])
+    worst = {}
+    for second in (False, True):
+        track = TargetFilter("acceleration", target_radius=0.4)
+        for k in range(60):  # two views, at rest
+            track.update(k / 30, still + rng.normal(0, 0.004, 3))
+        # a wrong velocity along camera1's ray (x), as a stop seen badly leaves it
+        for model in (track, track._coast):
+            assert model is not None
+            model._x[3] += 0.5
+        errors = []
+        for k in range(60, 150):
+            t = k / 30
+            views = [TargetView(CAMERA1, CAMERA1.project(still) + rng.normal(0, 0.2, 2))]
+            if second:
+                pixel = CAMERA2.project(still) + rng.normal(0, 0.3, 2)
+                views.append(TargetView(CAMERA2, pixel, pixel_std=1.0))
+            estimate = track.update(t, None, views)
+            assert estimate.views == (2 if second else 1)
+            errors.append(float(np.linalg.norm(estimate.position - still)))
+        worst[second] = (max(errors), max(errors[60:]))
+    assert worst[False][1] > 1.0  # alone, the depth runs on (0.5 m/s for 3 s: 1.3 m)
+    # with the second view: 10 cm at worst as the velocity is corrected, 4 cm in the last second
+    assert worst[True][0] < 0.15 and worst[True][1] < 0.05
+
+
+@pytest.mark.parametrize("std", [0.0, -1.0, np.inf, "1"])
+def test_a_view_s_pixel_std_must_be_a_positive_number_or_nan(std: object) -> None:
+    track = TargetFilter()
+    track.update(0.0, np.zeros(3))
+    view = TargetView(CAMERA1, CAMERA1.project(np.zeros(3)), pixel_std=std)  # type: ignore[arg-type]
+    with pytest.raises(InputError, match="pixel_std"):
+        track.update(0.1, None, [view])
