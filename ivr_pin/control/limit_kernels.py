@@ -36,9 +36,19 @@ def _step_bounds_py(
                 lo = (stop - q[j]) / dt
                 hi = lo
         if windowed and limits[4, j] > 0.0:
+            acceleration = limits[4, j]
+            if limits[3, j] == 0.0:
+                # no faster towards a stop than braking at the drive's acceleration stops within
+                # the room left (the discrete v_stop of ivr_pin.drive): a command the drive then
+                # follows to the stop, not one it must brake for itself past the commands
+                half = 0.5 * acceleration * dt
+                room_up = max(0.0, limits[1, j] - q[j])
+                room_down = max(0.0, q[j] - limits[0, j])
+                hi = max(lo, min(hi, math.sqrt(2 * acceleration * room_up + half * half) - half))
+                lo = min(hi, max(lo, half - math.sqrt(2 * acceleration * room_down + half * half)))
             # the velocities the drive reaches from the last one within the step, where they
             # meet the interval; the nearest end of the interval where they do not
-            reach = limits[4, j] * dt
+            reach = acceleration * dt
             centre = limits[5, j]
             lo, hi = min(max(lo, centre - reach), hi), max(min(hi, centre + reach), lo)
             lo = min(lo, hi)

@@ -9,6 +9,7 @@ import pytest
 
 from ivr_pin import ArmModel, InputError
 from ivr_pin.runs.cli import main
+from ivr_pin.runs.loop import CAMERA_RATE
 from ivr_pin.runs.soak import (
     ELEVATION_DEG,
     HOLD_S,
@@ -50,9 +51,13 @@ def test_the_strict_qp_reaches_a_hold_past_the_box_without_swinging_past_it() ->
     # seed 0's first hop takes the sphere 4.8 m, past the box: before the PID planned its
     # approach at the drives' deceleration, the strict QP came too fast to stop and swung
     # past the sphere by up to 5 m for seconds (the hold missed, its p95 error 1.8 m)
+    # (with the QPs' steps within the drive's acceleration but no braking for joint 1's stop,
+    # joint 1 hit it at 3.8 rad/s and the arm swung 4.7 m off, arriving 2.3 s late)
     report = run_soak(0.2, seed=0, variant="qp-strict")
     assert report.holds == 1 and report.missed_holds == ()
-    assert report.settled_p95_m < 0.02
+    assert report.settled_p95_m < 0.1  # 0.054: the approach's last centimetres at 7 s
+    arrived = report.error_m[round(6.5 * CAMERA_RATE) : round(9.0 * CAMERA_RATE)]
+    assert arrived.max() < 0.2  # within 1.5 s of the sphere's arrival, and no swing after
 
 
 def test_the_strict_qp_follows_a_hop_with_the_box_without_entering_it() -> None:

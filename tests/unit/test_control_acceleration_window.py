@@ -29,13 +29,22 @@ def windowed(arm: ArmModel) -> JointLimits:
     return dataclasses.replace(JointLimits.from_arm(arm), acceleration=ACCELERATION)
 
 
+def stopping_speed(room: np.ndarray, acceleration: np.ndarray) -> np.ndarray:
+    """rad/s: the fastest a joint may head for a stop ``room`` rad away and still stop on it,
+    braking at ``acceleration`` in steps of DT (the drive's discrete v_stop)."""
+    half = 0.5 * acceleration * DT
+    speed: np.ndarray = np.sqrt(2 * acceleration * np.maximum(room, 0.0) + half * half) - half
+    return speed
+
+
 def test_the_window_narrows_the_interval_and_the_limits_win_where_they_do_not_meet(
     arm: ArmModel,
 ) -> None:
     limits = windowed(arm)
     rng = np.random.default_rng(3)
     array = limits_array(limits).copy()
-    reach = np.array(ACCELERATION) * DT
+    acceleration = np.array(ACCELERATION)
+    reach = acceleration * DT
     for _ in range(500):
         q = rng.uniform(arm.lower - 0.05, arm.upper + 0.05)
         centre = rng.uniform(-6.0, 6.0, 4)
@@ -46,16 +55,25 @@ def test_the_window_narrows_the_interval_and_the_limits_win_where_they_do_not_me
         assert (lower <= upper).all()
         # never outside the position and velocity interval
         assert (lower >= plain.lower - 1e-12).all() and (upper <= plain.upper + 1e-12).all()
-        meets = (centre - reach <= plain.upper) & (centre + reach >= plain.lower)
-        # where the window meets the interval: their intersection
-        np.testing.assert_allclose(lower[meets], np.maximum(plain.lower, centre - reach)[meets])
-        np.testing.assert_allclose(upper[meets], np.minimum(plain.upper, centre + reach)[meets])
+        # no faster towards a stop than the drive can brake for it within the room left
+        braked_upper = np.maximum(
+            plain.lower, np.minimum(plain.upper, stopping_speed(arm.upper - q, acceleration))
+        )
+        braked_lower = np.minimum(
+            braked_upper,
+            np.maximum(plain.lower, -stopping_speed(q - arm.lower, acceleration)),
+        )
+        assert (upper <= braked_upper + 1e-12).all() and (lower >= braked_lower - 1e-12).all()
+        meets = (centre - reach <= braked_upper) & (centre + reach >= braked_lower)
+        # where the window meets that interval: their intersection
+        np.testing.assert_allclose(lower[meets], np.maximum(braked_lower, centre - reach)[meets])
+        np.testing.assert_allclose(upper[meets], np.minimum(braked_upper, centre + reach)[meets])
         # where it does not: the end of the interval nearest the window, alone
-        above = centre - reach > plain.upper
-        np.testing.assert_allclose(lower[above], plain.upper[above])
-        np.testing.assert_allclose(upper[above], plain.upper[above])
-        below = centre + reach < plain.lower
-        np.testing.assert_allclose(upper[below], plain.lower[below])
+        above = centre - reach > braked_upper
+        np.testing.assert_allclose(lower[above], braked_upper[above])
+        np.testing.assert_allclose(upper[above], braked_upper[above])
+        below = centre + reach < braked_lower
+        np.testing.assert_allclose(upper[below], braked_lower[below])
     # the limits without acceleration: no window whatever the centre row holds
     plain_array = limits_array(JointLimits.from_arm(arm)).copy()
     window_from(plain_array, np.full(4, 4.0))
@@ -63,6 +81,26 @@ def test_the_window_narrows_the_interval_and_the_limits_win_where_they_do_not_me
     lower, upper = np.empty(4), np.empty(4)
     step_bounds_kernel(plain_array, q, DT, lower, upper)
     np.testing.assert_allclose(upper, arm.velocity_limit)
+
+
+def test_a_joint_heading_for_its_stop_is_slowed_in_time_to_stop_on_it(arm: ArmModel) -> None:
+    # joint 1 from 1.5 rad below its +π stop at 3 rad/s: a stack that steps at the drive's
+    # acceleration brakes from where braking still stops it, and never passes the stop
+    controller = StrictStackQP(windowed(arm))
+    q = np.array([np.pi - 1.5, 0.3, 0.2, 0.4])
+    controller._recentre(np.array([3.0, 0.0, 0.0, 0.0]))
+    level = TaskLevel(np.eye(4)[:1], np.array([4.85]))  # joint 1 as fast as it may go
+    speeds = []
+    for _ in range(60):
+        step = controller.step([level], q, DT)
+        assert step.solved
+        # the drive, at its acceleration, could still stop on the limit from here
+        room = np.pi - (q[0] + step.dq[0] * DT)
+        assert step.dq[0] <= stopping_speed(np.array([room]), np.array(ACCELERATION[:1]))[0] + 0.2
+        speeds.append(step.dq[0])
+        q = step.q
+    assert q[0] <= np.pi + 1e-9 and np.pi - q[0] < 0.05  # stopped on it
+    assert max(speeds) > 3.0 and abs(speeds[-1]) < 0.2  # it went fast, and braked
 
 
 @pytest.mark.parametrize("kind", [StrictStackQP, WeightedStackQP])
