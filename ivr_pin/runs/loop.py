@@ -28,6 +28,7 @@ from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from ivr_pin.control import JointCommand, JointLimits, PIDGains, TargetTracker
 from ivr_pin.control.variants import null_space_controller
@@ -39,6 +40,15 @@ from ivr_pin.vision.perception import Estimate, Image, Perception
 
 CAMERA_RATE = 30.0
 """Camera frames (and control steps) per second, Hz."""
+
+GIMBAL_STOP_MARGIN_RAD = 0.02
+"""rad: how far from its stops at ±π/2 the stack controllers keep joint 2 (:func:`stack_limits`).
+Those stops are the gimbal lock, where joints 1 and 3 turn about one line: an arm on one there
+can have its end effector's wanted direction reachable only by joint 2 going on past the stop,
+while the lock's one null direction (joint 1 against joint 3) leaves joint 2 where it is, a
+stall no lower level can leave (a soak's strict QP stopped that way 0.24 m from a target it
+reaches with |q2| ≤ 1.1 rad). 0.02 rad off the lock joints 1 and 3 are apart enough to move the
+end effector there; 0.1 rad cost joint-limits, whose sphere needs |q2| near π/2, 5 cm."""
 
 FrameFault = Callable[[float, dict[str, Image]], Mapping[str, Image | None]]
 """Spoils a frame pair: (time s, the rendered images by camera) → the images perception gets
@@ -122,6 +132,26 @@ def closed_loop(
         q_command = command.q
 
 
+def stack_limits(urdf: JointLimits, acceleration: npt.ArrayLike) -> JointLimits:
+    """The limits the loop's stack controllers run on: the URDF's, with joint 2 kept
+    :data:`GIMBAL_STOP_MARGIN_RAD` from its stops, and the drive's ``acceleration`` (rad/s², one
+    per joint), to which the QPs keep each step (:mod:`ivr_pin.control.limits`). ``none``'s
+    damped least squares keeps the URDF's.
+
+    Raises:
+        InputError: an acceleration that is not one finite number > 0 per joint.
+    """
+    lower, upper = list(urdf.lower), list(urdf.upper)
+    lower[1] += GIMBAL_STOP_MARGIN_RAD
+    upper[1] -= GIMBAL_STOP_MARGIN_RAD
+    return dataclasses.replace(
+        urdf,
+        lower=tuple(lower),
+        upper=tuple(upper),
+        acceleration=tuple(float(a) for a in np.asarray(acceleration, dtype=np.float64)),
+    )
+
+
 def start_loop(
     world: World,
     q0: FloatArray | None = None,
@@ -134,11 +164,7 @@ def start_loop(
     Raises:
         InputError: an unknown ``variant``.
     """
-    # the stack controllers keep each step's velocity within what the drive can reach in it
-    limits = dataclasses.replace(
-        JointLimits.from_arm(world.arm),
-        acceleration=tuple(float(a) for a in world.drive.acceleration_limit),
-    )
+    limits = stack_limits(JointLimits.from_arm(world.arm), world.drive.acceleration_limit)
     null_space = null_space_controller(variant, limits)
     start = np.zeros(world.arm.nq) if q0 is None else np.asarray(q0, dtype=np.float64)
     world.reset(start)
