@@ -111,10 +111,13 @@ two-view fix (it is lost: a target that jumped, or a track that followed the wro
 RAY_DEPTH_STD = 0.2
 """The depth's standard deviation, as a share of the distance, of a filter started again on one
 view's ray (see :class:`TargetFilter`)."""
-MANOEUVRE_SPEED_STD = 1.0
+MANOEUVRE_SPEED_STD = 3.0
 r"""m/s: the standard deviation :math:`\sigma_{\Delta v}` of a sudden change of the target's
-velocity (a manoeuvre: a path's sharp turn, a ball pushed) that a second two-view fix in a row
-failing the gate is tried against (see the module's gate)."""
+velocity (a manoeuvre: a path's sharp turn, a ball pushed, a target stopping dead) that a
+second two-view fix in a row failing the gate is tried against (see the module's gate). At
+1 m/s a soak's box stopping dead from 6.6 m/s was gated for three frames more, its estimate
+running on 0.9 m past it; the arm's damper, kept from the estimate, let the arm 0.21 m into
+the real box."""
 
 
 @dataclass(frozen=True, eq=False)

@@ -337,12 +337,14 @@ def test_the_agile_model_follows_a_fast_turn_that_the_smooth_one_lags() -> None:
 def test_a_sudden_reversal_is_followed_and_a_faster_one_picked_up_at_its_new_velocity() -> None:
     """A target at 1.5 m/s that turns back at once (its velocity changes by 3 m/s): every fix
     is taken (the second after the turn as a manoeuvre), the estimate is at most 7 cm off and
-    within 1 cm 0.1 s later. At 3 m/s (a change of 6 m/s) the fixes fail the gate for
-    REACQUIRE_S and the filter starts again moving at the velocity of the last two, within 1 cm
-    at once (starting at rest, as it did, left it 0.3-0.6 m off for a second). A single fix
-    0.2 m off is still gated, the track kept."""
+    within 1 cm 0.1 s later. At 3 m/s (a change of 6 m/s, 2 σ of MANOEUVRE_SPEED_STD) the first
+    fix after the turn is gated and the second taken as a manoeuvre: 0.2 m off at worst (0.61
+    when σ was 1 m/s and the filter had to start again). At 10 m/s (a change of 20 m/s) the
+    fixes fail the gate for REACQUIRE_S and the filter starts again moving at the velocity of
+    the last two, within 1 cm at once (starting at rest, as it did, left it 0.3-0.6 m off for a
+    second). A single fix 0.2 m off is still gated, the track kept."""
     rng = np.random.default_rng(4)
-    for speed, worst in ((1.5, 0.07), (3.0, 0.61)):
+    for speed, worst, gated_fixes in ((1.5, 0.07, 0), (3.0, 0.21, 1), (10.0, 2.1, 4)):
         velocity = np.array([speed, 0.0, 0.0])
 
         def path(t: float, velocity: np.ndarray = velocity) -> np.ndarray:
@@ -356,7 +358,7 @@ def test_a_sudden_reversal_is_followed_and_a_faster_one_picked_up_at_its_new_vel
             gated += estimate.gated
             error = np.linalg.norm(estimate.position - path(t))
             assert error < (worst if t < 5.0 + 1 / 30 + REACQUIRE_S + 1e-9 else 0.01), (speed, t)
-        assert gated == (0 if speed < 2 else 4)  # 3 frames, and the fix it restarts at
+        assert gated == gated_fixes  # at 10 m/s: 3 frames, and the fix it restarts at
     estimate = track.update(8.0, path(8.0) + np.array([0.0, 0.2, 0.0]))
     assert estimate.gated == 1
     estimate = track.update(8.0 + 1 / 30, path(8.0 + 1 / 30))
