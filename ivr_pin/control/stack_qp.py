@@ -65,9 +65,10 @@ interval meets (an estimate already inside the damper's margin) is relaxed to th
 the interval allows, :math:`d_i \leftarrow \max(d_i, \min_{\dot q} C_i\dot q)`: the arm moves
 away as fast as its limits let it instead of the QP failing. Rows that each hold alone may
 still not hold together (several geometries of an arm already inside the box, each asked to
-back out); when the first stage then fails, the rows with :math:`d_i < 0` are relaxed to
-:math:`d_i = 0`, "no closer", which zero meets, and the stage solved again. The step counts the
-relaxed rows.
+back out); when the first stage then fails, each row is raised to at least
+:math:`C_i\dot q_0`, "no closer" than the slowest velocity :math:`\dot q_0` of the step
+interval (zero clipped into it: zero itself unless an acceleration window excludes it), which
+then meets them all, and the stage solved again. The step counts the relaxed rows.
 
 **Solvers** (:mod:`ivr_pin.control.stage_solvers`): ``"daqp"`` (the default: a persistent
 daqp model, an exact active-set method), ``"osqp"`` (a persistent OSQP problem) or any
