@@ -38,13 +38,14 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from ivr_pin.control.box_clearance_task import BoxClearanceTask
+from ivr_pin.control.box_clearance_task import BoxClearanceRows, BoxClearanceTask
 from ivr_pin.control.damping import Damping
 from ivr_pin.control.joint_margin_task import JointMarginTask
 from ivr_pin.control.kinematics import EndEffectorKinematics, PinocchioEndEffector
 from ivr_pin.control.limits import JointLimits
 from ivr_pin.control.pid import PIDGains, TaskSpacePID
 from ivr_pin.control.rate_kernels import SHORTFALL, SHORTFALL_FLOOR
+from ivr_pin.control.reach_detour import DetourParameters, ReachDetour
 from ivr_pin.control.resolved_rate import ResolvedRate
 from ivr_pin.control.task_level import LinearInequalities, TaskLevel
 from ivr_pin.control.variants import NullSpaceController
@@ -80,7 +81,10 @@ class JointCommand:
         level_disturbance: with a null-space controller, ``(3,)``: how much the lower levels
             changed each level of the stack's task velocity (:data:`STACK_LEVELS`: the end
             effector, the clearance, the margins; NaN for a level the stack did not have this
-            step, or that the controller does not measure); ``None`` without one.
+            step, or that the controller does not measure); ``None`` without one. During a
+            detour the first place is the detour's joint-space level, and the only one.
+        detour: the step was a :class:`~ivr_pin.control.reach_detour.ReachDetour`'s, towards a
+            pose that reaches the target, in place of the end effector's task.
     """
 
     q: FloatArray
@@ -91,6 +95,7 @@ class JointCommand:
     refused: bool
     damping: float
     level_disturbance: FloatArray | None = None
+    detour: bool = False
 
 
 class TargetTracker:
@@ -123,6 +128,9 @@ class TargetTracker:
             when there is a ``null_space``.
         limits: the joint limits the commands keep to (give ``null_space`` the same);
             ``None`` takes the arm's own (:meth:`JointLimits.from_arm`).
+        detour: when the arm stalls short of a target it could reach, and how it then goes
+            there in joint space (:mod:`ivr_pin.control.reach_detour`); ``None`` takes
+            :class:`~ivr_pin.control.reach_detour.DetourParameters`' defaults.
     """
 
     def __init__(
@@ -141,6 +149,7 @@ class TargetTracker:
         clearance: BoxClearanceTask | None = None,
         margins: JointMarginTask | None = None,
         limits: JointLimits | None = None,
+        detour: DetourParameters | None = None,
     ) -> None:
         self.arm = ArmModel() if arm is None else arm
         self.nq = self.arm.nq
@@ -169,6 +178,9 @@ class TargetTracker:
         self.margins = (
             JointMarginTask(self.limits) if margins is None and null_space is not None else margins
         )
+        self.detour = ReachDetour(self.kinematics, self.limits, detour)
+        """The way out of a stall (:mod:`ivr_pin.control.reach_detour`)."""
+        self._identity = np.eye(self.nq)
         self._disturbance: FloatArray | None = None
         self.last_clearance: float = math.nan
         """The arm's clearance from the box as the last step's stack saw it, m (NaN: no box)."""
@@ -190,6 +202,7 @@ class TargetTracker:
                 holds nothing.
         """
         self.pid.reset()
+        self.detour.reset()
         if self.null_space is not None:
             self.null_space.reset()
         self.refusals = 0
@@ -284,7 +297,21 @@ class TargetTracker:
         base = q_array if q_reference is None else self._base(q_reference, q_array)
         values = np.empty(self._command_size)
         disturbance = None
-        if self.null_space is None:
+        last = self.last_command
+        detour = self.detour
+        searches = detour.searches
+        joint_velocity = detour.velocity(
+            q_array, position, target, last is not None and last.saturated, dt
+        )
+        if detour.searches != searches:
+            # the pose search ran the kinematics elsewhere: the Jacobian held is not q's
+            position, jacobian = self.kinematics(q_array)
+        if joint_velocity is not None:
+            lam, saturated = self._detour_step(
+                joint_velocity, q_array, base, dt, obstacle, obstacle_velocity, values
+            )
+            disturbance = self._disturbance
+        elif self.null_space is None:
             _, lam, saturated = self.rate.solve(jacobian, v, base, dt, values)
         else:
             lam, saturated = self._null_space_step(
@@ -293,7 +320,7 @@ class TargetTracker:
             disturbance = self._disturbance
         values[self._error_at :] = (*error, *v)
         pid.integrate(error, dt, saturated)
-        command = _command(values, self.nq, saturated, lam, disturbance)
+        command = _command(values, self.nq, saturated, lam, disturbance, joint_velocity is not None)
         self.last_command = command
         return command
 
@@ -314,24 +341,12 @@ class TargetTracker:
         n = self.nq
         levels = [TaskLevel(jacobian, np.array(v), name="end effector")]
         places = [0]
+        rows = self._clearance_rows(q, obstacle, obstacle_velocity)
         damper: LinearInequalities | None = None
-        point = None if obstacle is None else _floats(obstacle, 3, "obstacle")
-        self.last_clearance = math.nan
-        if self.clearance is not None and point is not None and all(map(math.isfinite, point)):
-            speed = (
-                None
-                if obstacle_velocity is None
-                else _floats(obstacle_velocity, 3, "obstacle_velocity")
-            )
-            if speed is not None and not all(map(math.isfinite, speed)):
-                speed = None
-            rows = self.clearance.rows(
-                q, np.array(point), None if speed is None else np.array(speed)
-            )
+        if rows is not None:
             levels.append(rows.level)
             places.append(1)
             damper = rows.damper
-            self.last_clearance = rows.distance
         if self.margins is not None:
             levels.append(self.margins.level(q))
             places.append(2)
@@ -350,6 +365,69 @@ class TargetTracker:
         wanted = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
         saturated = not missed <= SHORTFALL * wanted + SHORTFALL_FLOOR
         return result.damping, saturated
+
+    def _clearance_rows(
+        self,
+        q: FloatArray,
+        obstacle: npt.ArrayLike | None,
+        obstacle_velocity: npt.ArrayLike | None,
+    ) -> BoxClearanceRows | None:
+        """The clearance task's rows at ``q`` for the box's estimate (``None``: no clearance
+        task, or no finite box); keeps the distance in :attr:`last_clearance`."""
+        self.last_clearance = math.nan
+        point = None if obstacle is None else _floats(obstacle, 3, "obstacle")
+        if self.clearance is None or point is None or not all(map(math.isfinite, point)):
+            return None
+        speed = (
+            None
+            if obstacle_velocity is None
+            else _floats(obstacle_velocity, 3, "obstacle_velocity")
+        )
+        if speed is not None and not all(map(math.isfinite, speed)):
+            speed = None
+        rows = self.clearance.rows(q, np.array(point), None if speed is None else np.array(speed))
+        self.last_clearance = rows.distance
+        return rows
+
+    def _detour_step(
+        self,
+        joint_velocity: FloatArray,
+        q: FloatArray,
+        base: FloatArray,
+        dt: float,
+        obstacle: npt.ArrayLike | None,
+        obstacle_velocity: npt.ArrayLike | None,
+        values: FloatArray,
+    ) -> tuple[float, bool]:
+        r"""A step of the :class:`ReachDetour` into ``values``: ``(damping, saturated)``, always
+        saturated (the end effector's own task is set aside: the PID must not integrate).
+
+        Without a null-space controller the joint velocity :math:`\dot q_d` is taken within
+        the joint limits. With one, :math:`\dot q_d` is the stack's one level (:math:`A = I`,
+        in the first place), with the clearance damper hard in the QPs when there is a box:
+        the QPs keep the arm off the box on the way; the projector, which has no hard rows,
+        does not. A level of full rank leaves the clearance task and the joint margins nothing
+        (the goal keeps the margins). Putting the end effector's motion :math:`J\dot q_d`
+        first instead, with :math:`\dot q_d` last, stalled the projector in the gimbal lock
+        the detour starts from, where the end effector's level is damped.
+        """
+        n = self.nq
+        if self.null_space is None:
+            values[:n] = self.rate.within_limits((base + joint_velocity * dt).tolist())
+            values[n : 2 * n] = (values[:n] - base) / dt
+            self._disturbance = None
+            return 0.0, True
+        levels = [TaskLevel(self._identity, joint_velocity, name="detour")]
+        places = [0]
+        rows = self._clearance_rows(q, obstacle, obstacle_velocity)
+        damper = None if rows is None else rows.damper
+        result = self.null_space.step(levels, base, dt, damper)
+        spread = np.full(len(STACK_LEVELS), np.nan)
+        spread[places] = result.disturbance
+        self._disturbance = spread
+        values[:n] = result.q
+        values[n : 2 * n] = result.dq
+        return result.damping, True
 
     def _base(self, q_reference: npt.ArrayLike, q: FloatArray) -> FloatArray:
         """The pose a command is built on: the drive's reference if finite, no further than
@@ -429,6 +507,7 @@ def _command(
     saturated: bool,
     damping: float,
     level_disturbance: FloatArray | None,
+    detour: bool,
 ) -> JointCommand:
     """A JointCommand whose four arrays are views of ``values`` (``q``, ``dq``, the error and the
     task velocity, end to end): one allocation for the four."""
@@ -442,4 +521,5 @@ def _command(
         False,  # refused
         damping,
         level_disturbance,
+        detour,
     )

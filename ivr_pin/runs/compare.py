@@ -204,6 +204,7 @@ SUITE_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("arm_box_penetration_frames", "penetration", "d"),
     ("joint_limit_violations", "limit viol.", "d"),
     ("gimbal_lock_frames", "gimbal", "d"),
+    ("detour_steps", "detour", "d"),
     ("solver_failures", "solver fail.", "d"),
     ("step_median_us", "step med µs", ".1f"),
     ("step_p99_us", "step p99 µs", ".1f"),
@@ -211,7 +212,8 @@ SUITE_COLUMNS: tuple[tuple[str, str, str], ...] = (
 """The suite table's columns after scenario and variant: metric key, heading, format.
 ``over_none_m`` is the variant's tracking RMS minus ``none``'s on the same scenario; the rest
 are :func:`~ivr_pin.runs.tracking_metrics.tracking_metrics`' (``penetration``: frames with the
-arm inside the box; ``gimbal``: frames with |q2| within ``GIMBAL_LOCK_MARGIN_RAD`` of π/2).
+arm inside the box; ``gimbal``: frames with |q2| within ``GIMBAL_LOCK_MARGIN_RAD`` of π/2;
+``detour``: steps on a stall detour, :mod:`ivr_pin.control.reach_detour`).
 When any run logged ``level_disturbance``, a column per level follows: its largest figure."""
 
 SuiteProgress = Callable[[str, str, int, int], None]

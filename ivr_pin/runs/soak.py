@@ -15,7 +15,8 @@ The run fails (:attr:`SoakReport.failures`) on what the soak is for:
   grows by :data:`RSS_GROWTH_MB` or more from the first sample after a warm-up to the end.
 
 It also reports, without failing on them, how well the arm tracks: the holds reached and the
-times of those missed, the error over the holds' second halves, refused estimates, and frames
+times of those missed, the error over the holds' second halves, refused estimates, the stall
+detours the controller took (:mod:`ivr_pin.control.reach_detour`) and their frames, and frames
 with a true joint past its limit (MuJoCo's end stops are soft: a joint driven into one sinks in)
 with the deepest overshoot. A missed hold is a local failure, not a failed run: a joint held on
 an end stop by a target behind the arm (damped least squares is local), a sphere hidden from a
@@ -125,6 +126,8 @@ class SoakReport:
         variant: the null-space controller.
         non_finite_commands: commands with a NaN or an infinity (must be 0).
         refused_steps: estimates the controller refused as non-finite.
+        detours: stall detours the controller started (:mod:`ivr_pin.control.reach_detour`).
+        detour_frames: frames it spent on them.
         joint_limit_violations: frames with a true joint past its limit (by more than the
             tracking run's tolerance).
         limit_overshoot_rad: the deepest a true joint went past its limit, rad (0: never).
@@ -148,6 +151,8 @@ class SoakReport:
     variant: str
     non_finite_commands: int
     refused_steps: int
+    detours: int
+    detour_frames: int
     joint_limit_violations: int
     limit_overshoot_rad: float
     holds: int
@@ -207,7 +212,7 @@ def run_soak(
     began = time.perf_counter()
     error = np.empty(frames)
     settled = np.zeros(frames, dtype=bool)
-    non_finite = refused = violations = 0
+    non_finite = refused = violations = detour_frames = 0
     overshoot = 0.0
     rss: list[tuple[float, float]] = []
     next_sample = 0.0
@@ -221,6 +226,7 @@ def run_soak(
             settled[index] = HOLD_S / 2 <= phase < HOLD_S and truth.t >= HOLD_S + MOVE_S
             non_finite += not bool(np.all(np.isfinite(command.q)))
             refused += command.refused
+            detour_frames += command.detour
             violations += bool(np.any((truth.q < lower) | (truth.q > upper)))
             beyond = max(np.max(world.arm.lower - truth.q), np.max(truth.q - world.arm.upper))
             overshoot = max(overshoot, float(beyond))
@@ -229,6 +235,7 @@ def run_soak(
                 next_sample += RSS_EVERY_S
             if progress is not None:
                 progress(index + 1, frames)
+        detours = tracker.detour.detours
     rss.append((duration, process.memory_info().rss / 2**20))
     baseline = next((mb for t, mb in rss if t >= WARM_UP_S), rss[0][1])
     judged = error[settled]
@@ -249,6 +256,8 @@ def run_soak(
         variant=variant,
         non_finite_commands=non_finite,
         refused_steps=refused,
+        detours=detours,
+        detour_frames=detour_frames,
         joint_limit_violations=violations,
         limit_overshoot_rad=overshoot,
         holds=len(reached),
@@ -303,7 +312,8 @@ def soak_summary(report: SoakReport) -> str:
     lines = [
         f"soak: {report.minutes:g} simulated min ({report.frames} frames) in "
         f"{report.wall_s / 60:.1f} min, seed {report.seed}, null space {report.variant}",
-        f"  non-finite commands {report.non_finite_commands}, refused {report.refused_steps}; "
+        f"  non-finite commands {report.non_finite_commands}, refused {report.refused_steps}, "
+        f"stall detours {report.detours} ({report.detour_frames} frames); "
         f"frames past a joint limit {report.joint_limit_violations} (deepest "
         f"{report.limit_overshoot_rad:.4f} rad)",
         f"  holds reached {report.holds - len(report.missed_holds)} of {report.holds} (most "

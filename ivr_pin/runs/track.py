@@ -115,6 +115,7 @@ def run_tracking(
                         "occluded": len(estimate.occluded),
                         "rejected": len(estimate.rejected),
                         "sphere_views": estimate.sphere.views,
+                        "detour": command.detour,
                     }
                 )
                 if writer is not None:

@@ -62,6 +62,8 @@ class TrackingLog:
         sphere_views: (N,) or ``None``: how many views' measurements the orange sphere's
             filter took (2 a triangulated fix, 1 one view's pixel, 0 none:
             :attr:`~ivr_pin.vision.target_filter.FilteredTarget.views`).
+        detour: (N,) or ``None``: 1 where the controller was on a stall detour, in joint space
+            towards a pose that reaches the sphere (:mod:`ivr_pin.control.reach_detour`).
     """
 
     t: FloatArray
@@ -96,6 +98,7 @@ class TrackingLog:
     occluded: FloatArray | None = None
     rejected: FloatArray | None = None
     sphere_views: FloatArray | None = None
+    detour: FloatArray | None = None
 
 
 def level_disturbance_array(

@@ -49,13 +49,14 @@ def test_the_metrics_and_files(log: TrackingLog, tmp_path: Path) -> None:
     assert header[:4] == ["t", "end_effector_x", "end_effector_y", "end_effector_z"]
     assert "arm_box_clearance" in header
     # what perception left out, frame by frame, and the sphere's views
-    assert header[-3:] == ["occluded", "rejected", "sphere_views"]
+    assert header[-4:] == ["occluded", "rejected", "sphere_views", "detour"]
     assert log.occluded is not None and log.rejected is not None and log.sphere_views is not None
     assert metrics["occluded_views"] == log.occluded.sum() >= 0
     assert metrics["occluded_frames"] == np.count_nonzero(log.occluded)
     assert metrics["rejected_views"] == log.rejected.sum()
     assert metrics["sphere_one_view_frames"] == np.count_nonzero(log.sphere_views == 1)
     assert set(np.unique(log.sphere_views)) <= {0.0, 1.0, 2.0}
+    assert log.detour is not None and metrics["detour_steps"] == log.detour.sum()
     assert (tmp_path / "tracking.png").stat().st_size > 10_000
     # with a settling time longer than the run every frame counts
     longest = tracking_metrics(log, settle_s=10.0)["tracking_max_m"]
