@@ -73,7 +73,10 @@ velocity since the last fix taken, τ ago, :math:`\Delta v \sim N(0, \sigma_{\De
 (:data:`MANOEUVRE_SPEED_STD`), which adds :math:`\sigma_{\Delta v}^2 \begin{bmatrix} \tau^2 I
 & \tau I \\ \tau I & I \end{bmatrix}` to the covariance of :math:`[p, v]`; a fix that passes
 the gate on that covariance is taken with it. One that does not is tried view by view, so a
-wrong blob in one view does not also lose the other. A filter that rejects everything for
+wrong blob in one view does not also lose the other. Views without a fix (one the caller
+trusts less, with another) of which one passes and another fails count as such a fix: the
+track is not confirmed by the one passing (it leaves the depth free along its ray), and from
+the next frame the one failing is tried as a manoeuvre too. A filter that rejects everything for
 :data:`REACQUIRE_S` while two views keep agreeing on something is lost rather than right: it
 starts again at the next fix, moving as the last two rejected fixes say (a target that turned
 back or was thrown faster than the gate lets a track follow is then picked up at its new
@@ -379,9 +382,14 @@ class TargetFilter:
                 used += 1
             else:
                 gated += 1
-        if used and z is None:
+        if used and z is None and not gated:
             self._accepted(t)
         elif gated:
+            # two views without a fix (one the box touches) that disagree are as a fix that
+            # failed: the one passing, alone, leaves the depth free along its ray, and the
+            # prediction can run off along it (a soak's sphere stopped dead and the estimate
+            # ran on 5 m down camera2's ray, camera1's view gated out every frame); the clock
+            # runs, and from the next frame the one gated out is tried as a manoeuvre
             # with a fix that failed the gate, a view that passed alone does not prove the track
             # right (one view leaves the depth free): the clock towards "lost" runs on, or the
             # filter would follow one camera's ray away from a target that jumped

@@ -484,3 +484,31 @@ def test_a_view_s_pixel_std_must_be_a_positive_number_or_nan(std: object) -> Non
     view = TargetView(CAMERA1, CAMERA1.project(np.zeros(3)), pixel_std=std)  # type: ignore[arg-type]
     with pytest.raises(InputError, match="pixel_std"):
         track.update(0.1, None, [view])
+
+
+def test_two_views_without_a_fix_that_disagree_do_not_let_the_depth_run_off() -> None:
+    """The soak's hold at 395 s (seed 2): the sphere stops dead at the end of a 2.9 m/s hop
+    beside the box; camera2 sees it through the box's touch (its pixel alone, 1 px), camera1
+    clear, so there is no fix. The stop leaves the track moving along camera2's ray: camera2's
+    pixel keeps passing the gate, camera1's fails it every frame. Taking the passing view as a
+    track confirmed let the estimate run 5 m down camera2's ray; a disagreement now runs the
+    clock, and camera1's view is then taken as a manoeuvre."""
+    rng = np.random.default_rng(4)
+    still = np.array([0.1, -2.3, 7.3])
+    track = TargetFilter("acceleration", target_radius=0.4)
+    for k in range(60):  # two views, at rest
+        track.update(k / 30, still + rng.normal(0, 0.004, 3))
+    for model in (track, track._coast):
+        assert model is not None
+        model._x[3:6] += 3.0 * _ray(CAMERA2, still)
+    errors = []
+    for k in range(60, 150):
+        views = [
+            TargetView(CAMERA1, CAMERA1.project(still) + rng.normal(0, 0.2, 2)),
+            TargetView(CAMERA2, CAMERA2.project(still) + rng.normal(0, 0.3, 2), pixel_std=1.0),
+        ]
+        estimate = track.update(k / 30, None, views)
+        errors.append(float(np.linalg.norm(estimate.position - still)))
+    # the track comes back within a few frames and stays (5 m off by the end before)
+    assert max(errors[15:]) < 0.05
+    assert estimate.views == 2
