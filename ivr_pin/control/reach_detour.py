@@ -23,21 +23,30 @@ step saturated, the error above :attr:`~DetourParameters.stall_error`, and the e
 
 with :math:`m` the margin :attr:`~DetourParameters.margin`, from the pose now and from fixed
 spread seeds. The pose kept is the one nearest the pose now (Euclidean, rad) among those within
-:attr:`~DetourParameters.goal_tolerance` of the target. The straight line in joint space to it
+:attr:`~DetourParameters.goal_tolerance` of the target and, when there is a box, with the whole
+arm :attr:`~DetourParameters.goal_clearance` from it (a stall against the box's damper would
+otherwise end at the same damper). The straight line in joint space to it
 stays within the limits, since their box is convex. No pose reaches the target (it is out of
 reach): no detour, and no search again until the target has moved
 :attr:`~DetourParameters.stall_error` from where it failed (a target out of reach would
 otherwise cost a search, about 25 ms here, every window).
 
-**The motion** is a straight line in joint space, :math:`\dot q = u\,(q_g - q)/d` with
-:math:`d = \lVert q_g - q\rVert_\infty`, at a speed :math:`u` (of the joint with the most to go,
-rad/s) that ramps up and brakes at the rate :attr:`~DetourParameters.acceleration` and stays
-under :attr:`~DetourParameters.speed_fraction` of the slowest joint's limit:
+**The motion** is a straight line in joint space, :math:`\dot q = u\,e` with
+:math:`e = (q_g - q)/D`, :math:`D = \lVert q_g - q\rVert`, at a speed :math:`u` along it
+(rad/s) that ramps up and brakes within every joint's share of the drive:
 
-.. math::  u_k = \min\bigl(u_{k-1} + a\,\Delta t,\ \sqrt{2\,a\,d},\ f\,\min_j \bar v_j\bigr) ,
+.. math::  u_k = \min\bigl(u_{k-1} + \bar a\,\Delta t,\ u_{stop}(D),\ \bar u\bigr),
+           \qquad \bar a = \min_j \frac{f_a\,a_j}{|e_j|}, \qquad
+           \bar u = \min_j \frac{f_v\,\bar v_j}{|e_j|} ,
 
-a trapezoid in time that stops on the goal. It ends when the end effector is within
-:attr:`~DetourParameters.done_error` of the target, or every joint within
+:math:`u_{stop}(D) = \sqrt{(\bar a\Delta t/2)^2 + 2\bar a D} - \bar a\Delta t/2` the
+fastest speed from which steps braking by :math:`\bar a\,\Delta t` stop within :math:`D`
+(the discrete form of :math:`\sqrt{2\bar a D}`), :math:`a_j` the joint's acceleration limit
+(``JointLimits.acceleration``; without one, :attr:`~DetourParameters.acceleration`),
+:math:`\bar v_j` its velocity limit, and :math:`f_a, f_v`
+:attr:`~DetourParameters.acceleration_fraction` and :attr:`~DetourParameters.speed_fraction`:
+a trapezoid in time that stops on the goal, each joint within its own limits. It ends when the
+end effector is within :attr:`~DetourParameters.done_error` of the target, or every joint within
 :attr:`~DetourParameters.done_joint` of the goal, after which the task-space control converges
 locally. It also ends after :attr:`~DetourParameters.timeout` s (blocked, say by the box's
 damper), and when the target moves more than :attr:`~DetourParameters.stall_error` from the
@@ -52,8 +61,10 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 from scipy.optimize import least_squares  # type: ignore[import-untyped]
 
+from ivr_pin.control.box_clearance_task import BoxClearanceTask
 from ivr_pin.control.kinematics import EndEffectorKinematics
 from ivr_pin.control.limits import JointLimits
 from ivr_pin.errors import InputError
@@ -71,26 +82,30 @@ class DetourParameters:
         margin: rad: the goal's distance from every joint limit.
         goal_tolerance: m: a pose is a goal only if its end effector is within this of the
             target.
+        goal_clearance: m: and, with a box, only if the whole arm is this far from it (the
+            box damper's safety distance is 0.15 m: a goal inside it stalls on the damper).
         seeds: how many spread seeds the pose search starts from, besides the pose now.
-        acceleration: :math:`a`, rad/s²: how fast the detour's speed ramps up and brakes
-            (below the drive's: the World's joints accelerate at 5.5 rad/s²).
-        speed_fraction: :math:`f`: the detour's top speed, as a fraction of the slowest
-            joint's velocity limit.
+        acceleration: rad/s²: a joint's acceleration limit where the joint limits give none.
+        acceleration_fraction: :math:`f_a`: the share of each joint's acceleration limit the
+            detour ramps up and brakes with.
+        speed_fraction: :math:`f_v`: the share of each joint's velocity limit it may reach.
         done_error: m: the detour ends when the end effector is this close to the target.
         done_joint: rad: or when every joint is this close to the goal.
         timeout: s: or after this long.
     """
 
-    window: float = 0.3
-    stall_error: float = 0.1
-    stall_motion: float = 0.02
+    window: float = 0.2
+    stall_error: float = 0.04
+    stall_motion: float = 0.015
     margin: float = 0.1
     goal_tolerance: float = 1e-3
+    goal_clearance: float = 0.3
     seeds: int = 16
     acceleration: float = 4.0
+    acceleration_fraction: float = 0.8
     speed_fraction: float = 0.8
     done_error: float = 0.03
-    done_joint: float = 0.05
+    done_joint: float = 0.02
     timeout: float = 5.0
 
     def __post_init__(self) -> None:
@@ -99,7 +114,9 @@ class DetourParameters:
             "stall_error",
             "stall_motion",
             "goal_tolerance",
+            "goal_clearance",
             "acceleration",
+            "acceleration_fraction",
             "speed_fraction",
             "done_error",
             "done_joint",
@@ -114,10 +131,11 @@ class DetourParameters:
             )
         if isinstance(self.seeds, bool) or not isinstance(self.seeds, int) or self.seeds < 0:
             raise InputError(f"DetourParameters.seeds must be an int >= 0; got {self.seeds!r}")
-        if self.speed_fraction > 1.0:
-            raise InputError(
-                f"DetourParameters.speed_fraction must be at most 1; got {self.speed_fraction!r}"
-            )
+        for name in ("speed_fraction", "acceleration_fraction"):
+            if getattr(self, name) > 1.0:
+                raise InputError(
+                    f"DetourParameters.{name} must be at most 1; got {getattr(self, name)!r}"
+                )
 
 
 class ReachDetour:
@@ -130,6 +148,8 @@ class ReachDetour:
         limits: the joint limits the goal keeps :attr:`DetourParameters.margin` inside of (a
             continuous joint is bounded by its range too: the goal is a pose, not a turn count).
         parameters: ``None`` takes :class:`DetourParameters`' defaults.
+        clearance: the arm's clearance from the box, to keep goals clear of it; ``None``:
+            goals ignore the box.
 
     Raises:
         InputError: a margin that leaves a joint no room.
@@ -140,8 +160,10 @@ class ReachDetour:
         kinematics: EndEffectorKinematics,
         limits: JointLimits,
         parameters: DetourParameters | None = None,
+        clearance: BoxClearanceTask | None = None,
     ) -> None:
         self.kinematics = kinematics
+        self.clearance = clearance
         self.parameters = DetourParameters() if parameters is None else parameters
         margin = self.parameters.margin
         self.lower = np.array(limits.lower) + margin
@@ -151,7 +173,15 @@ class ReachDetour:
                 f"DetourParameters.margin {margin!r} rad leaves a joint no room within "
                 f"[{limits.lower}, {limits.upper}]"
             )
-        self.top_speed = self.parameters.speed_fraction * min(limits.velocity)
+        self.speeds = self.parameters.speed_fraction * np.array(limits.velocity)
+        """Each joint's top speed on a detour, rad/s."""
+        accelerations = (
+            limits.acceleration
+            if limits.acceleration is not None
+            else (self.parameters.acceleration,) * len(limits.lower)
+        )
+        self.accelerations = self.parameters.acceleration_fraction * np.array(accelerations)
+        """Each joint's acceleration on a detour, rad/s²."""
         # spread seeds, fixed: the same stall, the same goal
         rng = np.random.default_rng(0)
         self._seeds = rng.uniform(
@@ -187,6 +217,7 @@ class ReachDetour:
         target: list[float],
         saturated: bool,
         dt: float,
+        box: npt.ArrayLike | None = None,
     ) -> FloatArray | None:
         """This step's joint velocity towards the goal, rad/s, or ``None``: no detour.
 
@@ -196,13 +227,15 @@ class ReachDetour:
             target: the target, 3 floats, m.
             saturated: whether the last command was saturated.
             dt: s since the last call (> 0).
+            box: the box's centre, ``(3,)`` m, for a goal clear of it (with a
+                ``clearance``); ``None`` or not finite: no box. Read only by a search.
         """
         p = self.parameters
         self._clock += dt
         now = self._clock
         error = math.dist(position, target)
         if self.goal is not None:
-            return self._heading(q, error, target, now, dt)
+            return self._heading(q, error, target, now, dt, box)
         history = self._history
         if not saturated or error <= p.stall_error:
             history.clear()
@@ -218,7 +251,7 @@ class ReachDetour:
         self._next_search = now + p.window
         if self._unreached is not None and math.dist(self._unreached, target) <= p.stall_error:
             return None
-        goal = self.search(q, target)
+        goal = self.search(q, target, box)
         if goal is None:
             self._unreached = tuple(target)
             return None
@@ -228,14 +261,21 @@ class ReachDetour:
         self._started = now
         self._speed = 0.0
         history.clear()
-        return self._heading(q, error, target, now, dt)
+        return self._heading(q, error, target, now, dt, box)
 
-    def search(self, q: FloatArray, target: list[float]) -> FloatArray | None:
+    def search(
+        self, q: FloatArray, target: list[float], box: npt.ArrayLike | None = None
+    ) -> FloatArray | None:
         """The pose nearest ``q`` (rad) that puts the end effector within
         :attr:`DetourParameters.goal_tolerance` of ``target`` (m), inside the limits by the
-        margin; ``None`` if none of the searches finds one. Calls the kinematics."""
+        margin and, with a ``box`` (its centre, m) and a ``clearance``, the arm at least
+        :attr:`DetourParameters.goal_clearance` from it; ``None`` if none of the searches
+        finds one. Calls the kinematics (and the clearance's)."""
         self.searches += 1
         aim = np.asarray(target, dtype=float)
+        centre = None if box is None else np.asarray(box, dtype=float).reshape(3)
+        if centre is not None and not np.isfinite(centre).all():
+            centre = None
         kinematics = self.kinematics
 
         def residual(x: FloatArray) -> FloatArray:
@@ -245,8 +285,7 @@ class ReachDetour:
         def jacobian(x: FloatArray) -> FloatArray:
             return np.array(kinematics(x)[1])
 
-        best: FloatArray | None = None
-        nearest = math.inf
+        found: list[tuple[float, FloatArray]] = []
         start = np.clip(q, self.lower, self.upper)
         for seed in (start, *self._seeds):
             fit = least_squares(
@@ -262,15 +301,26 @@ class ReachDetour:
             )
             if not np.linalg.norm(fit.fun) <= self.parameters.goal_tolerance:
                 continue
-            distance = float(np.linalg.norm(fit.x - q))
-            if distance < nearest:
-                best, nearest = fit.x, distance
-        if best is not None:
-            self._goal_position = np.asarray(kinematics(best)[0], dtype=float)
-        return best
+            found.append((float(np.linalg.norm(fit.x - q)), fit.x))
+        found.sort(key=lambda pair: pair[0])
+        for _, pose in found:
+            if (
+                centre is None
+                or self.clearance is None
+                or (not self.clearance.rows(pose, centre).distance < self.parameters.goal_clearance)
+            ):
+                self._goal_position = np.asarray(kinematics(pose)[0], dtype=float)
+                return pose
+        return None
 
     def _heading(
-        self, q: FloatArray, error: float, target: list[float], now: float, dt: float
+        self,
+        q: FloatArray,
+        error: float,
+        target: list[float],
+        now: float,
+        dt: float,
+        box: npt.ArrayLike | None,
     ) -> FloatArray | None:
         p = self.parameters
         goal = self.goal
@@ -282,7 +332,7 @@ class ReachDetour:
         )
         if not done and math.dist(self._goal_position, target) > p.stall_error:
             # the target moved on: aim again, from the goal's neighbourhood
-            goal = self.search(q, target)
+            goal = self.search(q, target, box)
             done = goal is None
         if done or goal is None:
             self.goal = None
@@ -290,12 +340,15 @@ class ReachDetour:
             return None
         self.goal = goal
         way = goal - q
-        left = float(np.max(np.abs(way)))
-        speed = min(
-            self._speed + p.acceleration * dt,
-            math.sqrt(2.0 * p.acceleration * left),
-            self.top_speed,
-        )
+        left = float(np.linalg.norm(way))
+        share = np.abs(way) / left  # |e_j|
+        with np.errstate(divide="ignore"):
+            rate = float(np.min(self.accelerations / share))
+            top = float(np.min(self.speeds / share))
+        # the fastest speed from which braking by rate·dt a step still stops within the way left
+        half_step = 0.5 * rate * dt
+        braking = math.sqrt(half_step * half_step + 2.0 * rate * left) - half_step
+        speed = min(self._speed + rate * dt, braking, top)
         self._speed = speed
         velocity: FloatArray = way * (speed / left)
         return velocity

@@ -178,7 +178,7 @@ class TargetTracker:
         self.margins = (
             JointMarginTask(self.limits) if margins is None and null_space is not None else margins
         )
-        self.detour = ReachDetour(self.kinematics, self.limits, detour)
+        self.detour = ReachDetour(self.kinematics, self.limits, detour, self.clearance)
         """The way out of a stall (:mod:`ivr_pin.control.reach_detour`)."""
         self._identity = np.eye(self.nq)
         self._disturbance: FloatArray | None = None
@@ -301,7 +301,12 @@ class TargetTracker:
         detour = self.detour
         searches = detour.searches
         joint_velocity = detour.velocity(
-            q_array, position, target, last is not None and last.saturated, dt
+            q_array,
+            position,
+            target,
+            last is not None and last.saturated,
+            dt,
+            None if self.clearance is None else obstacle,
         )
         if detour.searches != searches:
             # the pose search ran the kinematics elsewhere: the Jacobian held is not q's

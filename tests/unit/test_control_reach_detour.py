@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from ivr_pin import ArmModel
+from ivr_pin.arm_clearance import ArmBoxClearance
 from ivr_pin.control import JointLimits, PinocchioEndEffector, TargetTracker
 from ivr_pin.control.reach_detour import DetourParameters, ReachDetour
 from ivr_pin.control.variants import VARIANTS, null_space_controller
@@ -61,6 +62,41 @@ def test_the_stall_on_joint_1_s_stop_is_left_by_a_detour_and_the_sphere_reached(
     assert within
 
 
+# seed 0's soak at 213.5 s (strict QP, a later build): joint 1 on its −π stop and the arm on
+# the box damper's safety distance, the end effector 8 cm short and still
+ON_THE_DAMPER = np.array([-3.141593, 0.640281, -0.165136, -0.58995])
+SPHERE_PAST_THE_BOX = np.array([0.963941, 2.190879, 8.162326])
+BOX_BESIDE = np.array([0.420734, 2.729243, 5.95954])
+
+
+@pytest.mark.parametrize("variant", ["qp-weighted", "qp-strict"])
+def test_a_stall_on_the_box_damper_is_left_for_a_pose_clear_of_the_box(
+    arm: ArmModel, variant: str
+) -> None:
+    limits = stack_limits(JointLimits.from_arm(arm), ACCELERATION)
+    clearance = ArmBoxClearance(arm)
+    results = {}
+    for parameters in (NEVER, None):
+        tracker = TargetTracker(
+            arm,
+            null_space=null_space_controller(variant, limits),
+            limits=limits,
+            detour=parameters,
+        )
+        tracker.reset(ON_THE_DAMPER)
+        q, nearest = ON_THE_DAMPER, math.inf
+        for _ in range(150):
+            q = tracker.step(q, SPHERE_PAST_THE_BOX, np.zeros(3), DT, obstacle=BOX_BESIDE).q
+            nearest = min(nearest, clearance.evaluate(q, BOX_BESIDE).distance)
+        error = float(np.linalg.norm(arm.frame_position(q, "red") - SPHERE_PAST_THE_BOX))
+        results[parameters is None] = (error, nearest, tracker.detour.detours)
+    assert results[False][0] > 0.05 and results[False][2] == 0  # held on the damper
+    error, nearest, detours = results[True]
+    assert error < 0.01 and detours >= 1
+    # the damper held on the way (its safety distance 0.15 m, kinematic steps)
+    assert nearest > 0.1
+
+
 def test_the_pose_search_reaches_random_reachable_targets_within_the_margined_limits(
     arm: ArmModel,
 ) -> None:
@@ -111,15 +147,15 @@ def test_a_moving_target_tracked_starts_no_detour(arm: ArmModel) -> None:
     assert tracker.detour.searches == 0
 
 
-def test_the_detour_runs_a_straight_line_within_its_speed_and_acceleration(
+def test_the_detour_runs_a_straight_line_within_each_joint_s_speed_and_acceleration(
     arm: ArmModel,
 ) -> None:
     parameters = DetourParameters()
-    limits = JointLimits.from_arm(arm)
-    detour = ReachDetour(PinocchioEndEffector(arm), stack_limits(limits, ACCELERATION))
+    limits = stack_limits(JointLimits.from_arm(arm), ACCELERATION)
+    detour = ReachDetour(PinocchioEndEffector(arm), limits)
     kinematics = PinocchioEndEffector(arm)
     q = STALLED.copy()
-    speeds, seen_goal = [], None
+    velocities, seen_goal = [np.zeros(4)], None
     for _ in range(150):
         position, _ = kinematics(q)
         velocity = detour.velocity(q, position, SPHERE.tolist(), True, DT)
@@ -131,14 +167,18 @@ def test_the_detour_runs_a_straight_line_within_its_speed_and_acceleration(
         assert goal is not None
         seen_goal = goal if seen_goal is None else seen_goal
         way = goal - q
-        # along the line to the goal, the leading joint at the ramped speed
+        # along the line to the goal
         assert np.allclose(velocity * np.linalg.norm(way), way * np.linalg.norm(velocity))
-        speeds.append(float(np.max(np.abs(velocity))))
+        velocities.append(velocity)
         q = q + velocity * DT
-    assert seen_goal is not None and len(speeds) > 10
-    top = parameters.speed_fraction * min(limits.velocity)
-    assert max(speeds) <= top + 1e-12
-    assert np.all(np.diff(speeds) <= parameters.acceleration * DT + 1e-12)
+    assert seen_goal is not None and len(velocities) > 10
+    speeds = np.abs(np.array(velocities))
+    top = parameters.speed_fraction * np.array(limits.velocity)
+    assert np.all(speeds <= top + 1e-12)
+    ramp = parameters.acceleration_fraction * np.array(ACCELERATION) * DT
+    assert np.all(np.abs(np.diff(np.array(velocities), axis=0)) <= ramp + 1e-12)
+    # some joint's acceleration is what bounds the ramp: it is used, not left idle
+    assert np.any(np.abs(np.diff(np.array(velocities), axis=0)) >= 0.99 * ramp)
     assert np.max(np.abs(q - seen_goal)) <= parameters.done_joint + 1e-9
 
 
@@ -150,6 +190,7 @@ def test_the_detour_runs_a_straight_line_within_its_speed_and_acceleration(
         {"stall_motion": math.nan},
         {"acceleration": True},
         {"speed_fraction": 1.5},
+        {"acceleration_fraction": 0.0},
         {"margin": -0.1},
         {"seeds": 2.5},
         {"timeout": "5"},
