@@ -1,4 +1,4 @@
-"""ArmModel: the arm's frame positions and Jacobians, from one URDF, through Pinocchio."""
+"""ArmModel: the arm's frame positions, Jacobians and dynamics, from one URDF, through Pinocchio."""
 
 import os
 from collections.abc import Sequence
@@ -23,16 +23,23 @@ _LOCAL_WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 class ArmModel:
-    r"""Kinematics of a fixed-base robot read from a URDF (by default the bundled 4-DOF arm).
+    r"""Kinematics and dynamics of a fixed-base robot read from a URDF (by default the 4-DOF arm).
 
     Positions are metres in the URDF's root frame. For the bundled arm that is the *base* frame:
     the frame of joint 1, 0.5 m above the floor, where the report's :math:`K(q)` lives, so
     ``frame_position(q, "red")`` equals ``ivr_pin.analytic.fk(q)``.
 
     Configurations ``q`` are float64 arrays of shape ``(nq,)`` in radians (metres for prismatic
-    joints), in the URDF's joint order (joint1..joint4 for the arm). A wrong shape or a
-    non-finite entry raises :class:`~ivr_pin.errors.InputError` (a ``ValueError``); an unknown
-    frame raises :class:`~ivr_pin.errors.UnknownFrameError` listing the valid names.
+    joints), in the URDF's joint order (joint1..joint4 for the arm); joint velocities ``v`` and
+    accelerations ``a`` likewise, in rad/s and rad/s². A wrong shape or a non-finite entry raises
+    :class:`~ivr_pin.errors.InputError` (a ``ValueError``); an unknown frame raises
+    :class:`~ivr_pin.errors.UnknownFrameError` listing the valid names.
+
+    The dynamics (:meth:`mass_matrix`, :meth:`nonlinear_effects`, :meth:`gravity_torque`) are
+    those of :math:`M(q)\,\ddot q + h(q, \dot q) = \tau` with the URDF's inertias and the
+    model's gravity, ``model.gravity`` (Pinocchio's default, :math:`(0, 0, -9.81)` m/s², that of
+    ``sim/world.xml``); ``tests/integration/test_dynamics_against_mujoco.py`` checks them against
+    MuJoCo's. Every result is a new array, never a view into the ``pinocchio.Data`` workspace.
 
     :meth:`from_pinocchio` wraps a Pinocchio model built elsewhere (any fixed-base robot).
 
@@ -213,6 +220,99 @@ class ArmModel:
             positions[index] = data.oMf[frame_id].translation
             jacobians[index] = pin.getFrameJacobian(model, data, frame_id, _LOCAL_WORLD_ALIGNED)[:3]
         return positions, jacobians
+
+    def mass_matrix(self, q: npt.ArrayLike) -> FloatArray:
+        r"""Joint-space inertia matrix :math:`M(q)`, shape ``(nq, nq)``, kg m² (rad, s).
+
+        :math:`M(q) = \sum_i J_i(q)^\top \mathcal{I}_i J_i(q)` over the links, with
+        :math:`J_i` the spatial Jacobian of link :math:`i` and :math:`\mathcal{I}_i` its
+        spatial inertia from the URDF's ``<inertial>``; so the kinetic energy is
+        :math:`T = \tfrac12 \dot q^\top M(q)\, \dot q` and the equations of motion read
+        :math:`M(q)\,\ddot q + h(q, \dot q) = \tau`. It is symmetric positive definite.
+
+        Computed by Pinocchio's composite-rigid-body algorithm (``pinocchio.crba``), which
+        works out the upper triangle; Pinocchio 4's Python binding copies it into the lower
+        one, not every version has. The matrix returned is built from the upper triangle
+        alone, so it is exactly symmetric whatever the version, and it is a new array, not a
+        view into ``data.M``.
+        """
+        q = as_joint_vector(q, self.nq)
+        upper = np.triu(pin.crba(self.model, self.data, q))
+        mass: FloatArray = upper + np.triu(upper, 1).T
+        return mass
+
+    def nonlinear_effects(self, q: npt.ArrayLike, v: npt.ArrayLike) -> FloatArray:
+        r"""Bias torques :math:`h(q, \dot q) = C(q, \dot q)\,\dot q + g(q)`, shape ``(nq,)``, N m.
+
+        The joint torques that hold the arm at zero acceleration while it moves at ``v``
+        (rad/s, the URDF's joint order): Coriolis and centrifugal torques plus
+        :meth:`gravity_torque`, so :math:`\tau = M(q)\,\ddot q + h(q, \dot q)`, and
+        :math:`h(q, 0) = g(q)`. Equal to inverse dynamics at zero acceleration,
+        ``pinocchio.rnea(model, data, q, v, 0)``, here by ``pinocchio.nonLinearEffects``;
+        gravity is the model's (``model.gravity``, by default :math:`(0, 0, -9.81)` m/s² in
+        the root frame, which for the bundled arm is the world's vertical).
+
+        Raises:
+            InputError: ``q`` or ``v`` has the wrong shape or a non-finite entry.
+        """
+        q = as_joint_vector(q, self.nq)
+        v = as_joint_vector(v, self.nq, "v")
+        bias: FloatArray = pin.nonLinearEffects(self.model, self.data, q, v)
+        return bias.copy()
+
+    def gravity_torque(self, q: npt.ArrayLike) -> FloatArray:
+        r"""Gravity torques :math:`g(q) = \partial V / \partial q`, shape ``(nq,)``, N m.
+
+        :math:`V(q) = -\sum_i m_i\, \mathbf{g}^\top c_i(q)` is the potential energy of the links
+        (masses :math:`m_i`, centres of mass :math:`c_i` in the root frame) in the model's
+        gravity :math:`\mathbf{g}` (``model.gravity``, by default :math:`(0, 0, -9.81)` m/s²).
+        A joint torque of :math:`g(q)` holds the arm still at ``q``: it is
+        :meth:`nonlinear_effects` at zero velocity. By
+        ``pinocchio.computeGeneralizedGravity``.
+        """
+        q = as_joint_vector(q, self.nq)
+        gravity: FloatArray = pin.computeGeneralizedGravity(self.model, self.data, q)
+        return gravity.copy()
+
+    def frame_acceleration(
+        self, q: npt.ArrayLike, v: npt.ArrayLike, a: npt.ArrayLike, frame: str
+    ) -> FloatArray:
+        r"""Linear acceleration :math:`\ddot p` of ``frame``'s origin, shape ``(3,)``, m/s².
+
+        The classical acceleration (the second time derivative of the origin's position
+        :math:`p(q)`, in the root frame's axes) when the joints move with velocity ``v``
+        (rad/s) and acceleration ``a`` (rad/s²) at ``q``:
+
+        .. math:: \ddot p = J(q)\,\ddot q + \dot J(q, \dot q)\,\dot q,
+
+        with :math:`J` the linear Jacobian of :meth:`frame_jacobian`. It is not the linear
+        part of the spatial acceleration, which lacks the centripetal term
+        :math:`\omega \times \dot p`. With ``a = 0`` it is the drift term
+        :math:`\dot J(q, \dot q)\,\dot q` alone, what an operational-space or QP
+        controller needs (cheaper than forming :math:`\dot J`). It is kinematics only:
+        gravity plays no part (unlike MuJoCo's ``cacc``, which carries :math:`-\mathbf{g}`).
+
+        By second-order ``pinocchio.forwardKinematics`` and
+        ``pinocchio.getFrameClassicalAcceleration`` in ``LOCAL_WORLD_ALIGNED``.
+
+        Raises:
+            InputError: ``q``, ``v`` or ``a`` has the wrong shape or a non-finite entry.
+            UnknownFrameError: the model has no such frame.
+        """
+        q = as_joint_vector(q, self.nq)
+        v = as_joint_vector(v, self.nq, "v")
+        a = as_joint_vector(a, self.nq, "a")
+        try:
+            frame_id = self._frame_ids[frame]
+        except (KeyError, TypeError):
+            frame_id = self.frame_id(frame)  # raises, naming the valid frames
+        model, data = self.model, self.data
+        pin.forwardKinematics(model, data, q, v, a)
+        pin.updateFramePlacements(model, data)
+        acceleration: FloatArray = pin.getFrameClassicalAcceleration(
+            model, data, frame_id, _LOCAL_WORLD_ALIGNED
+        ).linear
+        return acceleration.copy()
 
 
 def _read_only(values: FloatArray) -> FloatArray:
