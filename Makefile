@@ -1,6 +1,7 @@
 # make demo  — set up .venv if needed, install the pinned project, run the main job
 # make test  — set up .venv if needed, install the pinned project, run lint, types and tests
 # make lock  — re-resolve requirements.lock from pyproject.toml (needs network to PyPI)
+# make anchor — build .venv-anchor, PlaCo's own environment for the torque-level anchor (apart from .venv)
 
 PYTHON ?= python3
 VENV   ?= .venv
@@ -8,7 +9,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: demo test quick lint typecheck unit bench pictures install system lock clean
+.PHONY: demo test quick lint typecheck unit bench pictures install system lock clean anchor
 
 # The main job: the scenario suite (box-sweep, joint-limits, gimbal-lock, out-of-reach and the
 # occlusion ones, 12-18 s each), the closed loop once per scenario and null-space variant, one
@@ -67,6 +68,11 @@ lock: | $(BIN)/python
 	$(BIN)/python -m pip install --quiet uv
 	$(BIN)/uv pip compile pyproject.toml --extra test --extra bench --output-file requirements.lock \
 		--python-version 3.11 --python-platform x86_64-unknown-linux-gnu
+
+# PlaCo's DynamicsSolver (anchors/placo_dynamics.py) pins pin 3.8.0, so it lives in a venv of its
+# own (ANCHOR_VENV, default .venv-anchor), never in .venv; rebuilt when its requirements change.
+anchor:
+	bash scripts/make-anchor-env
 
 clean:
 	rm -rf $(VENV) build dist .pytest_cache .mypy_cache .ruff_cache
