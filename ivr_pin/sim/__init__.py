@@ -8,6 +8,7 @@ where there is no display (see :mod:`ivr_pin`).
 """
 
 from ivr_pin.model import JOINT_SPHERES
-from ivr_pin.sim.world import World
+from ivr_pin.sim.encoders import JointEncoders, JointReading
+from ivr_pin.sim.world import ACTUATIONS, World
 
-__all__ = ["JOINT_SPHERES", "World"]
+__all__ = ["ACTUATIONS", "JOINT_SPHERES", "JointEncoders", "JointReading", "World"]

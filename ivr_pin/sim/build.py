@@ -60,15 +60,18 @@ class WorldModel:
     base_position: FloatArray
 
 
-def build_world_model(urdf: Path, world_xml: Path, samples: int = 512) -> WorldModel:
+def build_world_model(
+    urdf: Path, world_xml: Path, samples: int = 512, gravity_compensation: bool = True
+) -> WorldModel:
     """Compile ``world_xml`` with the arm of ``urdf`` attached, and tune its servos.
 
     Each joint's position servo is made a critically damped second-order system with the natural
     frequency ω of the world's ``servo_natural_frequency`` at the largest inertia
     :math:`I_{max}` that joint sees (sampled over ``samples`` configurations and the corners of
     the joint range): :math:`k_p = I_{max} ω^2`, :math:`k_v = 2 I_{max} ω`. At smaller inertias it
-    is overdamped, so it never overshoots. Every arm body gets gravity compensation, and the
-    arm's collision geoms are switched off.
+    is overdamped, so it never overshoots. Every arm body gets gravity compensation (unless
+    ``gravity_compensation`` is false: a torque-driven arm's controller carries its own weight),
+    and the arm's collision geoms are switched off.
     """
     world = _spec(world_xml)
     arm = _spec(urdf)
@@ -78,7 +81,7 @@ def build_world_model(urdf: Path, world_xml: Path, samples: int = 512) -> WorldM
     arm_root = mount.attach_body(arm.worldbody.first_body(), prefix=ARM_PREFIX)
     for body in world.bodies:
         if body.name.startswith(ARM_PREFIX):
-            body.gravcomp = 1.0
+            body.gravcomp = 1.0 if gravity_compensation else 0.0
     for joint in world.joints:
         if joint.name.startswith(ARM_PREFIX):
             # MuJoCo's joint limits are soft; its stiffest stable setting (a time constant of

@@ -21,6 +21,11 @@ from ivr_pin.scenario import Scenario
 from ivr_pin.sim.build import ARM_PREFIX, VELOCITY_MARGIN, build_world_model
 from ivr_pin.sim.lighting import AmbientSweep
 
+ACTUATIONS: tuple[str, ...] = ("servo", "torque")
+"""How the World's joints are driven: ``servo`` follows joint position commands
+(:meth:`World.step`), ``torque`` applies a controller's joint torques
+(:meth:`World.apply_torque`)."""
+
 # MuJoCo's camera looks along its -z with y up; OpenCV's along +z with y down.
 _MUJOCO_TO_OPENCV = np.diag([1.0, -1.0, -1.0])
 
@@ -50,6 +55,13 @@ class World:
 
     Both counters start again from zero at every :meth:`reset`.
 
+    With ``actuation="torque"`` the joints are driven by the torques a controller sends instead
+    (:meth:`apply_torque`, a physics step at a time): motors on the joints, no servo, no
+    gravity compensation (the controller carries the arm's weight), each torque clipped to the
+    URDF's effort limit and every physics step with a torque clipped counted in
+    :attr:`saturated_torque_steps`. :meth:`step` then raises, as :meth:`apply_torque` does
+    with servos.
+
     Args:
         scenario: the targets' trajectories; ``None`` gives the original world's orbits.
         light_sweep: sweep the ambient light between 0.1 and 0.7 (on by default, as in the
@@ -61,6 +73,12 @@ class World:
             of ``sim/world.xml`` (800 × 800).
         urdf: the arm's URDF; ``None`` is the bundled one.
         world_xml: the world around the arm; ``None`` is the bundled ``sim/world.xml``.
+        actuation: one of :data:`ACTUATIONS`.
+
+    Raises:
+        InputError: an unknown actuation, a negative or non-finite noise, a resolution beyond
+            the offscreen buffer.
+        SimulationError: the world and the URDF do not build together.
     """
 
     def __init__(
@@ -73,10 +91,18 @@ class World:
         resolution: tuple[int, int] = (800, 800),
         urdf: str | os.PathLike[str] | None = None,
         world_xml: str | os.PathLike[str] | None = None,
+        actuation: str = "servo",
     ) -> None:
+        if actuation not in ACTUATIONS:
+            raise InputError(
+                f"unknown actuation {actuation!r}; the actuations are {', '.join(ACTUATIONS)}"
+            )
+        self.actuation = actuation
         self.arm = ArmModel(urdf)
         world_path = data_dir("sim") / "world.xml" if world_xml is None else Path(world_xml)
-        self._world = build_world_model(self.arm.urdf_path, world_path)
+        self._world = build_world_model(
+            self.arm.urdf_path, world_path, gravity_compensation=actuation == "servo"
+        )
         if self._world.joint_names != self.arm.joint_names:
             raise SimulationError(
                 f"MuJoCo's joints {self._world.joint_names} differ from Pinocchio's "
@@ -103,6 +129,12 @@ class World:
         kp = self.model.actuator_gainprm[self._servos, 0]
         # ctrl = x + (kv / kp) v makes the servo's damping act on v_ref - v, not on v
         self._velocity_lead = -self.model.actuator_biasprm[self._servos, 2] / kp
+        if actuation == "torque":
+            # the servos off: their force kp (ctrl - q) - kv v is then zero
+            self.model.actuator_gainprm[self._servos, 0] = 0.0
+            self.model.actuator_biasprm[self._servos, :3] = 0.0
+        self._effort = np.array(self.arm.effort_limit, dtype=np.float64)
+        self._kinematics_stale = False
         self._inertia = np.zeros((self.model.nv, self.model.nv))
         self._sphere_bodies = [self.model.body(ARM_PREFIX + name).id for name in JOINT_SPHERES]
         self._sphere_mocap = self._mocap_id("sphere")
@@ -130,6 +162,11 @@ class World:
         self.velocity_limit_exceeded_steps = 0
         """Physics steps since the last :meth:`reset` on which a joint exceeded its velocity
         limit by more than 1 %."""
+        self.saturated_torque_steps = 0
+        """Physics steps since the last :meth:`reset` on which a torque sent to
+        :meth:`apply_torque` was clipped to its effort limit."""
+        self.torque_steps = 0
+        """Physics steps since the last :meth:`reset` driven by :meth:`apply_torque`."""
         self._speed_bound = 1.01 * self.arm.velocity_limit
         self.reset()
 
@@ -180,8 +217,11 @@ class World:
         self._end_time = t
         self.clipped_commands = 0
         self.velocity_limit_exceeded_steps = 0
+        self.saturated_torque_steps = 0
+        self.torque_steps = 0
         self._place_targets()
         mujoco.mj_forward(self.model, self.data)
+        self._kinematics_stale = False
 
     def step(self, q_command: npt.ArrayLike, dt: float) -> None:
         r"""Command joint positions ``q_command`` (rad) and advance the physics by ``dt`` (s).
@@ -199,7 +239,13 @@ class World:
 
         Raises:
             InputError: ``q_command`` has the wrong shape or is not finite, or ``dt`` ≤ 0.
+            SimulationError: the World is torque-driven.
         """
+        if self.actuation != "servo":
+            raise SimulationError(
+                "this World is torque-driven: send torques with apply_torque, or build it with "
+                'actuation="servo" for position commands'
+            )
         command = as_joint_vector(q_command, self.arm.nq, name="q_command")
         if not (math.isfinite(dt) and dt > 0):
             raise InputError(f"dt must be a finite number of seconds > 0; got {dt}")
@@ -214,6 +260,48 @@ class World:
         self._place_targets()
         # mj_step leaves positions of the previous step in xpos: bring everything to data.time
         mujoco.mj_forward(self.model, self.data)
+
+    def apply_torque(self, tau: npt.ArrayLike, steps: int = 1) -> None:
+        """Apply joint torques ``tau`` (N m) for ``steps`` physics steps (held), torque drive.
+
+        Each torque is clipped to the joint's effort limit first (a step with one clipped counts
+        in :attr:`saturated_torque_steps`). The targets move with the clock; the positions the
+        cameras and :meth:`truth` see are brought up to date when they are next read.
+
+        Raises:
+            InputError: ``tau`` has the wrong shape or is not finite, or ``steps`` is not an
+                integer ≥ 1.
+            SimulationError: the World is servo-driven.
+        """
+        if self.actuation != "torque":
+            raise SimulationError(
+                'apply_torque needs a torque-driven World (actuation="torque"); this one follows '
+                "position commands (step)"
+            )
+        torque = as_joint_vector(tau, self.arm.nq, name="tau")
+        if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
+            raise InputError(f"steps must be an integer >= 1; got {steps!r}")
+        clipped = np.clip(torque, -self._effort, self._effort)
+        saturated = not np.array_equal(clipped, torque)
+        model, data, dofs, bound = self.model, self.data, self._dofs, self._speed_bound
+        data.ctrl[self._feedforward] = clipped
+        for _ in range(steps):
+            mujoco.mj_step(model, data)
+            if (np.abs(data.qvel[dofs]) > bound).any():
+                self.velocity_limit_exceeded_steps += 1
+        self.torque_steps += steps
+        if saturated:
+            self.saturated_torque_steps += steps
+        self._end_time = float(data.time)
+        self._kinematics_stale = True
+
+    def _fresh(self) -> None:
+        """Bring the bodies' and targets' positions to :attr:`t` after torque steps (mj_step
+        leaves those of the step before)."""
+        if self._kinematics_stale:
+            self._place_targets()
+            mujoco.mj_forward(self.model, self.data)
+            self._kinematics_stale = False
 
     def _run_servos(self, start: FloatArray, end: FloatArray, steps: int) -> None:
         model, data, reference, h = self.model, self.data, self._reference, self.timestep
@@ -233,6 +321,7 @@ class World:
 
     def truth(self) -> GroundTruth:
         """The true joint angles, sphere centres and target centres at :attr:`t`, base frame."""
+        self._fresh()
         positions = self.data.xpos[self._sphere_bodies] - self._base
         return GroundTruth(
             t=self.t,
@@ -247,6 +336,13 @@ class World:
         """(4,) rad: where the drives' references are (the servos' set points, which the joints
         follow to their tracking error); a copy."""
         return self._reference.position.copy()
+
+    @property
+    def joint_position(self) -> FloatArray:
+        """The arm's joint angles, rad (the true ones: what :meth:`truth` reports as ``q``,
+        without bringing the bodies' positions up to date)."""
+        position: FloatArray = self.data.qpos[self._qpos].copy()
+        return position
 
     @property
     def joint_velocity(self) -> FloatArray:
@@ -284,6 +380,7 @@ class World:
             raise SimulationError(
                 f"unknown camera(s) {unknown}; the world's cameras are {list(self.camera_names)}"
             )
+        self._fresh()
         renderer = self._renderer_for_images()
         if self.ambient is not None:
             self.model.vis.headlight.ambient[:] = self.ambient(self.t)

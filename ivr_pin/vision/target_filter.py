@@ -312,6 +312,26 @@ class TargetFilter:
             position += 0.5 * dt * dt * self._x[6:]
         return position
 
+    def predict_motion(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The predicted position (m), velocity (m/s) and acceleration (m/s²) at ``t`` (s),
+        ``(3,)`` each, without changing the filter: what a controller faster than the cameras
+        acts on between frames. The acceleration is zero for a constant-velocity model; NaN
+        everywhere if never seen."""
+        if self._t is None:
+            nan = np.full(3, np.nan)
+            return nan, nan.copy(), nan.copy()
+        dt = t - self._t
+        x = self._x
+        if self._order == 3:
+            acceleration = x[6:9].copy()
+            velocity = x[3:6] + dt * acceleration
+            position = x[:3] + dt * x[3:6] + 0.5 * dt * dt * acceleration
+        else:
+            acceleration = np.zeros(3)
+            velocity = x[3:6].copy()
+            position = x[:3] + dt * velocity
+        return position, velocity, acceleration
+
     def update(
         self,
         t: float,

@@ -512,3 +512,27 @@ def test_two_views_without_a_fix_that_disagree_do_not_let_the_depth_run_off() ->
     # the track comes back within a few frames and stays (5 m off by the end before)
     assert max(errors[15:]) < 0.05
     assert estimate.views == 2
+
+
+@pytest.mark.parametrize("model", ["velocity", "acceleration"])
+def test_the_predicted_motion_is_the_derivative_of_the_predicted_position(model: str) -> None:
+    rng = np.random.default_rng(5)
+    track = TargetFilter(model)
+    nan_motion = track.predict_motion(0.0)
+    assert all(np.isnan(part).all() for part in nan_motion)
+    for k in range(60):
+        t = k / 30
+        track.update(t, np.array([np.sin(t), 2 * t, t * t]) + rng.normal(0, 0.002, 3))
+    h = 1e-4
+    for ahead in (0.0, 0.01, 0.03):
+        t = 59 / 30 + ahead
+        position, velocity, acceleration = track.predict_motion(t)
+        assert np.allclose(position, track.predict(t), atol=1e-12)
+        slope = (track.predict(t + h) - track.predict(t - h)) / (2 * h)
+        assert np.allclose(velocity, slope, atol=1e-6)
+        if model == "velocity":
+            assert not acceleration.any()
+        else:
+            curvature = (track.predict(t + h) - 2 * track.predict(t) + track.predict(t - h)) / h**2
+            assert np.allclose(acceleration, curvature, atol=1e-3)
+            assert abs(acceleration[2] - 2.0) < 0.5  # z = t² accelerates at 2 m/s²

@@ -1,0 +1,143 @@
+"""Target tracking at torque level: the task stack of the velocity-level tracker, torques out.
+
+A :class:`TorqueTracker` takes the joints' state (angles and velocities, from encoders or the
+cameras) and the targets' estimates at the physics rate and returns joint torques. Its stack is
+the velocity-level tracker's (:class:`~ivr_pin.control.tracker.TargetTracker`): (1) the end
+effector on the sphere, (2) the whole arm's clearance from the box
+(:class:`~ivr_pin.control.box_clearance_task.BoxClearanceTask`), (3) the joints' margins from
+their stops (:class:`~ivr_pin.control.joint_margin_task.JointMarginTask`); levels 2 and 3 are
+the same velocity-level rows, which the torque-level controller turns into accelerations
+(:mod:`ivr_pin.control.operational_space`).
+
+The end effector's position error is limited to :attr:`TorqueTracker.error_limit` before the
+task-space PD sees it: a far target (out of reach, or the first frame) then asks for a bounded
+acceleration, not a torque that only saturates.
+"""
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+from ivr_pin.control.box_clearance_task import BoxClearanceTask
+from ivr_pin.control.inputs import finite_array
+from ivr_pin.control.joint_margin_task import JointMarginTask
+from ivr_pin.control.limits import JointLimits
+from ivr_pin.control.operational_space import (
+    OperationalSpaceController,
+    OperationalSpaceGains,
+    TorqueCommand,
+)
+from ivr_pin.control.task_level import TaskLevel
+from ivr_pin.errors import InputError
+from ivr_pin.joint_vectors import FloatArray
+from ivr_pin.model import ArmModel
+
+TORQUE_CONTROLLERS: tuple[str, ...] = ("osc", "osc-kinematic")
+"""The torque-level controllers by name: operational space with the dynamically consistent
+null space (``osc``) and with the kinematic projector :math:`I - J^+J` (``osc-kinematic``,
+to compare)."""
+
+
+class TorqueTracker:
+    """The end effector on a target, the arm clear of the box and off its stops, by torques.
+
+    Args:
+        arm: the robot model.
+        controller: one of :data:`TORQUE_CONTROLLERS`.
+        gains: the operational-space gains; ``None`` takes their defaults.
+        frame: the end-effector frame.
+        limits: the joint limits the margins keep from; ``None`` takes the arm's.
+        null_space: whether to have the lower levels (clearance, margins) at all; without,
+            only the self-motion is damped.
+        clearance: the clearance task; ``None`` takes :class:`BoxClearanceTask`'s defaults.
+        margins: the margins task; ``None`` takes :class:`JointMarginTask`'s defaults.
+        error_limit: m, the largest position error the PD sees.
+
+    Raises:
+        InputError: an unknown controller, a bad ``error_limit``.
+    """
+
+    def __init__(
+        self,
+        arm: ArmModel,
+        controller: str = "osc",
+        gains: OperationalSpaceGains | None = None,
+        *,
+        frame: str = "end_effector",
+        limits: JointLimits | None = None,
+        null_space: bool = True,
+        clearance: BoxClearanceTask | None = None,
+        margins: JointMarginTask | None = None,
+        error_limit: float = 0.3,
+    ) -> None:
+        if controller not in TORQUE_CONTROLLERS:
+            raise InputError(
+                f"unknown torque controller {controller!r}; the controllers are "
+                f"{', '.join(TORQUE_CONTROLLERS)}"
+            )
+        if isinstance(error_limit, bool) or not (
+            isinstance(error_limit, int | float) and 0 < error_limit < math.inf
+        ):
+            raise InputError(f"error_limit must be a finite number > 0 (m); got {error_limit!r}")
+        self.arm = arm
+        self.name = controller
+        projector = "kinematic" if controller == "osc-kinematic" else "dynamic"
+        self.controller = OperationalSpaceController(arm, frame, gains, projector)
+        self.limits = JointLimits.from_arm(arm) if limits is None else limits
+        self.clearance = (
+            (BoxClearanceTask(arm) if clearance is None else clearance) if null_space else None
+        )
+        self.margins = (
+            (JointMarginTask(self.limits) if margins is None else margins) if null_space else None
+        )
+        self.error_limit = float(error_limit)
+        self.last_clearance = math.nan
+        """The arm's clearance from the box's estimate at the last step, m (NaN: no box)."""
+
+    def step(
+        self,
+        q: npt.ArrayLike,
+        v: npt.ArrayLike,
+        target: npt.ArrayLike,
+        target_velocity: npt.ArrayLike | None = None,
+        target_acceleration: npt.ArrayLike | None = None,
+        obstacle: npt.ArrayLike | None = None,
+        obstacle_velocity: npt.ArrayLike | None = None,
+    ) -> TorqueCommand:
+        """The torques for the joints at ``q`` (rad), ``v`` (rad/s) and the target (m, m/s,
+        m/s²; base frame), the box's estimate at ``obstacle`` (m) moving at
+        ``obstacle_velocity`` (m/s); a non-finite or missing box leaves the clearance out.
+
+        Raises:
+            InputError: a wrong shape or non-finite joints or target.
+        """
+        n = self.arm.nq
+        q = finite_array(q, (n,), "q")
+        goal = finite_array(target, (3,), "target")
+        position = self.arm.frame_position(q, self.controller.frame)
+        error = goal - position
+        distance = float(np.linalg.norm(error))
+        if distance > self.error_limit:
+            goal = position + error * (self.error_limit / distance)
+            # a clamped goal is no longer the moving target: its motion is not fed forward
+            target_velocity = target_acceleration = None
+        levels: list[TaskLevel] = []
+        self.last_clearance = math.nan
+        if self.clearance is not None and obstacle is not None:
+            centre = np.asarray(obstacle, dtype=np.float64)
+            if centre.shape == (3,) and np.isfinite(centre).all():
+                speed = None if obstacle_velocity is None else np.asarray(obstacle_velocity)
+                if speed is not None and not np.isfinite(speed).all():
+                    speed = None
+                rows = self.clearance.rows(q, centre, speed)
+                self.last_clearance = rows.distance
+                levels.append(rows.level)
+        if self.margins is not None:
+            levels.append(self.margins.level(q))
+        return self.controller.step(q, v, goal, target_velocity, target_acceleration, levels)
+
+    @property
+    def effort_limit(self) -> FloatArray:
+        """(n,) N m, the torques' bounds."""
+        return self.controller.effort_limit

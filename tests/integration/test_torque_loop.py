@@ -1,0 +1,45 @@
+"""The torque loop: cameras at 30 Hz for the targets, encoders at 500 Hz for the joints."""
+
+import numpy as np
+import pytest
+
+from ivr_pin.control.torque_tracker import TorqueTracker
+from ivr_pin.errors import InputError
+from ivr_pin.resources import data_dir
+from ivr_pin.runs.torque_loop import torque_closed_loop
+from ivr_pin.scenario import load_scenario
+from ivr_pin.sim import JointEncoders, World
+from ivr_pin.vision.perception import Perception
+
+
+def test_the_torque_loop_brings_the_hand_to_the_sphere_it_sees() -> None:
+    scenario = load_scenario(data_dir("sim") / "scenarios" / "within-reach.toml")
+    with World(scenario, actuation="torque") as world:
+        world.reset(np.zeros(4))
+        perception = Perception(world.camera_models(), world.arm)
+        perception.reset(np.zeros(4))
+        tracker = TorqueTracker(world.arm)
+        encoders = JointEncoders(world, 1e-4, 1e-3, 2 * np.pi / 2**17, seed=0)
+        frames = list(torque_closed_loop(world, perception, tracker, 60, encoders))
+    errors = [
+        np.linalg.norm(world.arm.frame_position(f.truth.q, "end_effector") - f.truth.sphere)
+        for f in frames
+    ]
+    assert errors[0] > 0.5  # it starts away from the sphere
+    assert max(errors[-15:]) < 0.02  # and is on it within two seconds
+    assert sum(f.steps for f in frames) == world.torque_steps == 1000  # 2 s at 2 ms
+    assert all(np.isfinite(f.command.tau).all() for f in frames)
+    assert all((f.torque_rms <= 1000.0 + 1e-9).all() for f in frames)
+    # the dynamically consistent null space leaves the hand alone once off the start's
+    # singular pose
+    assert max(f.secondary_acceleration for f in frames[-30:]) < 1e-9
+
+
+def test_the_torque_loop_refuses_a_servo_world_and_an_unknown_source() -> None:
+    with World(light_sweep=False) as world:
+        perception = Perception(world.camera_models(), world.arm)
+        tracker = TorqueTracker(world.arm)
+        with pytest.raises(InputError, match="torque"):
+            next(torque_closed_loop(world, perception, tracker, 1))
+        with pytest.raises(InputError, match="encoders"):
+            next(torque_closed_loop(world, perception, tracker, 1, joint_source="imu"))
