@@ -278,6 +278,36 @@ def build_parser() -> argparse.ArgumentParser:
         "over 7-29 s",
     )
     track.add_argument("--seed", type=int, default=0, help="the faults' noise seed (default 0)")
+    track.add_argument(
+        "--drive",
+        choices=("servo", "torque"),
+        default="servo",
+        help="how the joints are driven: servo (default: joint position commands at 30 Hz) or "
+        "torque (a torque-level controller at the physics rate, 500 Hz, on the arm's encoders; "
+        "the cameras give the targets)",
+    )
+    track.add_argument(
+        "--controller",
+        choices=("osc", "osc-kinematic"),
+        default="osc",
+        help="with --drive torque: operational-space control with the dynamically consistent "
+        "null space (osc), or with the kinematic projector I - J+J (osc-kinematic, to compare)",
+    )
+    track.add_argument(
+        "--joints",
+        choices=("encoders", "cameras"),
+        default="encoders",
+        help="with --drive torque: the joints' state from the encoders (default) or from the "
+        "cameras alone",
+    )
+    track.add_argument(
+        "--encoder-noise",
+        type=float,
+        default=0.0,
+        metavar="RAD",
+        help="with --drive torque: the encoders' angle noise, rad (their velocity noise is ten "
+        "times it, rad/s; default 0; angles are counted at 17 bits per turn)",
+    )
     track.set_defaults(run=track_command)
 
     bench = commands.add_parser(

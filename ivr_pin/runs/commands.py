@@ -210,7 +210,7 @@ def estimate_command(args: argparse.Namespace) -> int:
 
 def track_command(args: argparse.Namespace) -> int:
     from ivr_pin.runs.loop import CAMERA_RATE
-    from ivr_pin.runs.track import GAINS, run_tracking
+    from ivr_pin.runs.track import GAINS, EncoderSettings, run_tracking
     from ivr_pin.runs.tracking_outputs import tracking_summary, write_tracking_outputs
     from ivr_pin.scenario import load_scenario
 
@@ -233,6 +233,10 @@ def track_command(args: argparse.Namespace) -> int:
             progress=lambda done, total: bar.update_to(done),
             fault=injector,
             variant=args.variant,
+            drive=args.drive,
+            torque_controller=args.controller,
+            joint_source=args.joints,
+            encoders=EncoderSettings(args.encoder_noise, 10 * args.encoder_noise),
         )
     metrics = write_tracking_outputs(log, out)
     print(tracking_summary(metrics, args.gains, args.state_feedback))

@@ -43,7 +43,8 @@ class TorqueFrame:
         command: the controller's last command of the frame's steps.
         q_control: ``(n,)`` rad, the joints as the controller saw them at the frame.
         torque_rms: ``(n,)`` N m, each joint's RMS torque over the frame's steps.
-        torque_peak: ``(n,)`` N m, each joint's largest torque (before clipping).
+        torque_peak: ``(n,)`` N m, each joint's largest torque applied (after clipping: a
+            torque the controller asked beyond the effort limit counts in ``saturated_steps``).
         saturated_steps: steps of the frame with a torque at its effort limit.
         energy: J, :math:`\\sum |\\tau \\cdot \\dot q|\\,h` over the frame's steps.
         secondary_acceleration: m/s², the largest end-effector acceleration the secondary
@@ -153,8 +154,7 @@ def torque_closed_loop(
             tau = command.tau
             world.apply_torque(tau)
             squares += tau * tau
-            unclipped = np.abs(command.task + command.secondary)
-            peak = np.maximum(peak, unclipped)
+            peak = np.maximum(peak, np.abs(tau))
             saturated += int(command.saturated)
             energy += abs(float(tau @ world.joint_velocity)) * h
             leak = max(leak, float(np.linalg.norm(command.secondary_acceleration)))

@@ -10,7 +10,9 @@ with the whole arm's signed distance from the box each frame (one
 loop's timings).
 """
 
+import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -18,20 +20,40 @@ import numpy.typing as npt
 
 from ivr_pin.arm_clearance import ArmBoxClearance
 from ivr_pin.control import PIDGains
+from ivr_pin.control.torque_tracker import TorqueTracker
+from ivr_pin.control.variants import VARIANTS
+from ivr_pin.errors import InputError
 from ivr_pin.faults import FaultInjector
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.runs.loop import CAMERA_RATE, FrameFault, closed_loop, start_loop
+from ivr_pin.runs.torque_loop import torque_closed_loop
 from ivr_pin.runs.tracking_log import LIMIT_TOLERANCE, TrackingLog, level_disturbance_array
 from ivr_pin.runs.tracking_metrics import tracking_metrics
 from ivr_pin.runs.tracking_outputs import open_tracking_video, tracking_video_frame
 from ivr_pin.scenario import Scenario
-from ivr_pin.sim import World
+from ivr_pin.sim import ACTUATIONS, JointEncoders, World
+from ivr_pin.vision.perception import Perception
 from ivr_pin.workspace import reach_gap
 
-__all__ = ["GAINS", "TrackingLog", "run_tracking", "tracking_metrics"]
+__all__ = ["GAINS", "EncoderSettings", "TrackingLog", "run_tracking", "tracking_metrics"]
 
 GAINS = {"default": PIDGains.default, "report": PIDGains.report}
 """The named gain presets."""
+
+
+@dataclass(frozen=True)
+class EncoderSettings:
+    """The torque drive's joint encoders (:class:`~ivr_pin.sim.JointEncoders`).
+
+    Attributes:
+        angle_noise_std: rad.
+        velocity_noise_std: rad/s.
+        resolution: rad per count; the default is a 17-bit encoder's.
+    """
+
+    angle_noise_std: float = 0.0
+    velocity_noise_std: float = 0.0
+    resolution: float = 2 * math.pi / 2**17
 
 
 def run_tracking(
@@ -46,6 +68,10 @@ def run_tracking(
     variant: str = "none",
     image_noise_std: float = 0.0,
     seed: int = 0,
+    drive: str = "servo",
+    torque_controller: str = "osc",
+    joint_source: str = "encoders",
+    encoders: EncoderSettings | None = None,
 ) -> TrackingLog:
     """Run the closed loop for ``duration`` seconds and log it.
 
@@ -66,10 +92,36 @@ def run_tracking(
             ``projector``, ``qp-weighted`` or ``qp-strict``.
         image_noise_std: Gaussian noise on every rendered pixel, grey levels (World's).
         seed: the image noise's seed: the same seed, the same run.
+        drive: ``servo`` (the servos follow joint position commands) or ``torque`` (a
+            torque-level controller drives the joints at the physics rate:
+            :mod:`ivr_pin.runs.torque_loop`; ``gains``, ``state_feedback`` and ``video`` are
+            then unused, and ``variant`` ``none`` leaves the lower levels out, any other keeps
+            the stack).
+        torque_controller: with the torque drive, one of
+            :data:`~ivr_pin.control.torque_tracker.TORQUE_CONTROLLERS`.
+        joint_source: with the torque drive, ``encoders`` or ``cameras``.
+        encoders: with the torque drive, the encoders' noise and resolution (default
+            :class:`EncoderSettings`'s).
 
     Raises:
-        InputError: an unknown ``variant``.
+        InputError: an unknown ``variant``, drive, torque controller or joint source.
     """
+    if drive not in ACTUATIONS:
+        raise InputError(f"unknown drive {drive!r}; the drives are {', '.join(ACTUATIONS)}")
+    if drive == "torque":
+        return _run_torque_tracking(
+            duration,
+            scenario,
+            q0,
+            progress,
+            fault,
+            variant,
+            image_noise_std,
+            seed,
+            torque_controller,
+            joint_source,
+            EncoderSettings() if encoders is None else encoders,
+        )
     frames = max(1, round(duration * CAMERA_RATE))
     rows: list[dict[str, object]] = []
     with World(scenario=scenario, image_noise_std=image_noise_std, seed=seed) as world:
@@ -141,4 +193,99 @@ def run_tracking(
             ),
             arm_box_closest=tuple(closest),
             level_disturbance=level_disturbance_array(levels),
+            drive="servo",
+        )
+
+
+def _run_torque_tracking(
+    duration: float,
+    scenario: Scenario | None,
+    q0: FloatArray | None,
+    progress: Callable[[int, int], None] | None,
+    fault: FrameFault | None,
+    variant: str,
+    image_noise_std: float,
+    seed: int,
+    controller: str,
+    joint_source: str,
+    encoders: EncoderSettings,
+) -> TrackingLog:
+    """:func:`run_tracking` with the torque drive (its arguments there)."""
+    if variant not in VARIANTS:
+        raise InputError(f"unknown variant {variant!r}; the variants are {', '.join(VARIANTS)}")
+    frames = max(1, round(duration * CAMERA_RATE))
+    rows: list[dict[str, object]] = []
+    with World(
+        scenario=scenario, image_noise_std=image_noise_std, seed=seed, actuation="torque"
+    ) as world:
+        start = np.zeros(world.arm.nq) if q0 is None else np.asarray(q0, dtype=np.float64)
+        world.reset(start)
+        perception = Perception(world.camera_models(), world.arm)
+        perception.reset(start)
+        tracker = TorqueTracker(world.arm, controller, null_space=variant != "none")
+        sensors = JointEncoders(
+            world,
+            encoders.angle_noise_std,
+            encoders.velocity_noise_std,
+            encoders.resolution,
+            seed=seed,
+        )
+        clearance = ArmBoxClearance(world.arm)
+        box_half_sizes = tuple(float(h) for h in world.box_half_sizes)
+        closest: list[str] = []
+        loop = torque_closed_loop(world, perception, tracker, frames, sensors, joint_source, fault)
+        for index, frame in enumerate(loop):
+            truth, estimate, command = frame.truth, frame.estimate, frame.command
+            arm_box = clearance.evaluate(truth.q, truth.box, box_half_sizes)
+            closest.append(arm_box.geometry)
+            rows.append(
+                {
+                    "t": truth.t,
+                    "end_effector": truth.joint_spheres["red"],
+                    "sphere_true": truth.sphere,
+                    "sphere_estimated": estimate.sphere.position,
+                    "green": truth.joint_spheres["green"],
+                    "box_true": truth.box,
+                    "q_true": truth.q,
+                    "q_estimated": frame.q_control,
+                    "q_command": np.full(world.arm.nq, np.nan),  # torques, not positions
+                    "step_us": frame.step_us,
+                    "vision_ms": frame.vision_ms,
+                    "hidden": len(estimate.hidden),
+                    "dropped": len(estimate.dropped),
+                    "faults": 0,
+                    "red_hidden": sum(obj == "red" for _, obj in estimate.hidden),
+                    "reprojection_rms_px": estimate.reprojection_rms_px,
+                    "sphere_coasting": estimate.sphere.coasting,
+                    "refused": False,
+                    "saturated": command.saturated,
+                    "arm_box_clearance": arm_box.distance,
+                    "occluded": len(estimate.occluded),
+                    "rejected": len(estimate.rejected),
+                    "sphere_views": estimate.sphere.views,
+                    "torque_rms": frame.torque_rms,
+                    "torque_peak": frame.torque_peak,
+                    "torque_saturated": frame.saturated_steps,
+                    "energy": frame.energy,
+                    "secondary_acceleration": frame.secondary_acceleration,
+                }
+            )
+            if progress is not None:
+                progress(index + 1, frames)
+        arrays = {name: np.array([row[name] for row in rows], dtype=float) for name in rows[0]}
+        q_true = arrays["q_true"]
+        lower, upper = world.arm.lower - LIMIT_TOLERANCE, world.arm.upper + LIMIT_TOLERANCE
+        return TrackingLog(
+            **arrays,
+            reach_gap=reach_gap(world.arm, arrays["sphere_true"]),
+            joint_limit_violations=int(((q_true < lower) | (q_true > upper)).any(axis=1).sum()),
+            clipped_commands=0,
+            velocity_limit_exceeded_steps=world.velocity_limit_exceeded_steps,
+            variant=controller if variant != "none" else f"{controller} (no lower levels)",
+            fault_frames_by_kind=(
+                dict(fault.frames_by_kind) if isinstance(fault, FaultInjector) else {}
+            ),
+            arm_box_closest=tuple(closest),
+            solver_failures=0,
+            drive="torque",
         )

@@ -64,6 +64,16 @@ class TrackingLog:
             :attr:`~ivr_pin.vision.target_filter.FilteredTarget.views`).
         detour: (N,) or ``None``: 1 where the controller was on a stall detour, in joint space
             towards a pose that reaches the sphere (:mod:`ivr_pin.control.reach_detour`).
+        drive: ``servo`` (joint position commands) or ``torque`` (a torque-level controller,
+            :mod:`ivr_pin.runs.torque_loop`).
+        torque_rms, torque_peak: (N, n) or ``None`` (servo drive): each joint's RMS torque
+            over the frame's physics steps and its largest applied (within the effort limit), N m.
+        torque_saturated: (N,) or ``None``: the frame's physics steps with a torque clipped to
+            its effort limit.
+        energy: (N,) or ``None``: the frame's mechanical work, J: the sum over its physics
+            steps of the step times the absolute power, τ · q̇.
+        secondary_acceleration: (N,) or ``None``: the largest end-effector acceleration the
+            lower levels' torque caused over the frame's steps, m/s².
     """
 
     t: FloatArray
@@ -99,6 +109,12 @@ class TrackingLog:
     rejected: FloatArray | None = None
     sphere_views: FloatArray | None = None
     detour: FloatArray | None = None
+    drive: str = "servo"
+    torque_rms: FloatArray | None = None
+    torque_peak: FloatArray | None = None
+    torque_saturated: FloatArray | None = None
+    energy: FloatArray | None = None
+    secondary_acceleration: FloatArray | None = None
 
 
 def level_disturbance_array(

@@ -83,6 +83,7 @@ def tracking_metrics(log: TrackingLog, settle_s: float = SETTLE_S) -> dict[str, 
         "detour_steps": 0 if log.detour is None else int(log.detour.sum()),
         **_fault_metrics(log, settled, excess),
         **_occlusion_metrics(log),
+        **_torque_metrics(log, settled),
         "step_median_us": float(np.median(log.step_us)),
         "step_p99_us": float(np.percentile(log.step_us, 99)),
         "vision_ms_median": float(np.median(log.vision_ms)),
@@ -183,6 +184,24 @@ def _fault_metrics(
         "hidden_views": int(log.hidden.sum()),
         "tracking_excess_rms_during_faults_m": _rms(excess[during]) if during.any() else math.nan,
         "tracking_excess_rms_without_faults_m": _rms(excess[clean]) if clean.any() else math.nan,
+    }
+
+
+def _torque_metrics(log: TrackingLog, settled: npt.NDArray[np.bool_]) -> dict[str, object]:
+    """A torque-driven run's torques (RMS per joint after settling, peak per joint over the
+    run), saturated physics steps, energy and the end-effector acceleration its lower levels
+    caused (largest after settling); nothing for a servo-driven one."""
+    if log.torque_rms is None or log.torque_peak is None:
+        return {"drive": log.drive}
+    assert log.torque_saturated is not None and log.energy is not None
+    assert log.secondary_acceleration is not None
+    return {
+        "drive": log.drive,
+        "torque_rms_nm": np.sqrt(np.mean(log.torque_rms[settled] ** 2, axis=0)).tolist(),
+        "torque_peak_nm": log.torque_peak.max(axis=0).tolist(),
+        "torque_saturated_steps": int(log.torque_saturated.sum()),
+        "energy_j": float(log.energy.sum()),
+        "secondary_acceleration_max": float(log.secondary_acceleration[settled].max()),
     }
 
 

@@ -91,9 +91,12 @@ def _annotated(
 def tracking_summary(metrics: dict[str, object], gains: str, state_feedback: bool) -> str:
     """The headline figures of a tracking run (:func:`tracking_metrics`), in a few lines."""
     source = "true joint angles (comparison only)" if state_feedback else "the cameras alone"
+    how = f"gains {gains}, joints from {source}"
+    if metrics.get("drive") == "torque":
+        how = f"torque drive, {metrics['variant']}, targets from the cameras"
     return "\n".join(
         [
-            f"gains {gains}, joints from {source}; after the first {metrics['settle_s']:.0f} s:",
+            f"{how}; after the first {metrics['settle_s']:.0f} s:",
             f"  tracking error RMS {metrics['tracking_rms_m']:.3f} m, max "
             f"{metrics['tracking_max_m']:.3f} m",
             f"  of which out of reach (no controller can do better): RMS "
@@ -114,8 +117,23 @@ def tracking_summary(metrics: dict[str, object], gains: str, state_feedback: boo
             "contacts)",
             *_occlusion_summary(metrics),
             *_fault_summary(metrics),
+            *_torque_summary(metrics),
         ]
     )
+
+
+def _torque_summary(metrics: dict[str, object]) -> list[str]:
+    """Lines on a torque-driven run's torques, where the metrics have them."""
+    if "torque_rms_nm" not in metrics:
+        return []
+    rms = ", ".join(f"{value:.0f}" for value in metrics["torque_rms_nm"])  # type: ignore[attr-defined]
+    peak = ", ".join(f"{value:.0f}" for value in metrics["torque_peak_nm"])  # type: ignore[attr-defined]
+    return [
+        f"  torque drive: torques RMS ({rms}) N m, peak ({peak}) N m; physics steps saturated "
+        f"{metrics['torque_saturated_steps']}; energy {metrics['energy_j']:.0f} J; end-effector "
+        f"acceleration from the lower levels at most {metrics['secondary_acceleration_max']:.2g} "
+        "m/s²"
+    ]
 
 
 def _occlusion_summary(metrics: dict[str, object]) -> list[str]:

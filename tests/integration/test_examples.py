@@ -91,3 +91,10 @@ def test_panda_hand_on_its_circle_elbow_aside() -> None:
     assert figure(rf"worst error {NUMBER} mm", out) < 2.0
     assert figure(rf"elbow moved {NUMBER} cm", out) > 3.0
     assert "projector fallbacks: 0" in out
+
+
+def test_panda_hand_held_by_torques_while_the_elbow_moves() -> None:
+    out = run_example("panda_operational_space.py")
+    assert figure(rf"worst error {NUMBER} mm", out) < 2.0
+    assert figure(rf"elbow moved {NUMBER} cm", out) > 5.0
+

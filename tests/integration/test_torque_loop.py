@@ -1,5 +1,7 @@
 """The torque loop: cameras at 30 Hz for the targets, encoders at 500 Hz for the joints."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -7,6 +9,8 @@ from ivr_pin.control.torque_tracker import TorqueTracker
 from ivr_pin.errors import InputError
 from ivr_pin.resources import data_dir
 from ivr_pin.runs.torque_loop import torque_closed_loop
+from ivr_pin.runs.track import EncoderSettings, run_tracking
+from ivr_pin.runs.tracking_outputs import write_tracking_outputs
 from ivr_pin.scenario import load_scenario
 from ivr_pin.sim import JointEncoders, World
 from ivr_pin.vision.perception import Perception
@@ -43,3 +47,27 @@ def test_the_torque_loop_refuses_a_servo_world_and_an_unknown_source() -> None:
             next(torque_closed_loop(world, perception, tracker, 1))
         with pytest.raises(InputError, match="encoders"):
             next(torque_closed_loop(world, perception, tracker, 1, joint_source="imu"))
+
+
+def test_a_torque_driven_tracking_run_is_logged_and_scored(tmp_path: Path) -> None:
+    scenario = load_scenario(data_dir("sim") / "scenarios" / "within-reach.toml")
+    log = run_tracking(
+        2.0,
+        scenario=scenario,
+        drive="torque",
+        variant="qp-strict",
+        encoders=EncoderSettings(1e-4, 1e-3),
+    )
+    metrics = write_tracking_outputs(log, tmp_path)
+    assert metrics["drive"] == "torque" and log.variant == "osc"
+    assert max(metrics["torque_peak_nm"]) <= 1000.0  # type: ignore[call-overload]
+    # off the start's singular pose (where Lambda is damped) the null space leaks nothing
+    assert log.secondary_acceleration is not None
+    assert log.secondary_acceleration[-15:].max() < 1e-6
+    assert np.isnan(log.q_command).all()  # torques, not positions, were commanded
+    header = (tmp_path / "log.csv").read_text().splitlines()[0].split(",")
+    assert {"torque_rms_1", "torque_peak_4", "energy", "secondary_acceleration"} <= set(header)
+    with pytest.raises(InputError, match="drive"):
+        run_tracking(0.1, drive="hydraulic")
+    with pytest.raises(InputError, match="variant"):
+        run_tracking(0.1, drive="torque", variant="qp")
