@@ -444,8 +444,11 @@ class Perception:
         ]
         weak = frozenset(name for name in spoilt if _box_touched_usable(target_visibility[name]))
         occluded += [(name, "sphere") for name in spoilt if name not in weak]
+        # an outline something nearer touches is cut where it enters: its circle's centre
+        # holds (the trimmed fit), its radius does not (see _outline_radius)
+        cut = frozenset(name for name, seen in target_visibility.items() if seen.touched_by)
         sphere = self.sphere_filter.update(
-            t, *self._target_measurement(views, "sphere", frozenset(spoilt) - weak, weak)
+            t, *self._target_measurement(views, "sphere", frozenset(spoilt) - weak, weak, cut)
         )
         box = self.box_filter.update(t, *self._target_measurement(views, "box"))
         return Estimate(
@@ -641,24 +644,28 @@ class Perception:
         obj: str,
         left_out: frozenset[str] = frozenset(),
         weak: frozenset[str] = frozenset(),
+        cut: frozenset[str] = frozenset(),
     ) -> tuple[FloatArray | None, list[TargetView]]:
         """The target's triangulated position (None unless two or more views saw it), and
         each view's pixel of it: what the filter fuses (the pixels alone where one camera saw
         it, or where the fix fails the filter's gate). The cameras in ``left_out`` count as
         not seeing it; those in ``weak`` give their pixel alone, last, with
-        :data:`BOX_TOUCHED_PIXEL_STD`, and are not triangulated."""
+        :data:`BOX_TOUCHED_PIXEL_STD`, and are not triangulated; those in ``cut`` (an outline
+        something nearer touches) give no radius."""
         seen = [
-            (self.cameras[name], _centre(view, obj), view)
+            (name, self.cameras[name], _centre(view, obj), view)
             for name, view in views.items()
             if name not in left_out and name not in weak
         ]
-        pairs = [(camera, pixel) for camera, pixel, _ in seen if pixel is not None]
+        pairs = [(camera, pixel) for _, camera, pixel, _ in seen if pixel is not None]
         # the sphere's radius where its filter uses it: one view's depth, and now and then in
         # two views to learn each camera's bias (a free circle fit per view is not free)
         radii = obj == "sphere" and (len(pairs) == 1 or self._frame % RADIUS_EVERY == 0)
         target_views = [
-            TargetView(camera, pixel, _outline_radius(view) if radii else math.nan)
-            for camera, pixel, view in seen
+            TargetView(
+                camera, pixel, _outline_radius(view) if radii and name not in cut else math.nan
+            )
+            for name, camera, pixel, view in seen
             if pixel is not None
         ]
         for name in sorted(weak):

@@ -133,3 +133,35 @@ def test_the_soak_command_writes_its_verdict(
     assert (tmp_path / "soak.png").stat().st_size > 10_000
     with pytest.raises(SystemExit):
         main(["soak", "--minutes", "-1"])
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="a still sphere that the arm hides from camera2 is fixed by camera1 alone: its depth "
+    "drifts along camera1's ray (6.3 cm in 3 s at 17 m: the outline's radius, 11.3 px, holds "
+    "depth to about 0.3 %, and the link cutting the outline moves the circle's centre by "
+    "0.25 px); seed 0's soak missed its hold at 130 s this way once (docs/design.md)",
+)
+def test_a_still_sphere_the_arm_hides_from_one_camera_keeps_its_depth() -> None:
+    # seed 0's hold at 130 s, replayed open loop: the arm moves onto the sphere, which the
+    # green sphere and its links then hide from camera2
+    from ivr_pin.sim import World
+    from ivr_pin.vision.perception import Perception
+
+    sphere, box = (0.943, 4.173, 5.785), (0.0, 5.295, 4.756)
+    scenario = Scenario(
+        WaypointTrajectory((0.0, 9.0), (sphere, sphere)), WaypointTrajectory((0.0, 9.0), (box, box))
+    )
+    start, end = np.array([0.196, -0.456, 0.373, -1.02]), np.array([0.028, -0.353, 0.216, -1.185])
+    errors = []
+    with World(scenario) as world:
+        world.reset(start)
+        perception = Perception(world.camera_models(), world.arm, drive=world.drive)
+        perception.reset(start)
+        for k in range(120):
+            q = start + min(1.0, max(0.0, (k - 15) / 30)) * (end - start)
+            estimate = perception.perceive(world.render(), world.t, q if k else None)
+            errors.append(float(np.linalg.norm(estimate.sphere.position - world.truth().sphere)))
+            world.step(q, 1 / CAMERA_RATE)
+    assert max(errors[:15]) < 0.01  # two views: a fix
+    assert max(errors[45:]) < 0.02  # camera1 alone, the arm still over the sphere
