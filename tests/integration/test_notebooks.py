@@ -21,7 +21,7 @@ import pytest
 from nbclient import NotebookClient
 
 NOTEBOOKS = Path(__file__).resolve().parents[2] / "notebooks"
-NAMES = ("kinematics", "redundancy", "vision", "control")
+NAMES = ("kinematics", "redundancy", "vision", "control", "dynamics")
 CELL_TIMEOUT_S = 120
 
 
