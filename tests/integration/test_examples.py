@@ -97,4 +97,3 @@ def test_panda_hand_held_by_torques_while_the_elbow_moves() -> None:
     out = run_example("panda_operational_space.py")
     assert figure(rf"worst error {NUMBER} mm", out) < 2.0
     assert figure(rf"elbow moved {NUMBER} cm", out) > 5.0
-
