@@ -54,7 +54,8 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from ivr_pin.control.damping import Damping
-from ivr_pin.control.inputs import finite_array
+from ivr_pin.control.inputs import finite_array, float_array, require_finite
+from ivr_pin.control.kernel_support import finite_1d
 from ivr_pin.control.operational_space_kernels import (
     osc_torque,
     spd_inverse,
@@ -229,12 +230,14 @@ class OperationalSpaceController:
                 columns.
         """
         n = self.arm.nq
-        q = finite_array(q, (n,), "q")
-        v = finite_array(v, (n,), "v")
+        q = float_array(q, (n,), "q")
+        v = float_array(v, (n,), "v")
         motion = self._motion
-        motion[:3] = finite_array(target, (3,), "target")
+        motion[:3] = float_array(target, (3,), "target")
         motion[3:6] = self._optional(target_velocity, "target_velocity")
         motion[6:] = self._optional(target_acceleration, "target_acceleration")
+        if not (finite_1d(q) and finite_1d(v) and finite_1d(motion)):
+            self._refuse(q, v, motion)
         if lower_levels:
             check_stack(lower_levels, n)
             matrix = np.vstack([level.matrix for level in lower_levels])
@@ -302,4 +305,15 @@ class OperationalSpaceController:
         return projector
 
     def _optional(self, value: npt.ArrayLike | None, name: str) -> FloatArray:
-        return self._zero3 if value is None else finite_array(value, (3,), name)
+        return self._zero3 if value is None else float_array(value, (3,), name)
+
+    def _refuse(self, q: FloatArray, v: FloatArray, motion: FloatArray) -> None:
+        """Raise :class:`InputError` naming the first input that is not finite."""
+        for name, values in (
+            ("q", q),
+            ("v", v),
+            ("target", motion[:3]),
+            ("target_velocity", motion[3:6]),
+            ("target_acceleration", motion[6:]),
+        ):
+            require_finite(values, name)

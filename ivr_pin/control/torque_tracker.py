@@ -7,7 +7,10 @@ effector on the sphere, (2) the whole arm's clearance from the box
 (:class:`~ivr_pin.control.box_clearance_task.BoxClearanceTask`), (3) the joints' margins from
 their stops (:class:`~ivr_pin.control.joint_margin_task.JointMarginTask`); levels 2 and 3 are
 the same velocity-level rows, which the torque-level controller turns into accelerations
-(:mod:`ivr_pin.control.operational_space`).
+(:mod:`ivr_pin.control.operational_space`). The QP controllers
+(:mod:`ivr_pin.control.torque_qp`) also take the box's velocity damper
+(:class:`~ivr_pin.control.box_clearance_task.BoxClearanceRows`' ``damper``) as hard
+inequalities; the operational-space controller has no place for them.
 
 The end effector's position error is limited to :attr:`TorqueTracker.error_limit` before the
 task-space PD sees it: a far target (out of reach, or the first frame) then asks for a bounded
@@ -28,15 +31,25 @@ from ivr_pin.control.operational_space import (
     OperationalSpaceGains,
     TorqueCommand,
 )
-from ivr_pin.control.task_level import TaskLevel
+from ivr_pin.control.task_level import LinearInequalities, TaskLevel
+from ivr_pin.control.torque_qp import TorqueQP
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.model import ArmModel
 
-TORQUE_CONTROLLERS: tuple[str, ...] = ("osc", "osc-kinematic")
+TORQUE_CONTROLLERS: tuple[str, ...] = (
+    "osc",
+    "osc-kinematic",
+    "torque-qp-strict",
+    "torque-qp-weighted",
+)
 """The torque-level controllers by name: operational space with the dynamically consistent
 null space (``osc``) and with the kinematic projector :math:`I - J^+J` (``osc-kinematic``,
-to compare)."""
+to compare); the stack as QPs over the joint accelerations within the effort and joint limits
+and the box damper (:mod:`ivr_pin.control.torque_qp`), strict (``torque-qp-strict``, one stage
+per level) or weighted (``torque-qp-weighted``)."""
+
+_QP_CONTROLLERS = {"torque-qp-strict": True, "torque-qp-weighted": False}
 
 
 class TorqueTracker:
@@ -82,9 +95,15 @@ class TorqueTracker:
             raise InputError(f"error_limit must be a finite number > 0 (m); got {error_limit!r}")
         self.arm = arm
         self.name = controller
-        projector = "kinematic" if controller == "osc-kinematic" else "dynamic"
-        self.controller = OperationalSpaceController(arm, frame, gains, projector)
         self.limits = JointLimits.from_arm(arm) if limits is None else limits
+        self.controller: OperationalSpaceController | TorqueQP
+        if controller in _QP_CONTROLLERS:
+            self.controller = TorqueQP(
+                arm, frame, gains, strict=_QP_CONTROLLERS[controller], limits=self.limits
+            )
+        else:
+            projector = "kinematic" if controller == "osc-kinematic" else "dynamic"
+            self.controller = OperationalSpaceController(arm, frame, gains, projector)
         self.clearance = (
             (BoxClearanceTask(arm) if clearance is None else clearance) if null_space else None
         )
@@ -123,6 +142,7 @@ class TorqueTracker:
             # a clamped goal is no longer the moving target: its motion is not fed forward
             target_velocity = target_acceleration = None
         levels: list[TaskLevel] = []
+        damper: LinearInequalities | None = None
         self.last_clearance = math.nan
         if self.clearance is not None and obstacle is not None:
             centre = np.asarray(obstacle, dtype=np.float64)
@@ -133,9 +153,26 @@ class TorqueTracker:
                 rows = self.clearance.rows(q, centre, speed)
                 self.last_clearance = rows.distance
                 levels.append(rows.level)
+                damper = rows.damper
         if self.margins is not None:
             levels.append(self.margins.level(q))
+        if isinstance(self.controller, TorqueQP):
+            return self.controller.step(
+                q, v, goal, target_velocity, target_acceleration, levels, damper
+            )
         return self.controller.step(q, v, goal, target_velocity, target_acceleration, levels)
+
+    @property
+    def frame(self) -> str:
+        """The end-effector frame."""
+        return self.controller.frame
+
+    @property
+    def solver_failures(self) -> int:
+        """The QP controller's failed steps (:attr:`TorqueQP.solver_failures
+        <ivr_pin.control.torque_qp.TorqueQP.solver_failures>`); 0 for the operational-space
+        controller, which has no solver."""
+        return self.controller.solver_failures if isinstance(self.controller, TorqueQP) else 0
 
     @property
     def effort_limit(self) -> FloatArray:

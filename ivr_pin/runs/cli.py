@@ -288,10 +288,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     track.add_argument(
         "--controller",
-        choices=("osc", "osc-kinematic"),
+        choices=("osc", "osc-kinematic", "torque-qp-strict", "torque-qp-weighted", "placo"),
         default="osc",
         help="with --drive torque: operational-space control with the dynamically consistent "
-        "null space (osc), or with the kinematic projector I - J+J (osc-kinematic, to compare)",
+        "null space (osc), or with the kinematic projector I - J+J (osc-kinematic, to compare); "
+        "or the stack as QPs over the joint accelerations within the effort and joint limits "
+        "and the box damper, one per level (torque-qp-strict) or weighted (torque-qp-weighted); "
+        "or the anchor, PlaCo's DynamicsSolver in its own environment (placo: make anchor)",
     )
     track.add_argument(
         "--joints",

@@ -17,11 +17,12 @@ truth is read for scoring.
 import time
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
+import numpy.typing as npt
 
 from ivr_pin.control.operational_space import TorqueCommand
-from ivr_pin.control.torque_tracker import TorqueTracker
 from ivr_pin.errors import InputError
 from ivr_pin.ground_truth import GroundTruth
 from ivr_pin.joint_vectors import FloatArray
@@ -31,6 +32,30 @@ from ivr_pin.vision.perception import Estimate, Image, Perception
 
 JOINT_SOURCES: tuple[str, ...] = ("encoders", "cameras")
 """Where the torque loop's controller takes the joints' state from."""
+
+
+class TorqueController(Protocol):
+    """What the torque loop drives the arm with: a
+    :class:`~ivr_pin.control.torque_tracker.TorqueTracker`, or the anchor's
+    :class:`~ivr_pin.runs.placo_tracker.PlacoTracker`."""
+
+    @property
+    def frame(self) -> str:
+        """The end-effector frame."""
+        ...
+
+    def step(
+        self,
+        q: npt.ArrayLike,
+        v: npt.ArrayLike,
+        target: npt.ArrayLike,
+        target_velocity: npt.ArrayLike | None = None,
+        target_acceleration: npt.ArrayLike | None = None,
+        obstacle: npt.ArrayLike | None = None,
+        obstacle_velocity: npt.ArrayLike | None = None,
+    ) -> TorqueCommand:
+        """The torques for the state and the targets (see ``TorqueTracker.step``)."""
+        ...
 
 
 @dataclass(frozen=True, eq=False)
@@ -48,7 +73,7 @@ class TorqueFrame:
         saturated_steps: steps of the frame with a torque at its effort limit.
         energy: J, :math:`\\sum |\\tau \\cdot \\dot q|\\,h` over the frame's steps.
         secondary_acceleration: m/s², the largest end-effector acceleration the secondary
-            torque caused over the frame's steps.
+            torque caused over the frame's steps (NaN for a controller that does not tell).
         steps: physics steps in the frame.
         step_us: the controller's median step over the frame, µs.
         vision_ms: perception of the frame pair, ms.
@@ -71,7 +96,7 @@ class TorqueFrame:
 def torque_closed_loop(
     world: World,
     perception: Perception,
-    tracker: TorqueTracker,
+    tracker: TorqueController,
     frames: int,
     encoders: JointEncoders | None = None,
     joint_source: str = "encoders",
@@ -124,7 +149,7 @@ def torque_closed_loop(
         peak = np.zeros(world.arm.nq)
         saturated = 0
         energy = 0.0
-        leak = 0.0
+        leaks = []
         times = []
         q_control = reading.q if joint_source == "encoders" else estimate.q
         command: TorqueCommand | None = None
@@ -149,7 +174,7 @@ def torque_closed_loop(
                     q, v, sphere, sphere_velocity, sphere_acceleration, box, box_velocity
                 )
             else:  # no sphere yet: hold the present position
-                command = tracker.step(q, v, world.arm.frame_position(q, tracker.controller.frame))
+                command = tracker.step(q, v, world.arm.frame_position(q, tracker.frame))
             times.append(perf_us(began_ns))
             tau = command.tau
             world.apply_torque(tau)
@@ -157,7 +182,7 @@ def torque_closed_loop(
             peak = np.maximum(peak, np.abs(tau))
             saturated += int(command.saturated)
             energy += abs(float(tau @ world.joint_velocity)) * h
-            leak = max(leak, float(np.linalg.norm(command.secondary_acceleration)))
+            leaks.append(float(np.linalg.norm(command.secondary_acceleration)))
         assert command is not None
         yield TorqueFrame(
             estimate=estimate,
@@ -168,7 +193,7 @@ def torque_closed_loop(
             torque_peak=peak,
             saturated_steps=saturated,
             energy=energy,
-            secondary_acceleration=leak,
+            secondary_acceleration=float(np.max(leaks)),  # NaN where not measured
             steps=steps,
             step_us=float(np.median(times)),
             vision_ms=vision_ms,

@@ -26,7 +26,8 @@ from ivr_pin.errors import InputError
 from ivr_pin.faults import FaultInjector
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.runs.loop import CAMERA_RATE, FrameFault, closed_loop, start_loop
-from ivr_pin.runs.torque_loop import torque_closed_loop
+from ivr_pin.runs.placo_tracker import PLACO, PlacoTracker
+from ivr_pin.runs.torque_loop import TorqueController, torque_closed_loop
 from ivr_pin.runs.tracking_log import LIMIT_TOLERANCE, TrackingLog, level_disturbance_array
 from ivr_pin.runs.tracking_metrics import tracking_metrics
 from ivr_pin.runs.tracking_outputs import open_tracking_video, tracking_video_frame
@@ -222,7 +223,11 @@ def _run_torque_tracking(
         world.reset(start)
         perception = Perception(world.camera_models(), world.arm)
         perception.reset(start)
-        tracker = TorqueTracker(world.arm, controller, null_space=variant != "none")
+        tracker: TorqueController
+        if controller == PLACO:
+            tracker = PlacoTracker(world.arm)
+        else:
+            tracker = TorqueTracker(world.arm, controller, null_space=variant != "none")
         sensors = JointEncoders(
             world,
             encoders.angle_noise_std,
@@ -234,44 +239,48 @@ def _run_torque_tracking(
         box_half_sizes = tuple(float(h) for h in world.box_half_sizes)
         closest: list[str] = []
         loop = torque_closed_loop(world, perception, tracker, frames, sensors, joint_source, fault)
-        for index, frame in enumerate(loop):
-            truth, estimate, command = frame.truth, frame.estimate, frame.command
-            arm_box = clearance.evaluate(truth.q, truth.box, box_half_sizes)
-            closest.append(arm_box.geometry)
-            rows.append(
-                {
-                    "t": truth.t,
-                    "end_effector": truth.joint_spheres["red"],
-                    "sphere_true": truth.sphere,
-                    "sphere_estimated": estimate.sphere.position,
-                    "green": truth.joint_spheres["green"],
-                    "box_true": truth.box,
-                    "q_true": truth.q,
-                    "q_estimated": frame.q_control,
-                    "q_command": np.full(world.arm.nq, np.nan),  # torques, not positions
-                    "step_us": frame.step_us,
-                    "vision_ms": frame.vision_ms,
-                    "hidden": len(estimate.hidden),
-                    "dropped": len(estimate.dropped),
-                    "faults": 0,
-                    "red_hidden": sum(obj == "red" for _, obj in estimate.hidden),
-                    "reprojection_rms_px": estimate.reprojection_rms_px,
-                    "sphere_coasting": estimate.sphere.coasting,
-                    "refused": False,
-                    "saturated": command.saturated,
-                    "arm_box_clearance": arm_box.distance,
-                    "occluded": len(estimate.occluded),
-                    "rejected": len(estimate.rejected),
-                    "sphere_views": estimate.sphere.views,
-                    "torque_rms": frame.torque_rms,
-                    "torque_peak": frame.torque_peak,
-                    "torque_saturated": frame.saturated_steps,
-                    "energy": frame.energy,
-                    "secondary_acceleration": frame.secondary_acceleration,
-                }
-            )
-            if progress is not None:
-                progress(index + 1, frames)
+        try:
+            for index, frame in enumerate(loop):
+                truth, estimate, command = frame.truth, frame.estimate, frame.command
+                arm_box = clearance.evaluate(truth.q, truth.box, box_half_sizes)
+                closest.append(arm_box.geometry)
+                rows.append(
+                    {
+                        "t": truth.t,
+                        "end_effector": truth.joint_spheres["red"],
+                        "sphere_true": truth.sphere,
+                        "sphere_estimated": estimate.sphere.position,
+                        "green": truth.joint_spheres["green"],
+                        "box_true": truth.box,
+                        "q_true": truth.q,
+                        "q_estimated": frame.q_control,
+                        "q_command": np.full(world.arm.nq, np.nan),  # torques, not positions
+                        "step_us": frame.step_us,
+                        "vision_ms": frame.vision_ms,
+                        "hidden": len(estimate.hidden),
+                        "dropped": len(estimate.dropped),
+                        "faults": 0,
+                        "red_hidden": sum(obj == "red" for _, obj in estimate.hidden),
+                        "reprojection_rms_px": estimate.reprojection_rms_px,
+                        "sphere_coasting": estimate.sphere.coasting,
+                        "refused": False,
+                        "saturated": command.saturated,
+                        "arm_box_clearance": arm_box.distance,
+                        "occluded": len(estimate.occluded),
+                        "rejected": len(estimate.rejected),
+                        "sphere_views": estimate.sphere.views,
+                        "torque_rms": frame.torque_rms,
+                        "torque_peak": frame.torque_peak,
+                        "torque_saturated": frame.saturated_steps,
+                        "energy": frame.energy,
+                        "secondary_acceleration": frame.secondary_acceleration,
+                    }
+                )
+                if progress is not None:
+                    progress(index + 1, frames)
+        finally:
+            if isinstance(tracker, PlacoTracker):
+                tracker.close()
         arrays = {name: np.array([row[name] for row in rows], dtype=float) for name in rows[0]}
         q_true = arrays["q_true"]
         lower, upper = world.arm.lower - LIMIT_TOLERANCE, world.arm.upper + LIMIT_TOLERANCE
@@ -281,11 +290,15 @@ def _run_torque_tracking(
             joint_limit_violations=int(((q_true < lower) | (q_true > upper)).any(axis=1).sum()),
             clipped_commands=0,
             velocity_limit_exceeded_steps=world.velocity_limit_exceeded_steps,
-            variant=controller if variant != "none" else f"{controller} (no lower levels)",
+            variant=(
+                controller
+                if variant != "none" or controller == PLACO
+                else f"{controller} (no lower levels)"
+            ),
             fault_frames_by_kind=(
                 dict(fault.frames_by_kind) if isinstance(fault, FaultInjector) else {}
             ),
             arm_box_closest=tuple(closest),
-            solver_failures=0,
+            solver_failures=getattr(tracker, "solver_failures", 0),  # PlaCo's are its own
             drive="torque",
         )

@@ -140,3 +140,20 @@ def test_a_config_the_server_refuses_raises_value_error(anchor: PlacoAnchor) -> 
         PlacoAnchor(posture=[0.0, 0.0])
     with pytest.raises(ValueError, match="no frame"):
         PlacoAnchor(frame="no_such_frame")
+
+
+@pytest.mark.skipif(
+    not (default_venv() / "bin" / "python").is_file(),
+    reason="run `make anchor` to build .venv-anchor",
+)
+def test_placo_drives_the_torque_loop_on_the_same_physics() -> None:
+    from ivr_pin.resources import data_dir
+    from ivr_pin.runs.track import run_tracking
+    from ivr_pin.scenario import load_scenario
+
+    scenario = load_scenario(data_dir("sim") / "scenarios" / "within-reach.toml")
+    log = run_tracking(2.0, scenario=scenario, drive="torque", torque_controller="placo")
+    assert log.variant == "placo" and log.torque_peak is not None
+    assert log.torque_peak.max() <= 1000.0
+    error = np.linalg.norm(log.end_effector - log.sphere_true, axis=1)
+    assert error[0] > 0.5 and error[-15:].max() < 0.05  # on the sphere within two seconds

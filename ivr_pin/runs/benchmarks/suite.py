@@ -6,7 +6,8 @@ timed, its median, the baseline it is compared with, their ratio (median ÷ the 
 median, so < 1 is faster) and the goal, if the issue set one, met or not. The baselines are the
 tools one would otherwise use: raw Pinocchio and the hand-written numpy K(q), J(q) (kinematics,
 control), Pinocchio's ``computeDistances`` (the arm–box distance), pink with daqp and qpsolvers'
-OSQP (null space), a bare ``mj_step`` and a plain render (world), whole-frame search (vision).
+OSQP (null space), the Pinocchio terms alone and PlaCo's DynamicsSolver (torque), a bare
+``mj_step`` and a plain render (world), whole-frame search (vision).
 
 ``quick=True`` runs every benchmark with a fraction of its repeats and frames: the same table,
 noisier.
@@ -135,6 +136,29 @@ def nullspace_rows(quick: bool) -> list[BenchRow]:
     return rows
 
 
+def torque_rows(quick: bool) -> list[BenchRow]:
+    """The torque-level steps against the Pinocchio terms they need, and PlaCo's (the anchor,
+    where ``make anchor`` has built its environment)."""
+    from ivr_pin.runs.benchmarks import torque
+
+    timings, note = torque.run(repeats=2 if quick else 11, steps=300 if quick else 1000)
+    if note:
+        print(note)
+    base = next(t for t in timings if t.method == torque.BASELINE)
+    rows = []
+    for t in timings:
+        goal = torque.GOALS_US.get(t.method)
+        rows.append(
+            BenchRow(
+                "torque", t.method, t.method, t.median_us, "µs", base.method,
+                t.median_us / base.median_us,
+                "" if goal is None else f"≤ {goal:g} µs",
+                None if goal is None else t.median_us <= goal,
+            )
+        )  # fmt: skip
+    return rows
+
+
 def world_rows(quick: bool) -> list[BenchRow]:
     """Rendering, physics and the closed loop's real-time factor."""
     from ivr_pin.runs.benchmarks import world
@@ -185,6 +209,7 @@ BENCHMARKS: dict[str, Callable[[bool], list[BenchRow]]] = {
     "control": control_rows,
     "arm_box": arm_box_rows,
     "nullspace": nullspace_rows,
+    "torque": torque_rows,
     "world": world_rows,
     "vision": vision_rows,
 }
