@@ -75,6 +75,11 @@ def _add_run_options(command: argparse.ArgumentParser) -> None:
     )
 
 
+TORQUE_COMPARED = ("osc", "osc-kinematic", "torque-qp-strict", "torque-qp-weighted", "placo")
+"""The torque-level controllers ``ivr-pin compare --drive torque`` runs (as
+:data:`ivr_pin.runs.torque_compare.CONTROLLERS`, named here to keep the parser's imports light)."""
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``ivr-pin`` and its subcommands."""
     parser = argparse.ArgumentParser(
@@ -429,6 +434,24 @@ def build_parser() -> argparse.ArgumentParser:
         help="with --suite or several --scenario files: runs side by side, one process each "
         "(default: one per available core; 1 runs them here, one after the other). The results "
         "are the same; the step timings then measure a shared machine",
+    )
+    compare.add_argument(
+        "--drive",
+        choices=("servo", "torque"),
+        default="servo",
+        help="torque: instead of the null-space variants, the torque-level controllers (osc, "
+        "osc-kinematic, torque-qp-strict, torque-qp-weighted, each with the whole stack) and "
+        "PlaCo's DynamicsSolver (placo, where `make anchor` has built it) back to back on one "
+        "scenario, on the arm's encoders; one table (tracking, torques, saturation, energy, the "
+        "lower levels' leak, clearance, step times), DIR/metrics.json, DIR/tracking.png",
+    )
+    compare.add_argument(
+        "--controllers",
+        nargs="+",
+        choices=TORQUE_COMPARED,
+        default=list(TORQUE_COMPARED),
+        metavar="CONTROLLER",
+        help=f"with --drive torque, which to run (default all: {' '.join(TORQUE_COMPARED)})",
     )
     compare.set_defaults(run=compare_command)
 

@@ -293,6 +293,8 @@ def compare_command(args: argparse.Namespace) -> int:
     from ivr_pin.scenario import load_scenario
 
     files = list(args.scenario or [])
+    if args.drive == "torque":
+        return _compare_torque(args, files)
     if args.suite and files:
         raise InputError(
             "--suite runs the suite's own scenarios; give either --suite or --scenario FILE ..."
@@ -330,6 +332,51 @@ def compare_command(args: argparse.Namespace) -> int:
     if args.video:
         for path in sorted(out.glob("*.mp4")) + sorted(out.glob("*.gif")):
             print(path)
+    return 0
+
+
+def _compare_torque(args: argparse.Namespace, files: list[str]) -> int:
+    """``compare --drive torque``: the torque-level controllers and PlaCo on one scenario."""
+    from ivr_pin.runs.loop import CAMERA_RATE
+    from ivr_pin.runs.scenario_suite import scenarios_from_files
+    from ivr_pin.runs.torque_compare import (
+        anchor_available,
+        run_torque_comparison,
+        torque_comparison_table,
+        write_torque_comparison,
+    )
+    from ivr_pin.scenario import load_scenario
+
+    if args.suite or len(files) > 1:
+        raise InputError("--drive torque compares on one scenario: give at most one --scenario")
+    entry = scenarios_from_files(files)[0] if files else None
+    scenario = None if entry is None else load_scenario(entry.path)
+    duration = 30.0 if args.duration is None else args.duration
+    out = _output_dir(args.out)
+    frames = max(1, round(duration * CAMERA_RATE))
+    controllers = list(args.controllers)
+    missing = "placo" in controllers and not anchor_available()
+    if missing:
+        controllers.remove("placo")
+    with Progress(frames * len(controllers), "compare", "frame") as bar:
+        done_before = {name: index * frames for index, name in enumerate(controllers)}
+
+        def progress(name: str, done: int, total: int) -> None:
+            bar.update_to(done_before[name] + done, note=name)
+
+        logs = run_torque_comparison(
+            duration,
+            controllers,
+            scenario=scenario,
+            q0=None if entry is None or entry.start_q is None else np.array(entry.start_q),
+            progress=progress,
+        )
+    metrics = write_torque_comparison(logs, out)
+    print(torque_comparison_table(metrics, missing))
+    print(out / "metrics.json")
+    print(out / "tracking.png")
+    for name in logs:
+        print(out / name, "(metrics.json, log.csv, tracking.png)")
     return 0
 
 

@@ -71,3 +71,22 @@ def test_a_torque_driven_tracking_run_is_logged_and_scored(tmp_path: Path) -> No
         run_tracking(0.1, drive="hydraulic")
     with pytest.raises(InputError, match="variant"):
         run_tracking(0.1, drive="torque", variant="qp")
+
+
+def test_compare_drive_torque_runs_the_controllers_back_to_back(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from ivr_pin.runs.cli import main
+
+    scenario = str(data_dir("sim") / "scenarios" / "within-reach.toml")
+    arguments = ["compare", "--drive", "torque", "--scenario", scenario, "--duration", "1"]
+    controllers = ["--controllers", "osc", "osc-kinematic", "--out", str(tmp_path)]
+    assert main([*arguments, *controllers]) == 0
+    table = capsys.readouterr().out
+    rows = {line.split()[0]: line.split() for line in table.splitlines() if line[:3] == "osc"}
+    assert set(rows) == {"osc", "osc-kinematic"}
+    assert (tmp_path / "tracking.png").is_file() and (tmp_path / "osc" / "log.csv").is_file()
+    with pytest.raises(InputError, match="unknown torque controller"):
+        from ivr_pin.runs.torque_compare import run_torque_comparison
+
+        run_torque_comparison(1.0, ["pid"])
