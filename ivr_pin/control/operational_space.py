@@ -236,7 +236,7 @@ class OperationalSpaceController:
         motion[:3] = float_array(target, (3,), "target")
         motion[3:6] = self._optional(target_velocity, "target_velocity")
         motion[6:] = self._optional(target_acceleration, "target_acceleration")
-        if not (finite_1d(q) and finite_1d(v) and finite_1d(motion)):
+        if not finite_1d(q):
             self._refuse(q, v, motion)
         if lower_levels:
             check_stack(lower_levels, n)
@@ -246,11 +246,12 @@ class OperationalSpaceController:
         else:
             matrix, wanted, rows = self._no_rows, self._no_target, self._no_levels
         model, data, frame = self.arm.model, self._data, self._frame_id
-        # crba's upper triangle, read by the kernel as the lower one of its transpose
-        mass = pin.crba(model, data, q).T
-        bias = pin.nonLinearEffects(model, data, q, v)
-        pin.forwardKinematics(model, data, q, v, self._zero)
-        pin.computeJointJacobians(model, data, q)
+        # one pass for M (crba, its upper triangle: read by the kernel as the lower one of its
+        # transpose), h, the joints' Jacobians and placements, and their velocities and
+        # accelerations at zero joint acceleration (RNEA's forward pass), whence J̇q̇
+        pin.computeAllTerms(model, data, q, v)
+        mass = data.M.T
+        bias = data.nle
         position = pin.updateFramePlacement(model, data, frame).translation
         jacobian = pin.getFrameJacobian(model, data, frame, _LOCAL_WORLD_ALIGNED)[:3]
         drift = pin.getFrameClassicalAcceleration(model, data, frame, _LOCAL_WORLD_ALIGNED).linear
@@ -271,6 +272,8 @@ class OperationalSpaceController:
             self.effort_limit,
             out,
         )
+        if out[0] != out[0]:  # NaN: the kernel found v or the target's motion not finite
+            self._refuse(q, v, motion)
         return TorqueCommand(
             tau=out[:n],
             task=out[n : 2 * n],

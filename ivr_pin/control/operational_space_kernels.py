@@ -18,7 +18,7 @@ torque was clipped (else 0.0).
 import numba
 import numpy as np
 
-from ivr_pin.control.kernel_support import F8_1D, F8_1D_IN, F8_2D, F8_2D_IN, compiled
+from ivr_pin.control.kernel_support import F8_1D, F8_1D_IN, F8_2D, F8_2D_IN, compiled, finite_1d
 from ivr_pin.control.projector_kernels import jacobi_svd, projector_matrix
 from ivr_pin.joint_vectors import FloatArray
 
@@ -159,13 +159,17 @@ def _osc_torque_py(
 ) -> None:
     r"""The operational-space torque into ``out`` (layouts in the module docstring).
 
-    ``mass`` is read from its lower triangle.
+    ``mass`` is read from its lower triangle. A ``v`` or ``motion`` that is not finite gives
+    NaN everywhere in ``out`` (the caller names which).
 
     ``motion`` is the target's position, velocity and acceleration, ``(9,)``; the lower levels
     are the rows of ``level_matrix`` ``(R, n)`` and ``level_target`` ``(R,)``, level by level,
     ``level_rows[k]`` rows each (as floats)."""
     n = mass.shape[0]
     m = jacobian.shape[0]
+    if not (finite_1d(v) and finite_1d(motion)):
+        out[:] = np.nan
+        return
     kp, kd, level_gain, mu2, joint_damping, threshold, max_damping = (
         gains[0],
         gains[1],
