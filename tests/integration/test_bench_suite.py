@@ -55,3 +55,19 @@ def test_an_unknown_benchmark_is_refused_naming_them_all() -> None:
         run_benchmarks(["physics"])
     assert all(name in str(error.value) for name in BENCHMARKS)
     assert main(["bench", "--only", "physics"]) == 2
+
+
+def test_the_torque_benchmark_times_every_step_against_the_pinocchio_terms() -> None:
+    from ivr_pin.runs.benchmarks import torque
+
+    rows = run_benchmarks(["torque"], quick=True)
+    methods = {r.method for r in rows}
+    assert torque.BASELINE in methods and set(torque.GOALS_US) <= methods
+    base = next(r for r in rows if r.method == torque.BASELINE)
+    for row in rows:
+        assert row.baseline == torque.BASELINE
+        assert row.ratio == pytest.approx(row.median / base.median, rel=1e-12)
+        # every step computes at least the Pinocchio terms (PlaCo its own, in its process)
+        if "PlaCo" not in row.method and row.method != torque.BASELINE:
+            assert row.median > base.median
+    assert {r.method for r in rows if r.met is not None} == set(torque.GOALS_US)

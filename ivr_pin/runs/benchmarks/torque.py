@@ -9,13 +9,15 @@ methods taking turns state by state, every call timed on its own:
   classical acceleration), alone: the baseline, what no controller on Pinocchio can undercut;
 - :class:`~ivr_pin.control.operational_space.OperationalSpaceController.step`, the end effector
   alone and with the joint margins as a lower level;
+- :class:`~ivr_pin.control.torque_qp.TorqueQP.step`, strict and weighted with daqp and strict
+  with OSQP, with the joint margins as a lower level;
 - :class:`~ivr_pin.control.torque_tracker.TorqueTracker.step`, the whole stack (the clearance
   task measured against a box near the arm, the margins);
 - PlaCo's ``DynamicsSolver`` (the anchor, in its own environment, ``make anchor``): its solve
   time as its server measures it, and the round trip through the pipe; left out, and said so,
   where the anchor's environment is missing.
 
-Goal (issue 15): the operational-space step ≤ 20 µs median.
+Goals (issue 15): the operational-space step ≤ 20 µs and the torque QP ≤ 50 µs median.
 """
 
 import statistics
@@ -27,11 +29,15 @@ import numpy as np
 import pinocchio as pin
 
 from ivr_pin.control.operational_space import OperationalSpaceController
+from ivr_pin.control.torque_qp import TorqueQP
 from ivr_pin.control.torque_tracker import TorqueTracker
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.model import ArmModel
 
-GOALS_US = {"operational space, end effector": 20.0}
+GOALS_US = {
+    "operational space, end effector": 20.0,
+    "torque QP strict (daqp), + joint margins": 50.0,
+}
 """The issue's goals by method, µs (median)."""
 BASELINE = "Pinocchio terms alone (M, h, J, J̇q̇)"
 STEP_S = 0.002
@@ -111,6 +117,12 @@ def methods(arm: ArmModel) -> dict[str, Callable[[State], object]]:
     def with_margins(state: State) -> object:
         return osc.step(*state, [margins.level(state[0])])
 
+    strict, weighted = TorqueQP(arm), TorqueQP(arm, strict=False)
+    osqp = TorqueQP(arm, solver="osqp")
+
+    def qp(controller: TorqueQP) -> Callable[[State], object]:
+        return lambda state: controller.step(*state, [margins.level(state[0])])
+
     def whole_stack(state: State) -> object:
         return stack.step(*state, obstacle=box)
 
@@ -118,6 +130,9 @@ def methods(arm: ArmModel) -> dict[str, Callable[[State], object]]:
         BASELINE: _pinocchio_terms(arm),
         "operational space, end effector": lambda state: osc.step(*state),
         "operational space, + joint margins": with_margins,
+        "torque QP strict (daqp), + joint margins": qp(strict),
+        "torque QP weighted (daqp), + joint margins": qp(weighted),
+        "torque QP strict (OSQP), + joint margins": qp(osqp),
         "torque tracker, whole stack (clearance, margins)": whole_stack,
     }
 
