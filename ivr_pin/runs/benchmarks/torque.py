@@ -3,7 +3,7 @@
 Run: ``ivr-pin bench --only torque``, or ``python -m ivr_pin.runs.benchmarks.torque``. Records
 the states of a torque loop on Pinocchio's own dynamics (the operational-space controller on
 the within-reach orbit, integrated by ABA at 2 ms) and replays them through each method, the
-methods taking turns state by state, every call timed on its own:
+methods taking turns pass by pass, every call timed on its own:
 
 - the Pinocchio terms a step needs (``crba``, ``nonLinearEffects``, the frame's Jacobian and
   classical acceleration), alone: the baseline, what no controller on Pinocchio can undercut;
@@ -105,23 +105,26 @@ def _pinocchio_terms(arm: ArmModel) -> Callable[[State], object]:
     return terms
 
 
-def methods(arm: ArmModel) -> dict[str, Callable[[State], object]]:
-    """Every method timed, by name (the anchor's apart: :func:`anchor_timings`)."""
+def methods(arm: ArmModel, states: list[State]) -> dict[str, Callable[[State], object]]:
+    """Every method timed, by name (the anchor's apart: :func:`anchor_timings`). The joint
+    margins' level of each state is made beforehand: the controllers' rows time the step on
+    the levels it is given (the tracker's row times building them too)."""
     osc = OperationalSpaceController(arm)
     margins = TorqueTracker(arm).margins
     assert margins is not None
+    levels = {id(state[0]): [margins.level(state[0])] for state in states}
     stack = TorqueTracker(arm)
     # a box 1.2 m above the green sphere of the start pose: the clearance task is measured
     box = arm.frame_position(np.array([0.3, 0.5, -0.4, 0.8]), "green") + np.array([0, 0, 1.2])
 
     def with_margins(state: State) -> object:
-        return osc.step(*state, [margins.level(state[0])])
+        return osc.step(*state, levels[id(state[0])])
 
     strict, weighted = TorqueQP(arm), TorqueQP(arm, strict=False)
     osqp = TorqueQP(arm, solver="osqp")
 
     def qp(controller: TorqueQP) -> Callable[[State], object]:
-        return lambda state: controller.step(*state, [margins.level(state[0])])
+        return lambda state: controller.step(*state, levels[id(state[0])])
 
     def whole_stack(state: State) -> object:
         return stack.step(*state, obstacle=box)
@@ -164,17 +167,20 @@ def _stats(values: list[float]) -> tuple[float, float]:
 
 
 def run(repeats: int = 11, steps: int = 1000) -> tuple[list[Timing], str]:
-    """Time every method over ``steps`` recorded states, ``repeats`` passes (the first pass
-    warms caches and is dropped); the anchor once over the states. Returns the timings and a
+    """Time every method over ``steps`` recorded states, ``repeats`` passes each (the first
+    pass warms caches and is dropped); the anchor once over the states. Returns the timings and a
     note (why the anchor is missing, or empty)."""
     arm = ArmModel()
     states = recorded_states(steps, arm)
-    timed = methods(arm)
+    timed = methods(arm, states)
     samples: dict[str, list[float]] = {name: [] for name in timed}
     clock = time.perf_counter_ns
+    # pass by pass, as the control benchmark does: a method's pass over the states, then the
+    # next's (state by state, the whole stack's coal calls and allocations would evict the
+    # others' caches between every two calls)
     for repeat in range(repeats + 1):
-        for state in states:
-            for name, method in timed.items():
+        for name, method in timed.items():
+            for state in states:
                 start = clock()
                 method(state)
                 if repeat:
