@@ -75,6 +75,13 @@ def _add_run_options(command: argparse.ArgumentParser) -> None:
     )
 
 
+SUITE_TORQUE_VARIANTS = (
+    "torque/osc",
+    "torque/osc-kinematic",
+    "torque/torque-qp-strict",
+    "torque/torque-qp-weighted",
+)
+"""The suite's torque-level variants (as :data:`ivr_pin.runs.suite_runs.TORQUE_VARIANTS`)."""
 TORQUE_COMPARED = ("osc", "osc-kinematic", "torque-qp-strict", "torque-qp-weighted", "placo")
 """The torque-level controllers ``ivr-pin compare --drive torque`` runs (as
 :data:`ivr_pin.runs.torque_compare.CONTROLLERS`, named here to keep the parser's imports light)."""
@@ -402,10 +409,12 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument(
         "--variants",
         nargs="+",
-        choices=VARIANTS,
+        choices=(*VARIANTS, *SUITE_TORQUE_VARIANTS),
         default=list(VARIANTS),
         metavar="VARIANT",
-        help=f"which to run (default all: {' '.join(VARIANTS)})",
+        help=f"which to run (default: {' '.join(VARIANTS)}); with --suite also the torque "
+        f"level's controllers with the whole stack, on the torque drive and the encoders: "
+        f"{' '.join(SUITE_TORQUE_VARIANTS)}",
     )
     compare.add_argument(
         "--gains", choices=("default", "report"), default="default", help="the PID preset"

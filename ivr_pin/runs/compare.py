@@ -34,7 +34,7 @@ from ivr_pin.errors import InputError
 from ivr_pin.runs.local_cluster import check_workers
 from ivr_pin.runs.plots import plot_distances, plot_scenario_runs, plot_suite
 from ivr_pin.runs.scenario_suite import SuiteScenario
-from ivr_pin.runs.suite_runs import SuiteRun, run_suite_runs
+from ivr_pin.runs.suite_runs import TORQUE_PREFIX, TORQUE_VARIANTS, SuiteRun, run_suite_runs
 from ivr_pin.runs.track import run_tracking
 from ivr_pin.runs.tracking_log import TrackingLog
 from ivr_pin.runs.tracking_metrics import GIMBAL_LOCK_JOINT, GIMBAL_LOCK_MARGIN_RAD, SETTLE_S
@@ -98,11 +98,12 @@ def run_comparison(
     return logs
 
 
-def _check_variants(variants: Sequence[str]) -> None:
-    unknown = [v for v in variants if v not in VARIANTS]
+def _check_variants(variants: Sequence[str], torque: bool = False) -> None:
+    known = (*VARIANTS, *TORQUE_VARIANTS) if torque else VARIANTS
+    unknown = [v for v in variants if v not in known]
     if unknown or len(set(variants)) != len(variants) or not variants:
         raise InputError(
-            f"variants must be distinct names from {', '.join(VARIANTS)}; got {list(variants)!r}"
+            f"variants must be distinct names from {', '.join(known)}; got {list(variants)!r}"
         )
 
 
@@ -214,7 +215,18 @@ SUITE_COLUMNS: tuple[tuple[str, str, str], ...] = (
 are :func:`~ivr_pin.runs.tracking_metrics.tracking_metrics`' (``penetration``: frames with the
 arm inside the box; ``gimbal``: frames with |q2| within ``GIMBAL_LOCK_MARGIN_RAD`` of π/2;
 ``detour``: steps on a stall detour, :mod:`ivr_pin.control.reach_detour`).
-When any run logged ``level_disturbance``, a column per level follows: its largest figure."""
+When any run logged ``level_disturbance``, a column per level follows: its largest figure;
+when any ran on the torque drive, :data:`TORQUE_COLUMNS` follow."""
+
+TORQUE_COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("torque_peak_max_nm", "peak N m", ".0f"),
+    ("torque_saturated_steps", "saturated", "d"),
+    ("energy_j", "energy J", ".0f"),
+    ("secondary_acceleration_max", "leak m/s²", ".1e"),
+)
+"""The suite table's torque columns (the torque-level runs'; – for the others): the largest
+torque applied, the physics steps with one clipped, the energy, and the largest end-effector
+acceleration the lower levels caused after the approach."""
 
 SuiteProgress = Callable[[str, str, int, int], None]
 """Called with (scenario, variant, frames done in that run, frames in that run)."""
@@ -262,7 +274,7 @@ def run_suite(
         raise InputError(f"the suite needs scenarios with distinct names; got {names!r}")
     if duration is not None and not (math.isfinite(duration) and duration > 0.0):
         raise InputError(f"duration must be a finite number of seconds > 0; got {duration!r}")
-    _check_variants(variants)
+    _check_variants(variants, torque=True)
     check_workers(workers)
     for entry in scenarios:  # every file read before any run
         load_scenario(entry.path)
@@ -401,7 +413,8 @@ def suite_goals(
     Only where the sphere stays within reach (``within_reach``; else no goal: ``{}``):
 
     - ``tracking_rms_at_most_2cm``, every variant: ``tracking_rms_m`` ≤ :data:`TRACKING_GOAL_M`;
-    - ``no_penetration``, the QP variants (``qp-…``): ``arm_box_penetration_frames`` = 0;
+    - ``no_penetration``, the QP variants (``qp-…``, ``torque/torque-qp-…``):
+      ``arm_box_penetration_frames`` = 0;
     - ``arm_box_min_above_none``, every null-space variant, where the box comes near
       (``box_near``) and ``none`` ran: ``arm_box_min_m`` > ``none``'s.
 
@@ -424,7 +437,7 @@ def suite_goals(
                 rms <= TRACKING_GOAL_M, rms, TRACKING_GOAL_M, "tracking RMS ≤ 0.02 m"
             )
         }
-        if name.startswith("qp"):
+        if name.startswith(("qp", f"{TORQUE_PREFIX}torque-qp")):  # the hard damper's
             frames = _number(metrics, "arm_box_penetration_frames")
             goal["no_penetration"] = _goal(frames == 0, frames, 0, "no penetration frames")
         if name != "none" and none_min is not None:
@@ -471,8 +484,11 @@ def suite_table(summary: dict[str, object]) -> str:
     results = summary["scenarios"]
     assert isinstance(results, list)
     levels = max((len(_levels(m)) for r in results for m in _variants_of(r).values()), default=0)
+    torque = any(m.get("drive") == "torque" for r in results for m in _variants_of(r).values())
+    extra = TORQUE_COLUMNS if torque else ()
     headings = [h for _, h, _ in SUITE_COLUMNS] + [f"L{k + 1} disturb. max" for k in range(levels)]
-    formats = [f for _, _, f in SUITE_COLUMNS] + [".3g"] * levels
+    headings += [h for _, h, _ in extra]
+    formats = [f for _, _, f in SUITE_COLUMNS] + [".3g"] * levels + [f for _, _, f in extra]
     scenario_width = max(len("scenario"), *(len(str(r["name"])) for r in results))
     variant_width = max(len("variant"), *(len(v) for r in results for v in _variants_of(r)))
     header = [f"{'scenario':<{scenario_width}}  {'variant':<{variant_width}}"]
@@ -489,6 +505,7 @@ def suite_table(summary: dict[str, object]) -> str:
             ]
             found = _levels(metrics)
             values += [found[k] if k < len(found) else math.nan for k in range(levels)]
+            values += [metrics.get(key, math.nan) for key, _, _ in extra]
             for value, heading, fmt in zip(values, headings, formats, strict=True):
                 cells.append(f"  {_cell(value, fmt):>{len(heading)}}")
             cells.append(f"  {_verdict(goals.get(name))}")

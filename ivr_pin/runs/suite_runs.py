@@ -16,10 +16,18 @@ from pathlib import Path
 import numpy as np
 
 from ivr_pin.control import PIDGains
+from ivr_pin.control.torque_tracker import TORQUE_CONTROLLERS
 from ivr_pin.runs.local_cluster import check_workers, local_client
 from ivr_pin.runs.track import run_tracking
 from ivr_pin.runs.tracking_log import TrackingLog
 from ivr_pin.scenario import load_scenario
+
+TORQUE_PREFIX = "torque/"
+"""A suite variant named ``torque/<controller>`` runs that torque-level controller
+(:data:`~ivr_pin.control.torque_tracker.TORQUE_CONTROLLERS`) with the whole stack, on the
+torque drive and the arm's encoders."""
+TORQUE_VARIANTS: tuple[str, ...] = tuple(TORQUE_PREFIX + name for name in TORQUE_CONTROLLERS)
+"""The torque-level variants the suite can run beside the velocity-level ones."""
 
 
 @dataclass(frozen=True)
@@ -29,7 +37,7 @@ class SuiteRun:
     Attributes:
         scenario: the suite scenario's name.
         path: its TOML file (absolute: a worker's working directory may differ).
-        variant: the null-space controller.
+        variant: the null-space controller, or ``torque/<controller>`` (:data:`TORQUE_VARIANTS`).
         duration_s: s.
         gains: the PID's gains (``None``: :meth:`PIDGains.default`).
         start_q: the start pose, rad (``None``: upright).
@@ -58,6 +66,18 @@ def run_suite_run(run: SuiteRun, progress: Callable[[int, int], None] | None = N
         TrajectoryError: the scenario file is not a valid scenario.
         InputError: an unknown variant.
     """
+    q0 = None if run.start_q is None else np.asarray(run.start_q, dtype=np.float64)
+    if run.variant.startswith(TORQUE_PREFIX):
+        # the torque level's controller with the whole stack, on the encoders
+        return run_tracking(
+            run.duration_s,
+            scenario=load_scenario(run.path),
+            progress=progress,
+            variant="qp-strict",
+            q0=q0,
+            drive="torque",
+            torque_controller=run.variant.removeprefix(TORQUE_PREFIX),
+        )
     return run_tracking(
         run.duration_s,
         run.gains,
@@ -65,7 +85,7 @@ def run_suite_run(run: SuiteRun, progress: Callable[[int, int], None] | None = N
         video=None if run.video is None else Path(run.video),
         progress=progress,
         variant=run.variant,
-        q0=None if run.start_q is None else np.asarray(run.start_q, dtype=np.float64),
+        q0=q0,
     )
 
 

@@ -199,6 +199,7 @@ def _torque_metrics(log: TrackingLog, settled: npt.NDArray[np.bool_]) -> dict[st
         "drive": log.drive,
         "torque_rms_nm": np.sqrt(np.mean(log.torque_rms[settled] ** 2, axis=0)).tolist(),
         "torque_peak_nm": log.torque_peak.max(axis=0).tolist(),
+        "torque_peak_max_nm": float(log.torque_peak.max()),
         "torque_saturated_steps": int(log.torque_saturated.sum()),
         "energy_j": float(log.energy.sum()),
         "secondary_acceleration_max": float(log.secondary_acceleration[settled].max()),

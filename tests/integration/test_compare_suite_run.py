@@ -89,3 +89,25 @@ def test_the_suite_refuses_bad_input_before_running(
         assert main(["compare", "--out", str(out), *extra]) == 2
         assert message in capsys.readouterr().err
     assert not out.exists() or not any(out.iterdir())  # nothing ran
+
+
+def test_the_torque_level_runs_beside_the_velocity_level_in_one_table(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    files = [str(SCENARIOS / "box-sweep.toml"), str(SCENARIOS / "within-reach.toml")]
+    variants = ["qp-strict", "torque/osc", "torque/torque-qp-strict"]
+    argv = ["compare", "--duration", "1.5", "--out", str(tmp_path), "--variants", *variants]
+    assert main([*argv, "--scenario", *files, "--workers", "1"]) == 0
+    printed = capsys.readouterr().out
+    summary = json.loads((tmp_path / "suite.json").read_text())
+    for result in summary["scenarios"]:
+        rows = result["variants"]
+        assert rows["qp-strict"]["drive"] == "servo"
+        for name in variants[1:]:
+            assert rows[name]["drive"] == "torque" and rows[name]["torque_peak_max_nm"] <= 1000
+            assert (tmp_path / result["name"] / name / "log.csv").is_file()
+    goals = summary["scenarios"][0]["goals"]
+    # the torque QP keeps the damper hard: judged for penetration as the velocity QPs are
+    assert "no_penetration" in goals["torque/torque-qp-strict"]
+    assert "no_penetration" not in goals["torque/osc"]
+    assert "peak N m" in printed and "leak m/s²" in printed
