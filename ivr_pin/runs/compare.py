@@ -219,14 +219,16 @@ When any run logged ``level_disturbance``, a column per level follows: its large
 when any ran on the torque drive, :data:`TORQUE_COLUMNS` follow."""
 
 TORQUE_COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("torque_rms_max_nm", "torque RMS N m", ".0f"),
     ("torque_peak_max_nm", "peak N m", ".0f"),
     ("torque_saturated_steps", "saturated", "d"),
     ("energy_j", "energy J", ".0f"),
     ("secondary_acceleration_max", "leak m/s²", ".1e"),
 )
 """The suite table's torque columns (the torque-level runs'; – for the others): the largest
-torque applied, the physics steps with one clipped, the energy, and the largest end-effector
-acceleration the lower levels caused after the approach."""
+joint's RMS torque after the approach, the largest torque applied, the physics steps with one
+clipped, the energy, and the largest end-effector acceleration the lower levels caused after
+the approach."""
 
 SuiteProgress = Callable[[str, str, int, int], None]
 """Called with (scenario, variant, frames done in that run, frames in that run)."""

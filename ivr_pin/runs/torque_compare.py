@@ -103,7 +103,6 @@ def write_torque_comparison(logs: dict[str, TrackingLog], out: Path) -> dict[str
     metrics: dict[str, object] = {}
     for name, log in logs.items():
         figures = write_tracking_outputs(log, out / name)
-        figures["torque_rms_max_nm"] = max(figures["torque_rms_nm"])  # type: ignore[call-overload]
         metrics[name] = figures
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2, allow_nan=True) + "\n")
     _plot(logs, out / "tracking.png")

@@ -198,6 +198,7 @@ def _torque_metrics(log: TrackingLog, settled: npt.NDArray[np.bool_]) -> dict[st
     return {
         "drive": log.drive,
         "torque_rms_nm": np.sqrt(np.mean(log.torque_rms[settled] ** 2, axis=0)).tolist(),
+        "torque_rms_max_nm": float(np.sqrt(np.mean(log.torque_rms[settled] ** 2, axis=0)).max()),
         "torque_peak_nm": log.torque_peak.max(axis=0).tolist(),
         "torque_peak_max_nm": float(log.torque_peak.max()),
         "torque_saturated_steps": int(log.torque_saturated.sum()),

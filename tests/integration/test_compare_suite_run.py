@@ -110,4 +110,4 @@ def test_the_torque_level_runs_beside_the_velocity_level_in_one_table(
     # the torque QP keeps the damper hard: judged for penetration as the velocity QPs are
     assert "no_penetration" in goals["torque/torque-qp-strict"]
     assert "no_penetration" not in goals["torque/osc"]
-    assert "peak N m" in printed and "leak m/s²" in printed
+    assert "torque RMS N m" in printed and "peak N m" in printed and "leak m/s²" in printed
