@@ -121,6 +121,23 @@ class OperationalSpaceGains:
         r""":math:`K_d = 2\zeta\sqrt{K_p}`, 1/s."""
         return 2.0 * self.damping_ratio * math.sqrt(self.stiffness)
 
+    def packed(self) -> FloatArray:
+        """The gains as the compiled kernels take them
+        (:mod:`ivr_pin.control.operational_space_kernels`): :math:`K_p`, :math:`K_d`,
+        :math:`k_v`, :math:`\\mu^2`, :math:`d`, and the inertia damping's threshold and
+        :math:`\\lambda_{max}`."""
+        return np.array(
+            [
+                self.stiffness,
+                self.derivative,
+                self.level_gain,
+                self.level_damping * self.level_damping,
+                self.joint_damping,
+                self.inertia_damping.threshold,
+                self.inertia_damping.max_damping,
+            ]
+        )
+
 
 @dataclass(frozen=True, eq=False)
 class TorqueCommand:
@@ -191,18 +208,7 @@ class OperationalSpaceController:
         self._zero = np.zeros(n)
         self._zero3 = np.zeros(3)
         self._motion = np.empty(9)
-        g = self.gains
-        self._gains = np.array(
-            [
-                g.stiffness,
-                g.derivative,
-                g.level_gain,
-                g.level_damping * g.level_damping,
-                g.joint_damping,
-                g.inertia_damping.threshold,
-                g.inertia_damping.max_damping,
-            ]
-        )
+        self._gains = self.gains.packed()
         self._no_rows = np.zeros((0, n))
         self._no_target = np.zeros(0)
         self._no_levels = np.zeros(0)

@@ -904,17 +904,7 @@ class TorqueQP:
             )
         self.braking: FloatArray = brakes
         g = self.gains
-        self._gains = np.array(
-            [
-                g.stiffness,
-                g.derivative,
-                g.level_gain,
-                g.level_damping * g.level_damping,
-                g.joint_damping,
-                g.inertia_damping.threshold,
-                g.inertia_damping.max_damping,
-            ]
-        )
+        self._gains = g.packed()
         self._mu2 = g.level_damping * g.level_damping
         self._params = np.array(
             [self.dt, self.time_constant, self.rank_tolerance, self.regularisation]
