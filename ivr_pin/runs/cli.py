@@ -142,6 +142,13 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument(
         "--out", required=True, metavar="DIR", help="output directory (created if need be)"
     )
+    render.add_argument(
+        "--robot",
+        choices=("coloured", "black"),
+        default="coloured",
+        help="the coloured arm (default) or the black-joint variant (urdf/ivr_arm_black.urdf: "
+        "every joint sphere black; vision for it is still to come, issue 16)",
+    )
     still = render.add_argument_group("still images (without --video)")
     still.add_argument(
         "--q",

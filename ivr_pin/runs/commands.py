@@ -58,6 +58,7 @@ def _world_for(args: argparse.Namespace) -> "World":
         image_noise_std=args.noise,
         seed=args.seed,
         resolution=(width, height),
+        robot=args.robot,
     )
 
 
@@ -75,6 +76,11 @@ def _output_dir(path: str) -> Path:
 
 def render_command(args: argparse.Namespace) -> int:
     """``render``: still images, or a video with ``--video``."""
+    if args.detections and args.robot != "coloured":
+        raise InputError(
+            "--detections runs the vision of the coloured arm; the black robot's (a fit of its "
+            "silhouette) is not there yet"
+        )
     # Options of the other mode would be silently ignored; say so instead.
     if args.video:
         still_only = [

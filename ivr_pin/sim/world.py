@@ -16,7 +16,7 @@ from ivr_pin.errors import InputError, SimulationError
 from ivr_pin.ground_truth import GroundTruth
 from ivr_pin.joint_vectors import FloatArray, as_joint_vector
 from ivr_pin.model import JOINT_SPHERES, ArmModel
-from ivr_pin.resources import data_dir
+from ivr_pin.resources import data_dir, robot_urdf_path
 from ivr_pin.scenario import Scenario
 from ivr_pin.sim.build import ARM_PREFIX, VELOCITY_MARGIN, build_world_model
 from ivr_pin.sim.lighting import AmbientSweep
@@ -74,10 +74,12 @@ class World:
         urdf: the arm's URDF; ``None`` is the bundled one.
         world_xml: the world around the arm; ``None`` is the bundled ``sim/world.xml``.
         actuation: one of :data:`ACTUATIONS`.
+        robot: a bundled robot by name (:data:`~ivr_pin.resources.ROBOTS`: ``coloured``, the
+            default, or ``black``), instead of ``urdf``.
 
     Raises:
-        InputError: an unknown actuation, a negative or non-finite noise, a resolution beyond
-            the offscreen buffer.
+        InputError: an unknown actuation or robot, both ``robot`` and ``urdf``, a negative or
+            non-finite noise, a resolution beyond the offscreen buffer.
         SimulationError: the world and the URDF do not build together.
     """
 
@@ -92,7 +94,12 @@ class World:
         urdf: str | os.PathLike[str] | None = None,
         world_xml: str | os.PathLike[str] | None = None,
         actuation: str = "servo",
+        robot: str | None = None,
     ) -> None:
+        if robot is not None:
+            if urdf is not None:
+                raise InputError(f"give a robot or a urdf, not both; got {robot!r} and {urdf!r}")
+            urdf = robot_urdf_path(robot)
         if actuation not in ACTUATIONS:
             raise InputError(
                 f"unknown actuation {actuation!r}; the actuations are {', '.join(ACTUATIONS)}"
