@@ -205,7 +205,6 @@ class OperationalSpaceController:
         self.effort_limit: FloatArray = limit
         # pinocchio's own workspace: a controller may run beside other users of the arm's
         self._data = arm.model.createData()
-        self._zero = np.zeros(n)
         self._zero3 = np.zeros(3)
         self._motion = np.empty(9)
         self._gains = self.gains.packed()
@@ -251,16 +250,9 @@ class OperationalSpaceController:
             rows = np.array([level.rows for level in lower_levels], dtype=np.float64)
         else:
             matrix, wanted, rows = self._no_rows, self._no_target, self._no_levels
-        model, data, frame = self.arm.model, self._data, self._frame_id
-        # one pass for M (crba, its upper triangle: read by the kernel as the lower one of its
-        # transpose), h, the joints' Jacobians and placements, and their velocities and
-        # accelerations at zero joint acceleration (RNEA's forward pass), whence J̇q̇
-        pin.computeAllTerms(model, data, q, v)
-        mass = data.M.T
-        bias = data.nle
-        position = pin.updateFramePlacement(model, data, frame).translation
-        jacobian = pin.getFrameJacobian(model, data, frame, _LOCAL_WORLD_ALIGNED)[:3]
-        drift = pin.getFrameClassicalAcceleration(model, data, frame, _LOCAL_WORLD_ALIGNED).linear
+        mass, bias, position, jacobian, drift = frame_dynamics(
+            self.arm.model, self._data, self._frame_id, q, v
+        )
         out = np.empty(3 * n + 8)
         osc_torque(
             mass,
@@ -326,3 +318,23 @@ class OperationalSpaceController:
             ("target_acceleration", motion[6:]),
         ):
             require_finite(values, name)
+
+
+def frame_dynamics(
+    model: pin.Model, data: pin.Data, frame: int, q: FloatArray, v: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    r"""The terms a torque-level step needs at ``(q, v)`` for the frame of index ``frame``:
+    :math:`M` as the transpose of ``crba``'s upper triangle (read from its *lower* triangle:
+    some Pinocchio versions fill one triangle only), :math:`h`, the frame's position ``(3,)``
+    m, linear Jacobian ``(3, n)`` and drift :math:`\dot J\dot q` ``(3,)`` m/s², all views
+    into ``data``.
+
+    One ``computeAllTerms`` pass gives M, h, the joints' Jacobians and placements and their
+    velocities and accelerations at zero joint acceleration (RNEA's forward pass), whence
+    :math:`\dot J\dot q` by ``getFrameClassicalAcceleration``: the same numbers as separate
+    ``crba``, ``nonLinearEffects`` and ``forwardKinematics(q, v, 0)`` calls, to 2e-13."""
+    pin.computeAllTerms(model, data, q, v)
+    position = pin.updateFramePlacement(model, data, frame).translation
+    jacobian = pin.getFrameJacobian(model, data, frame, _LOCAL_WORLD_ALIGNED)[:3]
+    drift = pin.getFrameClassicalAcceleration(model, data, frame, _LOCAL_WORLD_ALIGNED).linear
+    return data.M.T, data.nle, position, jacobian, drift

@@ -149,7 +149,6 @@ from typing import Any
 import numba
 import numpy as np
 import numpy.typing as npt
-import pinocchio as pin
 
 from ivr_pin.control.inputs import finite_array, float_array, time_step
 from ivr_pin.control.kernel_support import (
@@ -161,7 +160,11 @@ from ivr_pin.control.kernel_support import (
     finite_1d,
 )
 from ivr_pin.control.limits import JointLimits, limits_array
-from ivr_pin.control.operational_space import OperationalSpaceGains, TorqueCommand
+from ivr_pin.control.operational_space import (
+    OperationalSpaceGains,
+    TorqueCommand,
+    frame_dynamics,
+)
 from ivr_pin.control.operational_space_kernels import cholesky
 from ivr_pin.control.projector_kernels import right_jacobi
 from ivr_pin.control.stack_projector_kernels import I8_1D_IN
@@ -197,7 +200,6 @@ _FEASIBLE_SHARE = 0.5
 """Tier 1 keeps a joint's position or velocity bound no nearer than this share of the joint's
 torque-feasible range from the zero-torque acceleration."""
 
-_LOCAL_WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _READY, _NOT_FINITE, _NOT_DEFINITE = 0, 1, 2
 _NEGLIGIBLE_ROW = 1e-12
 """A reduced stage's row (of a unit row of :math:`G` times :math:`Z`) this short is dropped."""
@@ -925,7 +927,6 @@ class TorqueQP:
         """The last step's status: ``"solved"``, or which stage failed and why."""
         # pinocchio's own workspace, and the step's buffers
         self._data = arm.model.createData()
-        self._zero = np.zeros(n)
         self._zero3 = np.zeros(3)
         self._motion = np.empty(9)
         self._chol = np.empty((n, n))
@@ -1018,15 +1019,9 @@ class TorqueQP:
             lower_rows[start:end] = level.matrix
             lower_targets[start:end] = level.target
             start = end
-        model, data, frame = self.arm.model, self._data, self._frame_id
-        # crba's upper triangle, read by the kernels as the lower one of its transpose
-        mass = pin.crba(model, data, qs).T
-        bias = pin.nonLinearEffects(model, data, qs, vs)
-        pin.forwardKinematics(model, data, qs, vs, self._zero)
-        pin.computeJointJacobians(model, data, qs)
-        position = pin.updateFramePlacement(model, data, frame).translation
-        jacobian = pin.getFrameJacobian(model, data, frame, _LOCAL_WORLD_ALIGNED)[:3]
-        drift = pin.getFrameClassicalAcceleration(model, data, frame, _LOCAL_WORLD_ALIGNED).linear
+        mass, bias, position, jacobian, drift = frame_dynamics(
+            self.arm.model, self._data, self._frame_id, qs, vs
+        )
         info = self._info
         rows, targets, ends, g = buffers.rows, buffers.targets, buffers.ends, buffers.g
         code = _setup(

@@ -89,10 +89,6 @@ class TorqueTracker:
                 f"unknown torque controller {controller!r}; the controllers are "
                 f"{', '.join(TORQUE_CONTROLLERS)}"
             )
-        if isinstance(error_limit, bool) or not (
-            isinstance(error_limit, int | float) and 0 < error_limit < math.inf
-        ):
-            raise InputError(f"error_limit must be a finite number > 0 (m); got {error_limit!r}")
         self.arm = arm
         self.name = controller
         self.limits = JointLimits.from_arm(arm) if limits is None else limits
@@ -110,7 +106,7 @@ class TorqueTracker:
         self.margins = (
             (JointMarginTask(self.limits) if margins is None else margins) if null_space else None
         )
-        self.error_limit = float(error_limit)
+        self.error_limit = checked_error_limit(error_limit)
         self.last_clearance = math.nan
         """The arm's clearance from the box's estimate at the last step, m (NaN: no box)."""
 
@@ -133,14 +129,14 @@ class TorqueTracker:
         """
         n = self.arm.nq
         q = finite_array(q, (n,), "q")
-        goal = finite_array(target, (3,), "target")
         position = self.arm.frame_position(q, self.controller.frame)
-        error = goal - position
-        distance = float(np.linalg.norm(error))
-        if distance > self.error_limit:
-            goal = position + error * (self.error_limit / distance)
-            # a clamped goal is no longer the moving target: its motion is not fed forward
-            target_velocity = target_acceleration = None
+        goal, target_velocity, target_acceleration = limited_goal(
+            position,
+            finite_array(target, (3,), "target"),
+            target_velocity,
+            target_acceleration,
+            self.error_limit,
+        )
         levels: list[TaskLevel] = []
         damper: LinearInequalities | None = None
         self.last_clearance = math.nan
@@ -178,3 +174,34 @@ class TorqueTracker:
     def effort_limit(self) -> FloatArray:
         """(n,) N m, the torques' bounds."""
         return self.controller.effort_limit
+
+
+def checked_error_limit(error_limit: object) -> float:
+    """``error_limit`` (m) as a float.
+
+    Raises:
+        InputError: not a finite number > 0.
+    """
+    if isinstance(error_limit, bool) or not (
+        isinstance(error_limit, int | float) and 0 < error_limit < math.inf
+    ):
+        raise InputError(f"error_limit must be a finite number > 0 (m); got {error_limit!r}")
+    return float(error_limit)
+
+
+def limited_goal(
+    position: FloatArray,
+    target: FloatArray,
+    target_velocity: npt.ArrayLike | None,
+    target_acceleration: npt.ArrayLike | None,
+    error_limit: float,
+) -> tuple[FloatArray, npt.ArrayLike | None, npt.ArrayLike | None]:
+    """The goal a torque-level controller is given for the frame at ``position`` (m): the
+    target, or, farther than ``error_limit`` (m), the point that far towards it, whose motion
+    is then not fed forward (it is no longer the moving target). Returns the goal and the
+    velocity and acceleration to feed forward (``None``: none)."""
+    error = target - position
+    distance = float(np.linalg.norm(error))
+    if distance <= error_limit:
+        return target, target_velocity, target_acceleration
+    return position + error * (error_limit / distance), None, None

@@ -24,7 +24,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ivr_pin.control.operational_space import TorqueCommand
-from ivr_pin.errors import InputError
+from ivr_pin.control.torque_tracker import checked_error_limit, limited_goal
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.model import ArmModel
 from ivr_pin.runs.placo_anchor import PlacoAnchor
@@ -56,13 +56,9 @@ class PlacoTracker:
         stiffness: float = 400.0,
         error_limit: float = 0.3,
     ) -> None:
-        if isinstance(error_limit, bool) or not (
-            isinstance(error_limit, int | float) and 0 < error_limit < math.inf
-        ):
-            raise InputError(f"error_limit must be a finite number > 0 (m); got {error_limit!r}")
         self.arm = arm
         self.frame = frame
-        self.error_limit = float(error_limit)
+        self.error_limit = checked_error_limit(error_limit)
         self.anchor = PlacoAnchor(
             urdf=arm.urdf_path, frame=frame, kp=stiffness, posture=np.zeros(arm.nq)
         )
@@ -90,13 +86,13 @@ class PlacoTracker:
             AnchorError: the server failed.
         """
         q = np.asarray(q, dtype=np.float64)
-        goal = np.asarray(target, dtype=np.float64)
-        position = self.arm.frame_position(q, self.frame)
-        error = goal - position
-        distance = float(np.linalg.norm(error))
-        if distance > self.error_limit:
-            goal = position + error * (self.error_limit / distance)
-            target_velocity = target_acceleration = None
+        goal, target_velocity, target_acceleration = limited_goal(
+            self.arm.frame_position(q, self.frame),
+            np.asarray(target, dtype=np.float64),
+            target_velocity,
+            target_acceleration,
+            self.error_limit,
+        )
         solution = self.anchor.solve(q, v, goal, target_velocity, target_acceleration)
         self.solve_us.append(solution.solve_s * 1e6)
         tau = np.clip(solution.tau, -self.effort_limit, self.effort_limit)

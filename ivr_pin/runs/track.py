@@ -24,6 +24,7 @@ from ivr_pin.control.torque_tracker import TorqueTracker
 from ivr_pin.control.variants import VARIANTS
 from ivr_pin.errors import InputError
 from ivr_pin.faults import FaultInjector
+from ivr_pin.ground_truth import GroundTruth
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.runs.loop import CAMERA_RATE, FrameFault, closed_loop, start_loop
 from ivr_pin.runs.placo_tracker import PLACO, PlacoTracker
@@ -33,7 +34,7 @@ from ivr_pin.runs.tracking_metrics import tracking_metrics
 from ivr_pin.runs.tracking_outputs import open_tracking_video, tracking_video_frame
 from ivr_pin.scenario import Scenario
 from ivr_pin.sim import ACTUATIONS, JointEncoders, World
-from ivr_pin.vision.perception import Perception
+from ivr_pin.vision.perception import Estimate, Perception
 from ivr_pin.workspace import reach_gap
 
 __all__ = ["GAINS", "EncoderSettings", "TrackingLog", "run_tracking", "tracking_metrics"]
@@ -144,30 +145,13 @@ def run_tracking(
                 closest.append(arm_box.geometry)
                 levels.append(getattr(command, "level_disturbance", None))
                 rows.append(
-                    {
-                        "t": truth.t,
-                        "end_effector": truth.joint_spheres["red"],
-                        "sphere_true": truth.sphere,
-                        "sphere_estimated": estimate.sphere.position,
-                        "green": truth.joint_spheres["green"],
-                        "box_true": truth.box,
-                        "q_true": truth.q,
+                    _logged_row(truth, estimate, arm_box.distance, frame.step_us, frame.vision_ms)
+                    | {
                         "q_estimated": estimate.q,
                         "q_command": command.q,
-                        "step_us": frame.step_us,
-                        "vision_ms": frame.vision_ms,
-                        "hidden": len(estimate.hidden),
-                        "dropped": len(estimate.dropped),
                         "faults": len(frame.faults),
-                        "red_hidden": sum(obj == "red" for _, obj in estimate.hidden),
-                        "reprojection_rms_px": estimate.reprojection_rms_px,
-                        "sphere_coasting": estimate.sphere.coasting,
                         "refused": command.refused,
                         "saturated": command.saturated,
-                        "arm_box_clearance": arm_box.distance,
-                        "occluded": len(estimate.occluded),
-                        "rejected": len(estimate.rejected),
-                        "sphere_views": estimate.sphere.views,
                         "detour": command.detour,
                     }
                 )
@@ -245,30 +229,15 @@ def _run_torque_tracking(
                 arm_box = clearance.evaluate(truth.q, truth.box, box_half_sizes)
                 closest.append(arm_box.geometry)
                 rows.append(
-                    {
-                        "t": truth.t,
-                        "end_effector": truth.joint_spheres["red"],
-                        "sphere_true": truth.sphere,
-                        "sphere_estimated": estimate.sphere.position,
-                        "green": truth.joint_spheres["green"],
-                        "box_true": truth.box,
-                        "q_true": truth.q,
+                    _logged_row(truth, estimate, arm_box.distance, frame.step_us, frame.vision_ms)
+                    | {
                         "q_estimated": frame.q_control,
                         "q_command": np.full(world.arm.nq, np.nan),  # torques, not positions
-                        "step_us": frame.step_us,
-                        "vision_ms": frame.vision_ms,
-                        "hidden": len(estimate.hidden),
-                        "dropped": len(estimate.dropped),
-                        "faults": 0,
-                        "red_hidden": sum(obj == "red" for _, obj in estimate.hidden),
-                        "reprojection_rms_px": estimate.reprojection_rms_px,
-                        "sphere_coasting": estimate.sphere.coasting,
+                        "faults": (
+                            len(fault.active(truth.t)) if isinstance(fault, FaultInjector) else 0
+                        ),
                         "refused": False,
                         "saturated": command.saturated,
-                        "arm_box_clearance": arm_box.distance,
-                        "occluded": len(estimate.occluded),
-                        "rejected": len(estimate.rejected),
-                        "sphere_views": estimate.sphere.views,
                         "torque_rms": frame.torque_rms,
                         "torque_peak": frame.torque_peak,
                         "torque_saturated": frame.saturated_steps,
@@ -302,3 +271,30 @@ def _run_torque_tracking(
             solver_failures=getattr(tracker, "solver_failures", 0),  # PlaCo's are its own
             drive="torque",
         )
+
+
+def _logged_row(
+    truth: GroundTruth, estimate: Estimate, clearance: float, step_us: float, vision_ms: float
+) -> dict[str, object]:
+    """The log's columns that the servo and the torque loop fill alike, for one frame: the
+    truth, what perception made of it, the whole arm's clearance (m) and the timings."""
+    return {
+        "t": truth.t,
+        "end_effector": truth.joint_spheres["red"],
+        "sphere_true": truth.sphere,
+        "sphere_estimated": estimate.sphere.position,
+        "green": truth.joint_spheres["green"],
+        "box_true": truth.box,
+        "q_true": truth.q,
+        "step_us": step_us,
+        "vision_ms": vision_ms,
+        "hidden": len(estimate.hidden),
+        "dropped": len(estimate.dropped),
+        "red_hidden": sum(obj == "red" for _, obj in estimate.hidden),
+        "reprojection_rms_px": estimate.reprojection_rms_px,
+        "sphere_coasting": estimate.sphere.coasting,
+        "arm_box_clearance": clearance,
+        "occluded": len(estimate.occluded),
+        "rejected": len(estimate.rejected),
+        "sphere_views": estimate.sphere.views,
+    }

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ivr_pin.control.operational_space import OperationalSpaceController
+from ivr_pin.control.operational_space import OperationalSpaceController, frame_dynamics
 from ivr_pin.control.torque_qp import TorqueQP
 from ivr_pin.control.torque_tracker import TorqueTracker
 from ivr_pin.joint_vectors import FloatArray
@@ -87,22 +87,11 @@ def recorded_states(steps: int, arm: ArmModel) -> list[State]:
 
 
 def _pinocchio_terms(arm: ArmModel) -> Callable[[State], object]:
+    """The Pinocchio pass both torque-level controllers start with
+    (:func:`~ivr_pin.control.operational_space.frame_dynamics`), alone."""
     model, data = arm.model, arm.model.createData()
     frame = arm.frame_id("end_effector")
-    zero = np.zeros(arm.nq)
-    frame_type = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-
-    def terms(state: State) -> object:
-        q, v = state[0], state[1]
-        pin.crba(model, data, q)
-        pin.nonLinearEffects(model, data, q, v)
-        pin.forwardKinematics(model, data, q, v, zero)
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacement(model, data, frame)
-        pin.getFrameJacobian(model, data, frame, frame_type)
-        return pin.getFrameClassicalAcceleration(model, data, frame, frame_type)
-
-    return terms
+    return lambda state: frame_dynamics(model, data, frame, state[0], state[1])
 
 
 def methods(arm: ArmModel, states: list[State]) -> dict[str, Callable[[State], object]]:
