@@ -7,9 +7,10 @@ QPs with the effort limits, the joint limits and the box damper as hard constrai
 
 **The decision variable** is the joint acceleration :math:`\ddot q` (rad/s²). The torque is not
 a variable: the equations of motion :math:`\tau = M(q)\ddot q + h(q, \dot q)` (N m; :math:`M`
-kg m², Pinocchio's ``crba``; :math:`h` the Coriolis, centrifugal and gravity torques,
-``nonLinearEffects``) are equalities, and they are substituted: every torque below is the affine
-function :math:`M\ddot q + h` of the variable. The end effector's acceleration is
+kg m²; :math:`h` the Coriolis, centrifugal and gravity torques: both from Pinocchio's
+``computeAllTerms``, :func:`~ivr_pin.control.operational_space.frame_dynamics`) are
+equalities, and they are substituted: every torque below is the affine function
+:math:`M\ddot q + h` of the variable. The end effector's acceleration is
 :math:`\ddot x = J\ddot q + \dot J\dot q` (m/s²; :math:`J` the frame's ``LOCAL_WORLD_ALIGNED``
 Jacobian's translation rows, m/rad, and :math:`\dot J\dot q` its drift,
 ``getFrameClassicalAcceleration`` at :math:`\ddot q = 0`), as in the operational-space
