@@ -60,13 +60,16 @@ def run_estimation(
     fps: float = 30.0,
     progress: Callable[[int, int], None] | None = None,
     scenario: Scenario | None = None,
+    robot: str = "coloured",
 ) -> EstimationLog:
     """Run the vision experiment for ``duration`` seconds at ``fps`` camera frames per second,
-    the targets moving as ``scenario`` says (default: the original orbits)."""
+    the targets moving as ``scenario`` says (default: the original orbits), with the bundled
+    ``robot`` (:data:`~ivr_pin.resources.ROBOTS`: the black one's joints come from its
+    outline)."""
     motion = original_joint_motion(move_joint1)
     rows: list[dict[str, object]] = []
     frames = max(1, round(duration * fps))
-    with World(scenario) as world:
+    with World(scenario, robot=robot) as world:
         world.reset(motion(0.0))
         perception = Perception(world.camera_models(), world.arm)
         perception.reset(motion(0.0))

@@ -26,13 +26,15 @@ from ivr_pin.errors import InputError
 from ivr_pin.ground_truth import BOX_HALF_SIZES
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.model import JOINT_SPHERES, ArmModel
+from ivr_pin.vision.arm_shape import ArmShape, arm_is_dark
 from ivr_pin.vision.blob import blob_edges
 from ivr_pin.vision.blob_memory import BlobMemory
 from ivr_pin.vision.circle_fit import fit_arc
 from ivr_pin.vision.joint_state import JointStateEstimator
 from ivr_pin.vision.link_angles import joint_angles_arctan2
-from ivr_pin.vision.segmentation import find_blobs, shows_colour
+from ivr_pin.vision.segmentation import checked_image, find_blobs, shows_colour
 from ivr_pin.vision.silhouette import SphereSilhouette, sphere_silhouettes
+from ivr_pin.vision.silhouette_joint_state import SilhouetteJointEstimator
 from ivr_pin.vision.sphere_observation import SphereObservation, observe_spheres
 from ivr_pin.vision.target_filter import (
     ConstantVelocityFilter,
@@ -265,7 +267,14 @@ class Perception:
         self.arm = ArmModel() if arm is None else arm
         self.regions_of_interest = bool(regions_of_interest)
         self.reuse_last_frame = bool(reuse_last_frame)
-        self.joint_state = JointStateEstimator(self.arm, self.cameras, drive=drive)
+        # a dark arm shows no joint colours: its pose is fitted to its outline instead
+        self.dark_arm = arm_is_dark(self.arm)
+        self.joint_state: JointStateEstimator | SilhouetteJointEstimator = (
+            SilhouetteJointEstimator(self.arm, self.cameras, drive=drive)
+            if self.dark_arm
+            else JointStateEstimator(self.arm, self.cameras, drive=drive)
+        )
+        self._shape = ArmShape(self.arm) if self.dark_arm else None
         # the sphere's filter follows its acceleration: seen by one camera alone, its depth is
         # the prediction's, and the orbits curve (see ivr_pin.vision.target_filter)
         # and, seen by one camera, reads its depth from its outline's radius too
@@ -276,7 +285,12 @@ class Perception:
         self._spheres: dict[str, dict[str, SphereObservation]] = {}  # last frame's, per camera
         # each camera's coloured regions of the last frame: one that repeats keeps its blobs
         self._memories = {name: BlobMemory() for name in self.cameras}
-        self._static = self.joint_state.fixed_spheres & set(JOINT_SPHERES)
+        fixed = (
+            self.joint_state.fixed_spheres
+            if isinstance(self.joint_state, JointStateEstimator)
+            else frozenset()
+        )
+        self._static = fixed & set(JOINT_SPHERES)
         self._moving = tuple(s for s in SPHERE_RADII if s not in self._static)
         self._moving_rows = [list(SPHERE_RADII).index(s) for s in self._moving]
         self._still_silhouettes: dict[str, dict[str, SphereSilhouette | None]] = {}
@@ -347,6 +361,11 @@ class Perception:
                 "for a camera whose frame was dropped)"
             )
         dropped = tuple(name for name in self.cameras if images[name] is None)
+        for name, image in images.items():
+            if name in self.cameras and image is not None:
+                self._check_image(name, image)
+        if isinstance(self.joint_state, SilhouetteJointEstimator):
+            return self._perceive_dark(self.joint_state, images, t, q_command, dropped)
         sphere_pixels: dict[str, dict[str, FloatArray | None]] = {}
         views: dict[str, TargetObservation] = {}
         hidden: list[tuple[str, str]] = []
@@ -366,19 +385,6 @@ class Perception:
                 hidden += [(name, s) for s in JOINT_SPHERES]
                 hidden += [(name, "sphere"), (name, "box")]
                 continue
-            # pixels are read with the camera's intrinsics: another size would be misread (a
-            # wrong type, dtype or number of dimensions is find_blobs's to name)
-            camera = self.cameras[name]
-            if (
-                isinstance(image, np.ndarray)
-                and image.dtype == np.uint8
-                and image.ndim == 3
-                and image.shape[:2] != (camera.height, camera.width)
-            ):
-                raise InputError(
-                    f"the image from {name!r} has shape {image.shape}; the camera's image is "
-                    f"({camera.height}, {camera.width}, 3)"
-                )
             kept: frozenset[str] = frozenset()
             if not refresh and before is not None and self._still_there(image, before):
                 kept = self._static
@@ -437,20 +443,8 @@ class Perception:
         )
         self._q = fit.q
         hidden += [pair for pair in fit.rejected if pair not in hidden]
-        spoilt = [
-            name
-            for name, seen in target_visibility.items()
-            if _centre(views[name], "sphere") is not None and not _target_usable(seen)
-        ]
-        weak = frozenset(name for name in spoilt if _box_touched_usable(target_visibility[name]))
-        occluded += [(name, "sphere") for name in spoilt if name not in weak]
-        # an outline something nearer touches is cut where it enters: its circle's centre
-        # holds (the trimmed fit), its radius does not (see _outline_radius)
-        cut = frozenset(name for name, seen in target_visibility.items() if seen.touched_by)
-        sphere = self.sphere_filter.update(
-            t, *self._target_measurement(views, "sphere", frozenset(spoilt) - weak, weak, cut)
-        )
-        box = self.box_filter.update(t, *self._target_measurement(views, "box"))
+        sphere, box, spoilt_views = self._update_targets(t, views, target_visibility)
+        occluded += spoilt_views
         return Estimate(
             t=t,
             q=fit.q,
@@ -470,6 +464,100 @@ class Perception:
 
     # -- internals ------------------------------------------------------------------------
 
+    def _check_image(self, name: str, image: Image) -> None:
+        """An RGB image of the camera's size: pixels are read with the camera's intrinsics, and
+        an image of another size would be misread."""
+        checked_image(image)
+        camera = self.cameras[name]
+        if image.shape[:2] != (camera.height, camera.width):
+            raise InputError(
+                f"the image from {name!r} has shape {image.shape}; the camera's image is "
+                f"({camera.height}, {camera.width}, 3)"
+            )
+
+    def _perceive_dark(
+        self,
+        joint_state: SilhouetteJointEstimator,
+        images: Mapping[str, Image | None],
+        t: float,
+        q_command: npt.ArrayLike | None,
+        dropped: tuple[str, ...],
+    ) -> Estimate:
+        """:meth:`perceive` for the dark arm: the joints from its outline
+        (:class:`~ivr_pin.vision.silhouette_joint_state.SilhouetteJointEstimator`), the orange
+        targets as for the coloured arm; the report's baseline, which needs the joints'
+        colours, is NaN."""
+        geometry = self._frame_geometry(t)
+        _, target_visibility = self._visibility(t, q_command)
+        self._frame += 1
+        views: dict[str, TargetObservation] = {}
+        hidden: list[tuple[str, str]] = []
+        every_sphere = frozenset(SPHERE_RADII)
+        for name, frame in geometry.items():
+            image = images[name]
+            if image is None:
+                views[name] = classify_targets([], frame.target_pixels, frame.target_radii)
+                hidden += [(name, "sphere"), (name, "box")]
+                continue
+            memory = self._memories[name] if self.reuse_last_frame else None
+            regions = self._regions(name, frame, every_sphere)
+            blobs = find_blobs(image, ("orange",), regions=regions, memory=memory)
+            if regions is not None and len(blobs["orange"]) < 2:
+                # a target expected is missing: look at the whole frame now and then
+                since = self._frames_since_full.get(name, 0) + 1
+                if since >= REACQUIRE_EVERY:
+                    blobs = find_blobs(image, ("orange",), memory=memory)
+                    since = 0
+                self._frames_since_full[name] = since
+            elif regions is None:
+                self._frames_since_full[name] = 0
+            views[name] = classify_targets(blobs["orange"], frame.target_pixels, frame.target_radii)
+            hidden += [
+                (name, obj) for obj in ("sphere", "box") if _centre(views[name], obj) is None
+            ]
+        fit = joint_state.update(images, t=t, q_command=q_command)
+        self._q = fit.q
+        sphere, box, occluded = self._update_targets(t, views, target_visibility)
+        nothing = np.full(self.arm.nq, np.nan), np.full(3, np.nan)
+        return Estimate(
+            t=t,
+            q=fit.q,
+            joint1_observable=fit.joint1_observable,
+            reprojection_rms_px=fit.reprojection_rms_px,
+            sphere=sphere,
+            box=box,
+            hidden=tuple(hidden),
+            views=views,
+            dropped=dropped,
+            q_covariance=fit.covariance,
+            occluded=tuple(occluded),
+            report=lambda: nothing,
+        )
+
+    def _update_targets(
+        self,
+        t: float,
+        views: Mapping[str, TargetObservation],
+        target_visibility: Mapping[str, SphereVisibility],
+    ) -> tuple[FilteredTarget, FilteredTarget, list[tuple[str, str]]]:
+        """Both targets' filters updated with this frame's views; and the ``(camera, "sphere")``
+        pairs whose pixel of the orange sphere was left out (see :attr:`Estimate.occluded`)."""
+        spoilt = [
+            name
+            for name, seen in target_visibility.items()
+            if _centre(views[name], "sphere") is not None and not _target_usable(seen)
+        ]
+        weak = frozenset(name for name in spoilt if _box_touched_usable(target_visibility[name]))
+        left_out = [(name, "sphere") for name in spoilt if name not in weak]
+        # an outline something nearer touches is cut where it enters: its circle's centre
+        # holds (the trimmed fit), its radius does not (see _outline_radius)
+        cut = frozenset(name for name, seen in target_visibility.items() if seen.touched_by)
+        sphere = self.sphere_filter.update(
+            t, *self._target_measurement(views, "sphere", frozenset(spoilt) - weak, weak, cut)
+        )
+        box = self.box_filter.update(t, *self._target_measurement(views, "box"))
+        return sphere, box, left_out
+
     def _visibility(
         self, t: float, q_command: npt.ArrayLike | None
     ) -> tuple[dict[str, dict[str, SphereVisibility]], dict[str, SphereVisibility]]:
@@ -486,7 +574,10 @@ class Perception:
         by); only the box spoils it however much shows (:data:`TARGET_CONTAMINATING`)."""
         spheres: list[SphereBody] = []
         scene: list[Body] = []
-        if not self.joint_state.cold:
+        if not self.joint_state.cold and self._shape is not None:
+            q = self._q if q_command is None else self.joint_state.expected_pose(q_command, t)
+            scene = _shape_bodies(self._shape, q)
+        elif not self.joint_state.cold:
             q = self._q if q_command is None else self.joint_state.expected_pose(q_command, t)
             positions = self.arm.frame_positions(q)
             # yellow is left out of the joint fit: it only stands in front of the others
@@ -731,6 +822,20 @@ class Perception:
         if len(fused) == len(JOINT_SPHERES):
             q = joint_angles_arctan2(fused)
         return q, sphere
+
+
+def _shape_bodies(shape: ArmShape, q: FloatArray) -> list[Body]:
+    """The arm's parts at ``q`` as bodies that can stand in front of a target."""
+    placed = shape.place(q)
+    bodies: list[Body] = []
+    for part, start, end, radius in zip(
+        shape.parts, placed.starts, placed.ends, placed.radii.tolist(), strict=True
+    ):
+        if part.is_sphere:
+            bodies.append(SphereBody(part.name, start, radius))
+        else:
+            bodies.append(LinkBody(part.name, start, end, radius))
+    return bodies
 
 
 def _usable(seen: SphereVisibility) -> bool:

@@ -133,7 +133,7 @@ def find_blobs(
         InputError: ``image`` is not an (H, W, 3) uint8 array with H, W ≥ 1; an unknown colour;
             a malformed region; ``min_area`` not a finite number ≥ 0.
     """
-    rgb = _checked_image(image)
+    rgb = checked_image(image)
     wanted = _checked_colours(colours)
     try:
         least = float(min_area)
@@ -397,7 +397,12 @@ def _add_blob(
     return blob
 
 
-def _checked_image(image: object) -> npt.NDArray[np.uint8]:
+def checked_image(image: object) -> npt.NDArray[np.uint8]:
+    """``image`` as an (H, W, 3) uint8 RGB array OpenCV can read (made contiguous if need be).
+
+    Raises:
+        InputError: anything else (the message says what it got).
+    """
     if not isinstance(image, np.ndarray):
         raise InputError(
             f"image must be an (H, W, 3) uint8 RGB numpy array; got {type(image).__name__}"
