@@ -4,9 +4,9 @@ The black-joint robot has no colour to find its joints by: what the cameras show
 dark silhouette (spheres and links alike) in front of a lighter world. This module finds that
 silhouette's outline; :mod:`~ivr_pin.vision.silhouette_fit` fits the arm's model to it.
 
-**Dark.** A pixel is dark where its brightest channel (V of HSV), smoothed over 3 × 3, is below
-a threshold set from the frame itself: half the level of the frame's darkest common background
-(its 5th percentile over a sparse sample), within [:data:`MIN_THRESHOLD`,
+**Dark.** A pixel is dark where its grey level (OpenCV's RGB to grey), smoothed over 3 × 3, is
+below a threshold set from the frame itself: half the level of the frame's darkest common
+background (its 5th percentile over a sparse sample), within [:data:`MIN_THRESHOLD`,
 :data:`MAX_THRESHOLD`]. The arm's black material renders near 0 under every light, the
 darkest background of the original world (its dark wall) at 30 or more, so the threshold
 follows the light sweep and the light faults.
@@ -68,17 +68,22 @@ class DarkOutline:
     blank: bool = False
 
 
+def grey_levels(image: Image) -> Image:
+    """Each pixel's grey level, 0–255 (OpenCV's RGB to grey)."""
+    return np.asarray(cv2.cvtColor(image, cv2.COLOR_RGB2GRAY), dtype=np.uint8)
+
+
 def dark_threshold(image: Image) -> float:
     """The darkness threshold for one frame, grey levels (see the module)."""
-    sample = _brightest(image[::8, ::8])
+    sample = grey_levels(np.ascontiguousarray(image[::16, ::16]))
     background = float(np.percentile(sample, 5))
     return float(np.clip(0.5 * background, MIN_THRESHOLD, MAX_THRESHOLD))
 
 
-def dark_mask(brightest: Image, threshold: float) -> npt.NDArray[np.uint8]:
-    """1 where a pixel is dark, 0 elsewhere: ``brightest`` (each pixel's brightest channel)
-    smoothed over 3 × 3 and below ``threshold`` (grey levels)."""
-    smoothed = cv2.GaussianBlur(brightest, (3, 3), 0)
+def dark_mask(grey: Image, threshold: float) -> npt.NDArray[np.uint8]:
+    """1 where a pixel is dark, 0 elsewhere: ``grey`` (grey levels) smoothed over 3 × 3 and
+    below ``threshold``."""
+    smoothed = cv2.GaussianBlur(grey, (3, 3), 0)
     mask: npt.NDArray[np.uint8] = (smoothed < threshold).view(np.uint8)
     return mask
 
@@ -115,9 +120,8 @@ def find_dark_outline(
     if w < 4 or h < 4:
         return empty
     crop = image[y : y + h, x : x + w]
-    channels = cv2.split(crop)
-    brightest = np.asarray(cv2.max(cv2.max(channels[0], channels[1]), channels[2]), np.uint8)
-    dark = dark_mask(brightest, level)
+    grey = grey_levels(crop)
+    dark = dark_mask(grey, level)
     if region is None and float(dark.mean()) > BLANK_SHARE:
         return DarkOutline(empty.points, empty.normals, level, 0, blank=True)
     _, labels = cv2.connectedComponents(dark, connectivity=8)
@@ -129,77 +133,83 @@ def find_dark_outline(
     kept = kept[kept > 0]
     if kept.size == 0:
         return empty
-    arm = np.isin(labels, kept)
-    if float(arm.mean()) > BLANK_SHARE:
+    arm = (labels == kept[0]) if kept.size == 1 else np.isin(labels, kept)
+    dark_pixels = cv2.countNonZero(arm.view(np.uint8))
+    if dark_pixels > BLANK_SHARE * arm.size:
         return DarkOutline(empty.points, empty.normals, level, 0, blank=True)
-    chroma = cv2.subtract(brightest, cv2.min(cv2.min(channels[0], channels[1]), channels[2]))
-    coloured = cv2.dilate((chroma > COLOURED_CHROMA).view(np.uint8), np.ones((3, 3), np.uint8))
     # the edge's position from the unsmoothed levels: smoothing moves light into the dark side
-    points, normals = _edge_points(arm, brightest.astype(np.float32), coloured.astype(bool))
+    points, normals = _edge_points(arm, grey, crop)
     points += (x, y)
     # the image's own border is no edge of the arm
     keep = (
         (points[:, 0] > 0.5) & (points[:, 0] < width - 1.5)
         & (points[:, 1] > 0.5) & (points[:, 1] < height - 1.5)
     )  # fmt: skip
-    return DarkOutline(points[keep], normals[keep], level, int(arm.sum()))
+    return DarkOutline(points[keep], normals[keep], level, int(dark_pixels))
 
 
 def _edge_points(
-    arm: npt.NDArray[np.bool_], value: npt.NDArray[np.float32], coloured: npt.NDArray[np.bool_]
+    arm: npt.NDArray[np.bool_], grey: Image, rgb: Image
 ) -> tuple[FloatArray, FloatArray]:
-    """Sub-pixel edge points and outward normals of the ``arm`` mask, crop coordinates."""
-    points, normals = [], []
+    """Sub-pixel edge points and outward normals of the ``arm`` mask, crop coordinates: one
+    per crack between an arm pixel and a 4-neighbour outside it, unless a pixel along the
+    crack's normal (the arm's, the neighbour or the next one out) is coloured."""
     dark = arm.view(np.uint8)
     light = 1 - dark
-    for axis in (1, 0):  # cracks between horizontal neighbours, then vertical ones
-        for sign in (1, -1):
-            # dark pixel p and its light neighbour p + sign along the axis
-            edge = np.zeros_like(dark)
-            if axis == 1 and sign > 0:
-                cv2.bitwise_and(dark[:, :-1], light[:, 1:], dst=edge[:, :-1])
-            elif axis == 1:
-                cv2.bitwise_and(dark[:, 1:], light[:, :-1], dst=edge[:, 1:])
-            elif sign > 0:
-                cv2.bitwise_and(dark[:-1], light[1:], dst=edge[:-1])
-            else:
-                cv2.bitwise_and(dark[1:], light[:-1], dst=edge[1:])
-            found = cv2.findNonZero(edge)
-            if found is None:
-                continue
-            cols, rows = found.reshape(-1, 2).T
-            step = np.zeros(2, dtype=int)
-            step[axis] = sign  # (row, col) step outwards
-            out1 = (rows + step[0], cols + step[1])
-            ok = ~coloured[out1] & ~coloured[rows, cols]
-            rows, cols = rows[ok], cols[ok]
-            offset = _subpixel_offsets(value, rows, cols, step)
-            normal = np.array([step[1], step[0]], dtype=np.float64)  # (u, v)
-            points.append(np.column_stack([cols, rows]) + offset[:, None] * normal)
-            normals.append(np.broadcast_to(normal, (len(rows), 2)))
-    if not points:
+    found = []
+    steps = ((0, 1), (0, -1), (1, 0), (-1, 0))  # (row, col) outwards
+    for row_step, col_step in steps:
+        edge = np.zeros_like(dark)
+        rows_to, rows_from = _overlap(row_step)
+        cols_to, cols_from = _overlap(col_step)
+        cv2.bitwise_and(
+            dark[rows_to, cols_to], light[rows_from, cols_from], dst=edge[rows_to, cols_to]
+        )
+        cracks = cv2.findNonZero(edge)
+        found.append(np.empty((0, 2), np.int32) if cracks is None else cracks.reshape(-1, 2))
+    counts = [len(f) for f in found]
+    if not sum(counts):
         return np.empty((0, 2)), np.empty((0, 2))
-    return np.concatenate(points), np.concatenate(normals).copy()
+    cols, rows = np.concatenate(found).T
+    step = np.repeat(np.array(steps), counts, axis=0)
+    dr, dc = step[:, 0], step[:, 1]
+    rows_max, cols_max = grey.shape[0] - 1, grey.shape[1] - 1
+    # the next three pixels outwards, clipped to the crop (the arm's own edge pixels first)
+    ring = [
+        (np.clip(rows + k * dr, 0, rows_max), np.clip(cols + k * dc, 0, cols_max)) for k in range(4)
+    ]
+    near = np.stack([rgb[r, c] for r, c in ring[:3]]).astype(np.int16)  # (3, N, 3)
+    red, green, blue = near[..., 0], near[..., 1], near[..., 2]
+    chroma = np.maximum(np.maximum(red, green), blue) - np.minimum(np.minimum(red, green), blue)
+    ok = ~(chroma > COLOURED_CHROMA).any(axis=0)
+    levels = np.stack([grey[r, c] for r, c in ring]).astype(np.float64)[:, ok]  # (4, M)
+    offset = _subpixel_offsets(levels)
+    normal = step[ok][:, ::-1].astype(np.float64)  # (u, v)
+    edges = np.column_stack([cols[ok], rows[ok]]).astype(np.float64) + offset[:, None] * normal
+    return edges, normal
 
 
-def _subpixel_offsets(
-    value: npt.NDArray[np.float32], rows: npt.NDArray[np.intp], cols: npt.NDArray[np.intp],
-    step: npt.NDArray[np.int_],
-) -> FloatArray:  # fmt: skip
+def _overlap(step: int) -> tuple[slice, slice]:
+    """The slices of a pixel and of its neighbour ``step`` (−1, 0, 1) along one axis."""
+    if step > 0:
+        return slice(None, -1), slice(1, None)
+    if step < 0:
+        return slice(1, None), slice(None, -1)
+    return slice(None), slice(None)
+
+
+def _subpixel_offsets(levels: FloatArray) -> FloatArray:
     """How far out from the dark pixel's centre the edge lies, px, from the coverage of the
-    two pixels astride the crack (see the module): 0.5 (the crack) where it cannot be read."""
-    height, width = value.shape
-    r1, c1 = rows + step[0], cols + step[1]
-    r2 = np.clip(rows + 2 * step[0], 0, height - 1)
-    c2 = np.clip(cols + 2 * step[1], 0, width - 1)
-    r3 = np.clip(rows + 3 * step[0], 0, height - 1)
-    c3 = np.clip(cols + 3 * step[1], 0, width - 1)
-    light = np.maximum(value[r2, c2], value[r3, c3]).astype(np.float64)
-    inner = np.clip(1.0 - value[rows, cols] / np.maximum(light, 1.0), 0.0, 1.0)
-    outer = np.clip(1.0 - value[r1, c1] / np.maximum(light, 1.0), 0.0, 1.0)
+    two pixels astride the crack (see the module): 0.5 (the crack) where it cannot be read.
+
+    ``levels`` (4, N): the grey levels of the dark pixel and of the next three outwards."""
+    light = np.maximum(levels[2], levels[3])
+    scale = 1.0 / np.maximum(light, 1.0)
+    inner = np.minimum(np.maximum(1.0 - levels[0] * scale, 0.0), 1.0)
+    outer = np.minimum(np.maximum(1.0 - levels[1] * scale, 0.0), 1.0)
     offset = inner + outer - 0.5
     # no light side to read against (another dark part two pixels out): the crack
-    readable = light > 2.0 * value[rows, cols] + 8.0
+    readable = light > 2.0 * levels[0] + 8.0
     return np.where(readable, offset, 0.5)
 
 
@@ -208,9 +218,3 @@ def _clipped(region: tuple[int, int, int, int], width: int, height: int) -> tupl
     x0, y0 = max(x, 0), max(y, 0)
     x1, y1 = min(x + w, width), min(y + h, height)
     return x0, y0, max(x1 - x0, 0), max(y1 - y0, 0)
-
-
-def _brightest(rgb: Image) -> Image:
-    """Each pixel's brightest channel (numpy's reduction over a last axis of 3 is slow)."""
-    brightest: Image = np.maximum(np.maximum(rgb[..., 0], rgb[..., 1]), rgb[..., 2])
-    return brightest

@@ -40,6 +40,7 @@ from ivr_pin.camera import CameraModel
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.vision.arm_shape import ArmShape, PlacedShape
 from ivr_pin.vision.link_angles import pose_from_links
+from ivr_pin.vision.silhouette_kernels import outline_residuals
 
 STATIC_MARGIN_PX = 1.5
 """px: outline points this close to the still parts' outline (or inside it) are theirs."""
@@ -113,24 +114,19 @@ class SilhouetteModel:
         """φ (N,) px for every view's points in order, and ∂φ/∂q (N, nq) px/rad."""
         placed = self.shape.place(q) if placed is None else placed
         residuals, jacobians = [], []
+        parts = self.moving_parts
+        starts, ends, radii = placed.starts[parts], placed.ends[parts], placed.radii[parts]
+        start_jacobians = placed.start_jacobians[parts]
+        end_jacobians = placed.end_jacobians[parts]
         for view in views:
             if not len(view.points):
                 continue
-            phi, s, t = _distances(placed, self.moving_parts, view.origin, view.rays, view.focal)
-            nearest = np.argmin(phi, axis=1)
-            rows = np.arange(len(nearest))
-            s_k, t_k = s[rows, nearest], t[rows, nearest]
-            parts = self.moving_parts[nearest]
-            weight = s_k[:, None, None]
-            point_jacobian = (1 - weight) * placed.start_jacobians[parts] + weight * (
-                placed.end_jacobians[parts]
-            )
-            normal = _normals(placed, parts, view.origin, view.rays, s_k, t_k)
-            phi_k = phi[rows, nearest]
-            # ∂φ/∂P = (f n̂ − φ d) / t: the distance's change at the scale f/t, and the scale's
-            n = (view.focal * normal - phi_k[:, None] * view.rays) / np.maximum(t_k, 1e-6)[:, None]
-            residuals.append(phi_k + OUTLINE_INSET_PX)
-            jacobians.append(np.einsum("ni,nij->nj", n, point_jacobian))
+            phi, jacobian = outline_residuals(
+                starts, ends, radii, start_jacobians, end_jacobians, view.origin, view.rays,
+                view.focal, OUTLINE_INSET_PX,
+            )  # fmt: skip
+            residuals.append(phi)
+            jacobians.append(jacobian)
         if not residuals:
             return np.empty(0), np.empty((0, self.nq))
         return np.concatenate(residuals), np.vstack(jacobians)
@@ -188,21 +184,6 @@ def _distances(
     distance = np.sqrt(np.maximum(squared, 0.0))
     phi = (distance - radius) * (focal / np.maximum(t, 1e-6))
     return phi, s, t
-
-
-def _normals(
-    placed: PlacedShape,
-    parts: npt.NDArray[np.intp],
-    origin: FloatArray,
-    rays: FloatArray,
-    s: FloatArray,
-    t: FloatArray,
-) -> FloatArray:
-    """(N, 3) the unit vector from each ray's closest point to its part's (parts (N,))."""
-    closest = placed.starts[parts] + s[:, None] * (placed.ends[parts] - placed.starts[parts])
-    normal = closest - (origin + t[:, None] * rays)
-    normal /= np.maximum(np.linalg.norm(normal, axis=1), 1e-12)[:, None]
-    return normal
 
 
 def project_points(camera: CameraModel, points: FloatArray) -> FloatArray:

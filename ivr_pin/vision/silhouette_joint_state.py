@@ -47,7 +47,12 @@ from ivr_pin.joint_vectors import FloatArray, as_joint_vector
 from ivr_pin.model import ArmModel
 from ivr_pin.vision.angle_filter import DampedRateFilter
 from ivr_pin.vision.arm_shape import ArmShape
-from ivr_pin.vision.dark_outline import dark_mask, dark_threshold, find_dark_outline
+from ivr_pin.vision.dark_outline import (
+    dark_mask,
+    dark_threshold,
+    find_dark_outline,
+    grey_levels,
+)
 from ivr_pin.vision.joint_state import JointStateEstimate
 from ivr_pin.vision.joint_track import COLD_ANGLE_STD, FRAME_INTERVAL, JointFit, JointTrack
 from ivr_pin.vision.levenberg_marquardt import projected_levenberg_marquardt
@@ -297,7 +302,7 @@ class SilhouetteJointEstimator(JointTrack):
         masks = {}
         for view in views:
             image = images[view.camera]
-            masks[view.camera] = dark_mask(image.max(axis=2), dark_threshold(image))
+            masks[view.camera] = dark_mask(grey_levels(image), dark_threshold(image))
         candidates = cold_candidates(self.model, masks, q1_hint=float(start[0]))
         best: JointFit | None = None
         kept = copy.copy(self.joint_filter)

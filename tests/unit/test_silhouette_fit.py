@@ -22,6 +22,7 @@ from ivr_pin.vision.silhouette_fit import (
     cold_candidates,
     project_points,
 )
+from ivr_pin.vision.silhouette_kernels import _outline_residuals_py, outline_residuals
 
 BLACK = ArmModel(robot_urdf_path("black"))
 CAMERAS = world_cameras()
@@ -162,3 +163,42 @@ def test_the_cold_search_finds_the_pose_from_drawn_silhouettes() -> None:
 
 def test_the_cold_search_without_masks_has_nothing_to_offer() -> None:
     assert cold_candidates(MODEL, {}) == []
+
+
+def test_the_compiled_kernel_matches_a_brute_force_search_along_each_part() -> None:
+    """φ of random rays against random capsules and spheres: the kernel's closed form against
+    the nearest of 20 001 points along each axis, and against its own uncompiled source."""
+    rng = np.random.default_rng(11)
+    origin = np.array([18.0, 0.0, 5.5])
+    parts = 5
+    starts = rng.uniform(-4, 4, size=(parts, 3))
+    ends = starts + rng.uniform(-3, 3, size=(parts, 3))
+    ends[0] = starts[0]  # a sphere
+    radii = rng.uniform(0.1, 0.5, size=parts)
+    start_jacobians = rng.normal(size=(parts, 3, 4))
+    end_jacobians = rng.normal(size=(parts, 3, 4))
+    targets = rng.uniform(-5, 5, size=(200, 3))
+    rays = targets - origin
+    rays /= np.linalg.norm(rays, axis=1, keepdims=True)
+    focal = 476.7
+    phi, jacobian = outline_residuals(
+        starts, ends, radii, start_jacobians, end_jacobians, origin, rays, focal, 0.0
+    )
+    fractions = np.linspace(0, 1, 20001)
+    for i, ray in enumerate(rays):
+        best = np.inf
+        for k in range(parts):
+            points = starts[k] + fractions[:, None] * (ends[k] - starts[k]) - origin
+            along = points @ ray
+            distance = np.linalg.norm(points - along[:, None] * ray, axis=1)
+            j = int(np.argmin(distance))
+            best = min(best, (distance[j] - radii[k]) * focal / along[j])
+        assert phi[i] == pytest.approx(best, abs=1e-4 * (1 + abs(best)))
+    again_phi = np.empty(len(rays))
+    again_jacobian = np.empty((len(rays), 4))
+    _outline_residuals_py(
+        starts, ends, radii, start_jacobians, end_jacobians, origin, rays, focal, 0.0,
+        again_phi, again_jacobian,
+    )  # fmt: skip
+    assert np.allclose(again_phi, phi, rtol=0, atol=1e-12)
+    assert np.allclose(again_jacobian, jacobian, rtol=0, atol=1e-9)
