@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from ivr_pin import __version__
 from ivr_pin.control.variants import VARIANTS
 from ivr_pin.errors import IvrPinError
+from ivr_pin.resources import ROBOTS
 from ivr_pin.runs.benchmarks.suite import BENCHMARKS
 from ivr_pin.runs.commands import (
     DEFAULT_VIDEO_DURATION,
@@ -75,6 +76,18 @@ def _add_run_options(command: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_robot_option(command: argparse.ArgumentParser, default: str | None = "coloured") -> None:
+    """``--robot``: the bundled robot (:data:`~ivr_pin.resources.ROBOTS`) the command's world is
+    built with; ``default`` ``None`` tells a command whether it was given."""
+    command.add_argument(
+        "--robot",
+        choices=tuple(ROBOTS),
+        default=default,
+        help="the coloured arm (default) or the black-joint variant (urdf/ivr_arm_black.urdf: "
+        "every joint sphere black; its joints are fitted to its dark outline)",
+    )
+
+
 SUITE_TORQUE_VARIANTS = (
     "torque/osc",
     "torque/osc-kinematic",
@@ -107,8 +120,12 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     fk_table.add_argument(
-        "--urdf", default=None, help="URDF of the arm (default: the bundled urdf/ivr_arm.urdf)"
+        "--urdf",
+        default=None,
+        help="URDF of the arm (default: the bundled urdf/ivr_arm.urdf; not with --robot)",
     )
+    # None: not given, so that giving it beside --urdf can be refused (fk_table_command)
+    _add_robot_option(fk_table, default=None)
     fk_table.add_argument(
         "--poses",
         metavar="FILE",
@@ -142,13 +159,7 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument(
         "--out", required=True, metavar="DIR", help="output directory (created if need be)"
     )
-    render.add_argument(
-        "--robot",
-        choices=("coloured", "black"),
-        default="coloured",
-        help="the coloured arm (default) or the black-joint variant (urdf/ivr_arm_black.urdf: "
-        "every joint sphere black; vision for it is still to come, issue 16)",
-    )
+    _add_robot_option(render)
     still = render.add_argument_group("still images (without --video)")
     still.add_argument(
         "--q",
@@ -246,6 +257,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="TOML file of the targets' trajectories (default: the original orbits)",
     )
+    _add_robot_option(estimate)
     estimate.set_defaults(run=estimate_command)
 
     track = commands.add_parser(
@@ -330,6 +342,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="with --drive torque: the encoders' angle noise, rad (their velocity noise is ten "
         "times it, rad/s; default 0; angles are counted at 17 bits per turn)",
     )
+    _add_robot_option(track)
     track.set_defaults(run=track_command)
 
     bench = commands.add_parser(
@@ -381,6 +394,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--variant", choices=VARIANTS, default="none", help="the null-space controller"
     )
     soak.add_argument("--out", metavar="DIR", default=None, help="write soak.json and soak.png")
+    _add_robot_option(soak)
     soak.set_defaults(run=soak_command)
 
     compare = commands.add_parser(
@@ -469,6 +483,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="CONTROLLER",
         help=f"with --drive torque, which to run (default all: {' '.join(TORQUE_COMPARED)})",
     )
+    _add_robot_option(compare)
     compare.set_defaults(run=compare_command)
 
     sweep = commands.add_parser(
@@ -535,6 +550,7 @@ def build_parser() -> argparse.ArgumentParser:
         "scenario files), or 'serial' to run here, one after the other (default: a local "
         "cluster)",
     )
+    _add_robot_option(sweep)
     sweep.set_defaults(run=sweep_command)
     return parser
 

@@ -30,9 +30,16 @@ DEFAULT_VIDEO_FPS = 30.0
 def fk_table_command(args: argparse.Namespace) -> int:
     from ivr_pin.model import ArmModel
     from ivr_pin.poses import read_poses
+    from ivr_pin.resources import robot_urdf_path
     from ivr_pin.runs.fk_table import compute_fk_table, format_fk_table, write_fk_table
 
-    arm = ArmModel(args.urdf)
+    if args.urdf is not None and args.robot is not None:
+        raise InputError(
+            f"give --urdf or --robot, not both (--robot {args.robot} is the bundled "
+            f"{robot_urdf_path(args.robot).name}); got --urdf {args.urdf!r}"
+        )
+    # the world of the "from images" column is built from the model's URDF
+    arm = ArmModel(args.urdf if args.robot is None else robot_urdf_path(args.robot))
     poses = None if args.poses is None else read_poses(args.poses, arm.nq)
     out = None if args.out is None else _output_dir(args.out)
     rows = compute_fk_table(arm, poses, from_images=not args.no_images)
@@ -76,11 +83,6 @@ def _output_dir(path: str) -> Path:
 
 def render_command(args: argparse.Namespace) -> int:
     """``render``: still images, or a video with ``--video``."""
-    if args.detections and args.robot != "coloured":
-        raise InputError(
-            "--detections runs the vision of the coloured arm; the black robot's (a fit of its "
-            "silhouette) is not there yet"
-        )
     # Options of the other mode would be silently ignored; say so instead.
     if args.video:
         still_only = [
@@ -206,6 +208,7 @@ def estimate_command(args: argparse.Namespace) -> int:
             fps=args.fps,
             scenario=scenario,
             progress=lambda done, total: bar.update_to(done),
+            robot=args.robot,
         )
     metrics = write_estimation_outputs(log, out)
     print(estimation_summary(metrics))
@@ -243,6 +246,7 @@ def track_command(args: argparse.Namespace) -> int:
             torque_controller=args.controller,
             joint_source=args.joints,
             encoders=EncoderSettings(args.encoder_noise, 10 * args.encoder_noise),
+            robot=args.robot,
         )
     metrics = write_tracking_outputs(log, out)
     print(tracking_summary(metrics, args.gains, args.state_feedback))
@@ -280,6 +284,7 @@ def soak_command(args: argparse.Namespace) -> int:
             seed=args.seed,
             variant=args.variant,
             progress=lambda done, total: bar.update_to(done),
+            robot=args.robot,
         )
     print(soak_summary(report))
     if out is not None:
@@ -328,6 +333,7 @@ def compare_command(args: argparse.Namespace) -> int:
             video_dir=out if args.video else None,
             progress=progress,
             q0=None if entry is None else entry.start_q,
+            robot=args.robot,
         )
     metrics = write_comparison_outputs(logs, out)
     print(comparison_table(metrics))
@@ -376,6 +382,7 @@ def _compare_torque(args: argparse.Namespace, files: list[str]) -> int:
             scenario=scenario,
             q0=None if entry is None or entry.start_q is None else np.array(entry.start_q),
             progress=progress,
+            robot=args.robot,
         )
     metrics = write_torque_comparison(logs, out)
     print(torque_comparison_table(metrics, missing))
@@ -421,6 +428,7 @@ def _compare_suite(args: argparse.Namespace, files: list[str]) -> int:
             video=args.video,
             progress=progress,
             workers=workers,
+            robot=args.robot,
         )
     print(suite_table(summary))
     print(out / "suite.json")
@@ -454,7 +462,13 @@ def sweep_command(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers must be ≥ 1; got {args.workers}")
     grid = episodes(
-        args.variants, args.gains, seeds, args.scenarios or [None], args.duration, args.noise
+        args.variants,
+        args.gains,
+        seeds,
+        args.scenarios or [None],
+        args.duration,
+        args.noise,
+        robot=args.robot,
     )
     # every scenario file is read here, before a cluster starts (run_sweep would, after)
     validate_episodes(grid)

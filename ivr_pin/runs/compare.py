@@ -31,6 +31,7 @@ import numpy as np
 from ivr_pin.control import PIDGains
 from ivr_pin.control.variants import VARIANTS
 from ivr_pin.errors import InputError
+from ivr_pin.resources import robot_urdf_path
 from ivr_pin.runs.local_cluster import check_workers
 from ivr_pin.runs.plots import plot_distances, plot_scenario_runs, plot_suite
 from ivr_pin.runs.scenario_suite import SuiteScenario
@@ -68,6 +69,7 @@ def run_comparison(
     video_dir: Path | None = None,
     progress: Callable[[str, int, int], None] | None = None,
     q0: Sequence[float] | None = None,
+    robot: str = "coloured",
 ) -> dict[str, TrackingLog]:
     """Run the closed loop once per variant.
 
@@ -79,9 +81,10 @@ def run_comparison(
         video_dir: write ``<variant>.mp4`` there for each variant (both views, detections drawn).
         progress: called with (variant, frames done, frames in all) after every frame.
         q0: the arm's start pose, rad, the same for every variant (default upright, q = 0).
+        robot: the bundled robot (:data:`~ivr_pin.resources.ROBOTS`).
 
     Raises:
-        InputError: an unknown or repeated variant.
+        InputError: an unknown or repeated variant, or an unknown robot.
     """
     _check_variants(variants)
     logs = {}
@@ -94,6 +97,7 @@ def run_comparison(
             progress=None if progress is None else _named(progress, variant),
             variant=variant,
             q0=None if q0 is None else np.asarray(q0, dtype=np.float64),
+            robot=robot,
         )
     return logs
 
@@ -243,6 +247,7 @@ def run_suite(
     video: bool = False,
     progress: SuiteProgress | None = None,
     workers: int = 1,
+    robot: str = "coloured",
 ) -> dict[str, object]:
     """Run every scenario × variant, write each scenario's files and the suite's, return the
     suite summary (:func:`suite_summary`).
@@ -265,10 +270,11 @@ def run_suite(
         workers: runs side by side, each in a process of its own (1: here, one after the
             other; :mod:`ivr_pin.runs.suite_runs`). The logs are the same either way; the step
             and vision timings then measure a shared machine.
+        robot: the bundled robot (:data:`~ivr_pin.resources.ROBOTS`), every run's.
 
     Raises:
-        InputError: no scenario, two with the same name, a bad variant, a duration ≤ 0 or
-            ``workers`` not an integer ≥ 1.
+        InputError: no scenario, two with the same name, a bad variant, a duration ≤ 0,
+            ``workers`` not an integer ≥ 1 or an unknown robot (before anything runs).
         TrajectoryError: a scenario file that is not a valid scenario (before anything runs).
     """
     names = [s.name for s in scenarios]
@@ -278,6 +284,7 @@ def run_suite(
         raise InputError(f"duration must be a finite number of seconds > 0; got {duration!r}")
     _check_variants(variants, torque=True)
     check_workers(workers)
+    robot_urdf_path(robot)  # an unknown robot fails here, not in a worker
     for entry in scenarios:  # every file read before any run
         load_scenario(entry.path)
     out.mkdir(parents=True, exist_ok=True)
@@ -290,6 +297,7 @@ def run_suite(
             gains,
             entry.start_q,
             str(out / entry.name / variant) if video else None,
+            robot=robot,
         )
         for entry in scenarios
         for variant in variants

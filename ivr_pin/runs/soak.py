@@ -142,6 +142,7 @@ class SoakReport:
         rss_mb: (simulated time s, RSS MB) samples, every :data:`RSS_EVERY_S`.
         rss_growth_mb: RSS at the end minus the first sample after :data:`WARM_UP_S`, MB.
         error_m: the end effector's distance to the sphere, every frame, m (for the plot).
+        robot: the bundled robot (:data:`~ivr_pin.resources.ROBOTS`).
     """
 
     minutes: float
@@ -164,6 +165,7 @@ class SoakReport:
     rss_mb: tuple[tuple[float, float], ...]
     rss_growth_mb: float
     error_m: FloatArray
+    robot: str = "coloured"
 
     @property
     def failures(self) -> tuple[str, ...]:
@@ -190,6 +192,7 @@ def run_soak(
     seed: int = 0,
     variant: str = "none",
     progress: Callable[[int, int], None] | None = None,
+    robot: str = "coloured",
 ) -> SoakReport:
     """Run the closed loop for ``minutes`` of simulated time on :func:`random_targets`.
 
@@ -198,9 +201,10 @@ def run_soak(
         seed: the targets' seed.
         variant: the null-space controller (:data:`~ivr_pin.control.variants.VARIANTS`).
         progress: called with (frames done, frames in all) after every frame.
+        robot: the bundled robot (:data:`~ivr_pin.resources.ROBOTS`).
 
     Raises:
-        InputError: ``minutes`` not a finite number > 0, or an unknown variant.
+        InputError: ``minutes`` not a finite number > 0, an unknown variant or robot.
     """
     if isinstance(minutes, bool) or not (
         isinstance(minutes, int | float) and math.isfinite(minutes) and minutes > 0
@@ -216,7 +220,7 @@ def run_soak(
     overshoot = 0.0
     rss: list[tuple[float, float]] = []
     next_sample = 0.0
-    with World(scenario=random_targets(duration, seed)) as world:
+    with World(scenario=random_targets(duration, seed), robot=robot) as world:
         perception, tracker = start_loop(world, variant=variant)
         lower, upper = world.arm.lower - LIMIT_TOLERANCE, world.arm.upper + LIMIT_TOLERANCE
         for index, frame in enumerate(closed_loop(world, perception, tracker, frames)):
@@ -269,6 +273,7 @@ def run_soak(
         rss_mb=tuple(rss),
         rss_growth_mb=rss[-1][1] - baseline,
         error_m=error,
+        robot=robot,
     )
 
 
@@ -311,7 +316,8 @@ def soak_summary(report: SoakReport) -> str:
     start, end = report.rss_mb[0][1], report.rss_mb[-1][1]
     lines = [
         f"soak: {report.minutes:g} simulated min ({report.frames} frames) in "
-        f"{report.wall_s / 60:.1f} min, seed {report.seed}, null space {report.variant}",
+        f"{report.wall_s / 60:.1f} min, seed {report.seed}, null space {report.variant}, "
+        f"the {report.robot} robot",
         f"  non-finite commands {report.non_finite_commands}, refused {report.refused_steps}, "
         f"stall detours {report.detours} ({report.detour_frames} frames); "
         f"frames past a joint limit {report.joint_limit_violations} (deepest "

@@ -42,6 +42,7 @@ class SuiteRun:
         gains: the PID's gains (``None``: :meth:`PIDGains.default`).
         start_q: the start pose, rad (``None``: upright).
         video: write the two views to ``<video>.mp4`` (``None``: no video).
+        robot: the bundled robot (:data:`~ivr_pin.resources.ROBOTS`).
     """
 
     scenario: str
@@ -51,6 +52,7 @@ class SuiteRun:
     gains: PIDGains | None = None
     start_q: tuple[float, ...] | None = None
     video: str | None = None
+    robot: str = "coloured"
 
 
 RunProgress = Callable[[SuiteRun, int, int], None]
@@ -64,7 +66,7 @@ def run_suite_run(run: SuiteRun, progress: Callable[[int, int], None] | None = N
 
     Raises:
         TrajectoryError: the scenario file is not a valid scenario.
-        InputError: an unknown variant.
+        InputError: an unknown variant or robot.
     """
     q0 = None if run.start_q is None else np.asarray(run.start_q, dtype=np.float64)
     if run.variant.startswith(TORQUE_PREFIX):
@@ -77,6 +79,7 @@ def run_suite_run(run: SuiteRun, progress: Callable[[int, int], None] | None = N
             q0=q0,
             drive="torque",
             torque_controller=run.variant.removeprefix(TORQUE_PREFIX),
+            robot=run.robot,
         )
     return run_tracking(
         run.duration_s,
@@ -86,6 +89,7 @@ def run_suite_run(run: SuiteRun, progress: Callable[[int, int], None] | None = N
         progress=progress,
         variant=run.variant,
         q0=q0,
+        robot=run.robot,
     )
 
 

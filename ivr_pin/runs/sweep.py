@@ -19,7 +19,7 @@ differ. One episode is reproduced alone by::
 
     run_tracking(duration_s, GAINS[gains](), scenario=load_scenario(scenario),
                  q0=start_pose(seed, arm.lower, arm.upper), variant=variant,
-                 image_noise_std=image_noise_std, seed=seed)
+                 image_noise_std=image_noise_std, seed=seed, robot=robot)
 
 The start may be far from the sphere: the metrics leave out the first
 :data:`~ivr_pin.runs.tracking_metrics.SETTLE_S` seconds, the approach (an episode no longer
@@ -45,6 +45,7 @@ import numpy as np
 from ivr_pin.control.variants import VARIANTS
 from ivr_pin.errors import InputError, IvrPinError
 from ivr_pin.joint_vectors import FloatArray
+from ivr_pin.resources import ROBOTS, robot_urdf_path
 from ivr_pin.runs.local_cluster import check_workers, local_client
 from ivr_pin.runs.track import GAINS, run_tracking
 from ivr_pin.runs.tracking_metrics import tracking_metrics
@@ -74,6 +75,8 @@ class Episode:
         scenario: a scenario TOML file's path, or ``None`` for the original orbits.
         duration_s: s.
         image_noise_std: Gaussian noise on every rendered pixel, grey levels.
+        robot: the bundled robot (:data:`~ivr_pin.resources.ROBOTS`), which travels with the
+            episode to its worker.
     """
 
     variant: str
@@ -82,6 +85,7 @@ class Episode:
     scenario: str | None
     duration_s: float
     image_noise_std: float
+    robot: str = "coloured"
 
     @property
     def scenario_name(self) -> str:
@@ -127,6 +131,7 @@ class EpisodeResult:
     scenario: str | None
     duration_s: float
     image_noise_std: float
+    robot: str
     q0: tuple[float, ...]
     tracking_rms_m: float
     tracking_max_m: float
@@ -157,6 +162,7 @@ class EpisodeResult:
             self.scenario,
             self.duration_s,
             self.image_noise_std,
+            self.robot,
         )
 
     def record(self) -> dict[str, object]:
@@ -166,7 +172,7 @@ class EpisodeResult:
         flat: dict[str, object] = {}
         for name, value in values.items():
             flat[name] = value
-            if name == "image_noise_std":
+            if name == "robot":  # the last of the episode's fields
                 flat.update({f"q0_{j + 1}": float(v) for j, v in enumerate(q0)})
         return flat
 
@@ -182,6 +188,7 @@ def episodes(
     scenarios: Sequence[str | None] = (None,),
     duration_s: float = 30.0,
     image_noise_std: float = 0.0,
+    robot: str = "coloured",
 ) -> list[Episode]:
     """Every combination of the values, variants outermost and seeds innermost.
 
@@ -193,6 +200,7 @@ def episodes(
             not this one's); ``None`` is the original orbits.
         duration_s: s, each episode.
         image_noise_std: grey levels, each episode.
+        robot: the bundled robot (:data:`~ivr_pin.resources.ROBOTS`), each episode.
 
     Raises:
         InputError: an empty or repeated list, or a value :func:`validate_episodes` rejects.
@@ -207,7 +215,7 @@ def episodes(
             raise InputError(f"{name} must be a non-empty list without repeats; got {values!r}")
     paths = [None if s is None else str(Path(s).absolute()) for s in scenarios]
     built = [
-        Episode(variant, gain, seed, scenario, duration_s, image_noise_std)
+        Episode(variant, gain, seed, scenario, duration_s, image_noise_std, robot)
         for variant, gain, scenario, seed in itertools.product(variants, gains, paths, seeds)
     ]
     _check_values(built)
@@ -219,7 +227,8 @@ def validate_episodes(episodes: Sequence[Episode]) -> None:
 
     Raises:
         InputError: no episodes; an unknown variant or gains preset; a negative or non-integer
-            seed; a non-finite or non-positive duration; a negative or non-finite noise.
+            seed; a non-finite or non-positive duration; a negative or non-finite noise; an
+            unknown robot.
         TrajectoryError: a scenario file that is missing or not a valid scenario.
     """
     if not episodes:
@@ -244,6 +253,8 @@ def _check_values(episodes: Iterable[Episode]) -> None:
             raise InputError(f"duration_s must be finite and > 0 s; got {e.duration_s!r}")
         if not math.isfinite(e.image_noise_std) or e.image_noise_std < 0:
             raise InputError(f"image_noise_std must be finite and ≥ 0; got {e.image_noise_std!r}")
+        if e.robot not in ROBOTS:
+            raise InputError(f"unknown robot {e.robot!r}; the robots are {', '.join(ROBOTS)}")
 
 
 def start_pose(seed: int, lower: FloatArray, upper: FloatArray) -> FloatArray:
@@ -267,7 +278,7 @@ def run_episode(episode: Episode) -> EpisodeResult:
     began = time.perf_counter()
     validate_episodes([episode])
     scenario = None if episode.scenario is None else load_scenario(episode.scenario)
-    arm = ArmModel()
+    arm = ArmModel(robot_urdf_path(episode.robot))
     q0 = start_pose(episode.seed, arm.lower, arm.upper)
     log = run_tracking(
         episode.duration_s,
@@ -277,6 +288,7 @@ def run_episode(episode: Episode) -> EpisodeResult:
         variant=episode.variant,
         image_noise_std=episode.image_noise_std,
         seed=episode.seed,
+        robot=episode.robot,
     )
     metrics = tracking_metrics(log)
     wall_s = time.perf_counter() - began

@@ -62,13 +62,15 @@ def run_torque_comparison(
     q0: FloatArray | None = None,
     encoders: EncoderSettings | None = None,
     progress: Callable[[str, int, int], None] | None = None,
+    robot: str = "coloured",
 ) -> dict[str, TrackingLog]:
-    """Run each of ``controllers`` (names in :data:`CONTROLLERS`) for ``duration`` s.
+    """Run each of ``controllers`` (names in :data:`CONTROLLERS`) for ``duration`` s, with the
+    bundled robot ``robot`` (:data:`~ivr_pin.resources.ROBOTS`).
 
     PlaCo is left out where its environment is missing (see :func:`anchor_available`).
 
     Raises:
-        InputError: an unknown controller, or none.
+        InputError: an unknown controller, or none; an unknown robot.
     """
     unknown = [name for name in controllers if name not in CONTROLLERS]
     if unknown or not controllers:
@@ -88,6 +90,7 @@ def run_torque_comparison(
             variant="qp-strict",  # the whole stack below the end effector
             encoders=encoders,
             progress=None if progress is None else _named(progress, name),
+            robot=robot,
         )
     return logs
 

@@ -74,6 +74,7 @@ def run_tracking(
     torque_controller: str = "osc",
     joint_source: str = "encoders",
     encoders: EncoderSettings | None = None,
+    robot: str = "coloured",
 ) -> TrackingLog:
     """Run the closed loop for ``duration`` seconds and log it.
 
@@ -104,9 +105,10 @@ def run_tracking(
         joint_source: with the torque drive, ``encoders`` or ``cameras``.
         encoders: with the torque drive, the encoders' noise and resolution (default
             :class:`EncoderSettings`'s).
+        robot: the bundled robot (:data:`~ivr_pin.resources.ROBOTS`).
 
     Raises:
-        InputError: an unknown ``variant``, drive, torque controller or joint source.
+        InputError: an unknown ``variant``, drive, torque controller, joint source or robot.
     """
     if drive not in ACTUATIONS:
         raise InputError(f"unknown drive {drive!r}; the drives are {', '.join(ACTUATIONS)}")
@@ -123,10 +125,11 @@ def run_tracking(
             torque_controller,
             joint_source,
             EncoderSettings() if encoders is None else encoders,
+            robot,
         )
     frames = max(1, round(duration * CAMERA_RATE))
     rows: list[dict[str, object]] = []
-    with World(scenario=scenario, image_noise_std=image_noise_std, seed=seed) as world:
+    with World(scenario=scenario, image_noise_std=image_noise_std, seed=seed, robot=robot) as world:
         perception, tracker = start_loop(world, q0, gains, variant)
         cameras = perception.cameras
         clearance = ArmBoxClearance(world.arm)
@@ -179,6 +182,7 @@ def run_tracking(
             arm_box_closest=tuple(closest),
             level_disturbance=level_disturbance_array(levels),
             drive="servo",
+            robot=robot,
         )
 
 
@@ -194,6 +198,7 @@ def _run_torque_tracking(
     controller: str,
     joint_source: str,
     encoders: EncoderSettings,
+    robot: str,
 ) -> TrackingLog:
     """:func:`run_tracking` with the torque drive (its arguments there)."""
     if variant not in VARIANTS:
@@ -201,7 +206,11 @@ def _run_torque_tracking(
     frames = max(1, round(duration * CAMERA_RATE))
     rows: list[dict[str, object]] = []
     with World(
-        scenario=scenario, image_noise_std=image_noise_std, seed=seed, actuation="torque"
+        scenario=scenario,
+        image_noise_std=image_noise_std,
+        seed=seed,
+        actuation="torque",
+        robot=robot,
     ) as world:
         start = np.zeros(world.arm.nq) if q0 is None else np.asarray(q0, dtype=np.float64)
         world.reset(start)
@@ -270,6 +279,7 @@ def _run_torque_tracking(
             arm_box_closest=tuple(closest),
             solver_failures=getattr(tracker, "solver_failures", 0),  # PlaCo's are its own
             drive="torque",
+            robot=robot,
         )
 
 

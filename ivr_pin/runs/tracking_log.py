@@ -74,6 +74,7 @@ class TrackingLog:
             steps of the step times the absolute power, τ · q̇.
         secondary_acceleration: (N,) or ``None``: the largest end-effector acceleration the
             lower levels' torque caused over the frame's steps, m/s².
+        robot: the bundled robot the world was built with (:data:`~ivr_pin.resources.ROBOTS`).
     """
 
     t: FloatArray
@@ -115,6 +116,7 @@ class TrackingLog:
     torque_saturated: FloatArray | None = None
     energy: FloatArray | None = None
     secondary_acceleration: FloatArray | None = None
+    robot: str = "coloured"
 
 
 def level_disturbance_array(

@@ -60,6 +60,7 @@ def tracking_metrics(log: TrackingLog, settle_s: float = SETTLE_S) -> dict[str, 
     green_box = np.linalg.norm(log.green - log.box_true, axis=1)[settled]
     return {
         "variant": log.variant,
+        "robot": log.robot,
         "tracking_rms_m": _rms(error[settled]),
         "tracking_max_m": float(error[settled].max()),
         "reach_floor_rms_m": _rms(log.reach_gap[settled]),

@@ -94,6 +94,7 @@ def tracking_summary(metrics: dict[str, object], gains: str, state_feedback: boo
     how = f"gains {gains}, joints from {source}"
     if metrics.get("drive") == "torque":
         how = f"torque drive, {metrics['variant']}, targets from the cameras"
+    how = f"the {metrics.get('robot', 'coloured')} robot, {how}"
     return "\n".join(
         [
             f"{how}; after the first {metrics['settle_s']:.0f} s:",

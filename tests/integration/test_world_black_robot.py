@@ -42,10 +42,21 @@ def test_the_black_robot_moves_as_the_coloured_one_and_shows_no_joint_colour() -
         World(robot="black", urdf="urdf/ivr_arm.urdf")
 
 
-def test_render_draws_the_black_robot_and_refuses_its_detections(tmp_path: Path) -> None:
+def test_render_draws_the_black_robot_and_its_detections(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     assert (
         main(["render", "--robot", "black", "--out", str(tmp_path), "--resolution", "320", "240"])
         == 0
     )
     assert (tmp_path / "camera1.png").is_file()
-    assert main(["render", "--robot", "black", "--detections", "--out", str(tmp_path)]) == 2
+    # its joints fitted to its dark outline, drawn as for the coloured arm
+    drawn = tmp_path / "drawn"
+    q = ["0.3", "0.5", "-0.4", "0.8"]
+    args = ["render", "--robot", "black", "--detections", "--q", *q, "--t", "4"]
+    assert main([*args, "--out", str(drawn)]) == 0
+    err = capsys.readouterr().err
+    joints = float(err.split("joints within ")[1].split(" rad")[0])
+    sphere = float(err.split("sphere within ")[1].split(" m")[0])
+    assert joints < 0.02 and sphere < 0.02  # from the two images alone
+    assert (drawn / "views.png").is_file()
