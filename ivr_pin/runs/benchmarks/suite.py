@@ -201,6 +201,19 @@ def vision_rows(quick: bool) -> list[BenchRow]:
                 t.median_ms <= vision.GOAL_MS if goal else None,
             )
         )  # fmt: skip
+    # the black arm's pipeline, against the coloured one's with regions
+    coloured = {t.stage: t.median_ms for t in timings if t.method == "regions"}
+    for t in vision.run_black(frames=90 if quick else 890):
+        baseline = coloured.get(t.stage, math.nan)
+        goal = t.stage == vision.TOTAL
+        rows.append(
+            BenchRow(
+                "vision", t.stage, vision.BLACK, t.median_ms, "ms", "regions",
+                t.median_ms / baseline if baseline > 0 else math.nan,
+                f"≤ {vision.BLACK_GOAL_MS:g} ms" if goal else "",
+                t.median_ms <= vision.BLACK_GOAL_MS if goal else None,
+            )
+        )  # fmt: skip
     return rows
 
 

@@ -19,8 +19,12 @@ blob that repeats keeps its centre). The stage medians need not add up to the to
 a median on its own), and the rest of ``perceive`` (predictions, regions, the report's
 baseline, the target filters) is not a stage of its own. The total over the first 3 s alone is
 printed too: the arm starts upright and the targets start close in one view, which makes those
-frames the dearest. Goal: ≤ 3 ms per frame pair with regions, over the standard run. Compare
-runs made on the same machine at the same time.
+frames the dearest. Goal: ≤ 3 ms per frame pair with regions, over the standard run.
+
+The black-joint robot's pipeline (:func:`run_black`: the same motion, its joints fitted to its
+dark outline) is timed in the same run, by stage (its outline, the joint fit, which includes
+the outline, and the targets'), against the coloured pipeline with regions. Goal: ≤ 10 ms per
+frame pair. Compare runs made on the same machine at the same time.
 """
 
 import argparse
@@ -36,10 +40,13 @@ import numpy.typing as npt
 
 from ivr_pin.sim import World
 from ivr_pin.trajectories import original_joint_motion
-from ivr_pin.vision import perception
+from ivr_pin.vision import perception, silhouette_joint_state
 from ivr_pin.vision.perception import Perception
 
 GOAL_MS = 3.0
+BLACK_GOAL_MS = 10.0
+BLACK = "black arm"
+OUTLINE = "dark outline"
 CAMERA_RATE = 30.0  # Hz
 STAGES = {
     "blobs": "find_blobs",
@@ -52,6 +59,7 @@ TOTAL = "total (perceive)"
 FIRST = "total, first 3 s"
 FIRST_FRAMES = 90
 ORDER = ("blobs", "spheres", "targets", JOINT_FIT, "triangulation", TOTAL)
+BLACK_ORDER = ("blobs", "targets", OUTLINE, JOINT_FIT, "triangulation")
 
 Frames = list[tuple[float, dict[str, npt.NDArray[np.uint8]]]]
 
@@ -65,9 +73,10 @@ class Timing:
     median_ms: float
 
 
-def render_frames(count: int) -> tuple[World, Any, Frames]:
-    """The standard run's first ``count`` frame pairs: the world, its motion, (t, images)."""
-    world = World()
+def render_frames(count: int, robot: str = "coloured") -> tuple[World, Any, Frames]:
+    """The standard run's first ``count`` frame pairs of ``robot``: the world, its motion,
+    (t, images)."""
+    world = World(robot=robot)
     motion = original_joint_motion()
     frames: Frames = []
     for _ in range(count):
@@ -92,15 +101,18 @@ def _timed(work: Callable[..., Any], spent: dict[str, float], stage: str) -> Cal
 def _instrumented(vision: Perception, spent: dict[str, float]) -> Iterator[None]:
     """Time the stages: wrap the functions ``perceive`` calls by the names it calls them."""
     saved = {name: getattr(perception, name) for name in STAGES.values()}
+    outline = getattr(silhouette_joint_state, "find_dark_outline")  # noqa: B009 (patched below)
     update = vision.joint_state.update
     try:
         for stage, name in STAGES.items():
             setattr(perception, name, _timed(saved[name], spent, stage))
+        setattr(silhouette_joint_state, "find_dark_outline", _timed(outline, spent, OUTLINE))  # noqa: B010
         vision.joint_state.update = _timed(update, spent, JOINT_FIT)  # type: ignore[method-assign]
         yield
     finally:
         for name, work in saved.items():
             setattr(perception, name, work)
+        setattr(silhouette_joint_state, "find_dark_outline", outline)  # noqa: B010
         del vision.joint_state.update
 
 
@@ -135,6 +147,29 @@ def run(frames: int = 890, warmup: int = 10) -> list[Timing]:
     return timings
 
 
+def run_black(frames: int = 890, warmup: int = 10) -> list[Timing]:
+    """Time ``perceive`` on the black arm's standard run, by stage and in all (see the
+    module); the method of every timing is :data:`BLACK`."""
+    world, motion, pairs = render_frames(warmup + frames, robot="black")
+    vision = Perception(world.camera_models(), world.arm)
+    samples: dict[str, list[float]] = {stage: [] for stage in (*BLACK_ORDER, TOTAL)}
+    vision.reset(motion(0.0))
+    for index, (t, images) in enumerate(pairs):
+        spent: dict[str, float] = {}
+        with _instrumented(vision, spent):
+            vision.perceive(images, t)
+        if index >= warmup:
+            for stage in BLACK_ORDER:
+                samples[stage].append(spent.get(stage, 0.0))
+    vision.reset(motion(0.0))
+    for index, (t, images) in enumerate(pairs):
+        start = time.perf_counter_ns()
+        vision.perceive(images, t)
+        if index >= warmup:
+            samples[TOTAL].append((time.perf_counter_ns() - start) / 1e6)
+    return [Timing(BLACK, stage, statistics.median(values)) for stage, values in samples.items()]
+
+
 def report(timings: list[Timing]) -> str:
     """The timings as a table, with each one's ratio to the full-frame baseline."""
     baseline = {t.stage: t.median_ms for t in timings if t.method == "full frame"}
@@ -157,6 +192,8 @@ def main() -> None:
     parser.add_argument("--warmup", type=int, default=10, help="frame pairs before the timing")
     args = parser.parse_args()
     print(report(run(args.frames, args.warmup)))
+    for timing in run_black(args.frames, args.warmup):
+        print(f"{timing.method:<10}  {timing.stage:<18}  {timing.median_ms:14.3f}")
 
 
 if __name__ == "__main__":
