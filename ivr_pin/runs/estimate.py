@@ -37,6 +37,7 @@ class EstimationLog:
         hidden: (N,) number of (camera, object) pairs hidden in the frame.
         joint1_observable: (N,) bool.
         vision_ms: (N,) perception time per frame pair, ms.
+        robot: the bundled robot the run used (:data:`~ivr_pin.resources.ROBOTS`).
     """
 
     t: FloatArray
@@ -52,6 +53,7 @@ class EstimationLog:
     hidden: FloatArray
     joint1_observable: FloatArray
     vision_ms: FloatArray
+    robot: str = "coloured"
 
 
 def run_estimation(
@@ -83,7 +85,8 @@ def run_estimation(
             rows.append(_score(world, perception, estimate, elapsed))
             if progress is not None:
                 progress(frame + 1, frames)
-    return EstimationLog(**{k: np.array([r[k] for r in rows], dtype=float) for k in rows[0]})
+    columns = {k: np.array([r[k] for r in rows], dtype=float) for k in rows[0]}
+    return EstimationLog(**columns, robot=robot)
 
 
 def _score(
@@ -117,7 +120,7 @@ def _score(
 
 def estimation_metrics(log: EstimationLog) -> dict[str, object]:
     """The run's figures: per-joint RMS and max error per method, target errors, and more."""
-    metrics: dict[str, object] = {}
+    metrics: dict[str, object] = {"robot": log.robot}
     for key, estimate in (("model", log.q_model), ("baseline", log.q_baseline)):
         error = _wrap(estimate - log.q_true)
         metrics.setdefault("joint_rms_rad", {})[key] = dict(  # type: ignore[index]
@@ -204,7 +207,11 @@ def estimation_summary(metrics: dict[str, object]) -> str:
             f"{joint:<8}{rms['model'][joint]:12.4f}{peak['model'][joint]:12.4f}"
             f"{rms['baseline'][joint]:12.4f}{peak['baseline'][joint]:12.4f}"
         )
-    lines.append("(rad; the report's method assumes joint 1 = 0)")
+    lines.append(
+        "(rad; the report's method assumes joint 1 = 0"
+        + (", and needs the joints' colours: none for the black robot)"
+        if metrics.get("robot") == "black" else ")")
+    )  # fmt: skip
     lines.append(
         f"sphere: median {metrics['sphere_err_median_m']:.3f} m, p95 "
         f"{metrics['sphere_err_p95_m']:.3f} m (report's orthographic fusion: median "

@@ -67,6 +67,10 @@ def _sweep(out: Path) -> list[object]:
     return [row["robot"] for row in _json(out / "metrics.json")["episodes"]]
 
 
+def _estimate(out: Path) -> list[object]:
+    return [_json(out / "metrics.json")["robot"]]
+
+
 def _nothing(out: Path) -> list[object]:
     return []
 
@@ -75,7 +79,7 @@ def _nothing(out: Path) -> list[object]:
 RUNS: dict[str, tuple[list[str], int, int, Callable[[Path], list[object]]]] = {
     "track": (["track", *SHORT], 0, 1, _track),
     "track-torque": (["track", *SHORT, "--drive", "torque"], 0, 1, _track),
-    "estimate": (["estimate", *SHORT], 0, 1, _nothing),
+    "estimate": (["estimate", *SHORT], 0, 1, _estimate),
     "compare": (["compare", *SHORT, "--variants", "none"], 0, 1, _compare),
     "compare-torque": (
         ["compare", *SHORT, "--drive", "torque", "--controllers", "osc"],
@@ -123,6 +127,8 @@ def test_robot_black_builds_every_world_of_the_run_black(
     assert named(tmp_path) == ["black"] * len(named(tmp_path))
     if name.startswith("track") or name == "soak":
         assert "the black robot" in out  # the printed summary says so
+    if name == "estimate":
+        assert "needs the joints' colours" in out  # why the report's columns are NaN
 
 
 def test_the_coloured_robot_stays_the_default(
