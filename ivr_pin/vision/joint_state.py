@@ -411,20 +411,10 @@ class JointStateEstimator(JointTrack):
             else:
                 self.joint_filter = joints = kept
                 self._prior_cache = None
-        self._cold = False
         sensitivities = fit.sensitivities
         if sensitivities is None:
             sensitivities = self._sensitivities(fit.jacobian[: 2 * count])
-        with np.errstate(divide="ignore"):
-            variances = (self.pixel_noise_px / sensitivities) ** 2
-        if fit.held:
-            variances[0] = math.inf  # joint 1 coasts on its prediction
-        covariance = self._covariance(fit)
-        joints.correct_to(fit.q, variances)
-        self._q = fit.q
-        if cold:
-            # the drive's reference was never known: it stands at the first fit
-            self._restart_drive(fit.q)
+        covariance = self._accept(fit, sensitivities, cold)
         return JointStateEstimate(
             q=fit.q.copy(),
             reprojection_rms_px=rms,

@@ -190,6 +190,23 @@ class JointTrack:
             self._replica.reset(q)
         self._expected = None
 
+    def _accept(self, fit: JointFit, sensitivities: FloatArray, cold: bool) -> FloatArray:
+        """Take ``fit`` as this frame's estimate: the filters corrected with what the
+        observations added (variances σ²/σᵢ², joint 1 none where it was held), the fit the
+        next warm start, the drive's replica started there after a cold start (its reference
+        was never known); returns the fit's covariance (:meth:`_covariance`)."""
+        with np.errstate(divide="ignore"):
+            variances = (self.pixel_noise_px / sensitivities) ** 2
+        if fit.held:
+            variances[0] = math.inf  # joint 1 coasts on its prediction
+        covariance = self._covariance(fit)
+        self.joint_filter.correct_to(fit.q, variances)
+        self._q = fit.q
+        self._cold = False
+        if cold:
+            self._restart_drive(fit.q)
+        return covariance
+
     def _covariance(self, fit: JointFit) -> FloatArray:
         """The fit's covariance σ_px² (JᵀJ)⁻¹, rad², over every residual (pixels and prior);
         joint 1 its prediction's variance alone where it was held."""

@@ -34,6 +34,7 @@ is the one with joint 1 nearer the prediction's.
 """
 
 import copy
+import dataclasses
 import math
 from collections.abc import Mapping
 
@@ -224,18 +225,7 @@ class SilhouetteJointEstimator(JointTrack):
             self._q = start
             covariance = np.diag(joints.angle_variance)
             return JointStateEstimate(start.copy(), math.nan, 0, count, False, False, covariance)
-        self._cold = False
-        data_rows = fit.jacobian[:count]
-        sensitivities = self._sensitivities(data_rows)
-        with np.errstate(divide="ignore"):
-            variances = (self.pixel_noise_px / sensitivities) ** 2
-        if fit.held:
-            variances[0] = math.inf
-        covariance = self._covariance(fit)
-        self.joint_filter.correct_to(fit.q, variances)
-        self._q = fit.q
-        if cold:
-            self._restart_drive(fit.q)
+        covariance = self._accept(fit, self._sensitivities(fit.jacobian[:count]), cold)
         rms = math.sqrt(float(fit.residual[:count] @ fit.residual[:count]) / count)
         return JointStateEstimate(
             q=fit.q.copy(),
@@ -331,25 +321,11 @@ class SilhouetteJointEstimator(JointTrack):
             return fit
         free[0] = False
         held = self._solve(start, views, residual, jacobian, free)
+        iterations = fit.iterations + held.iterations
         if self._data_cost(held, count) - self._data_cost(fit, count) > self.hold_tolerance_px2:
             # holding it leaves the outline clearly worse explained: the data did move joint 1
-            return JointFit(
-                fit.q,
-                fit.cost,
-                fit.residual,
-                fit.jacobian,
-                fit.iterations + held.iterations,
-                fit.converged,
-            )
-        return JointFit(
-            held.q,
-            held.cost,
-            held.residual,
-            held.jacobian,
-            fit.iterations + held.iterations,
-            held.converged,
-            held=True,
-        )
+            return dataclasses.replace(fit, iterations=iterations)
+        return dataclasses.replace(held, iterations=iterations, held=True)
 
     def _solve(
         self,
