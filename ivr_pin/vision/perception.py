@@ -515,7 +515,9 @@ class Perception:
             hidden += [
                 (name, obj) for obj in ("sphere", "box") if _centre(views[name], obj) is None
             ]
-        fit = joint_state.update(images, t=t, q_command=q_command)
+        fit = joint_state.update(
+            {name: images[name] for name in self.cameras}, t=t, q_command=q_command
+        )
         self._q = fit.q
         sphere, box, occluded = self._update_targets(t, views, target_visibility)
         nothing = np.full(self.arm.nq, np.nan), np.full(3, np.nan)

@@ -57,6 +57,7 @@ from ivr_pin.vision.dark_outline import (
 from ivr_pin.vision.joint_state import JointStateEstimate
 from ivr_pin.vision.joint_track import COLD_ANGLE_STD, FRAME_INTERVAL, JointFit, JointTrack
 from ivr_pin.vision.levenberg_marquardt import projected_levenberg_marquardt
+from ivr_pin.vision.segmentation import checked_image
 from ivr_pin.vision.silhouette_fit import (
     SilhouetteModel,
     ViewData,
@@ -189,10 +190,15 @@ class SilhouetteJointEstimator(JointTrack):
 
         Raises:
             InputError: a ``t`` that is not finite, a bad ``q_command``, an image that is not
-                H × W × 3 uint8.
+                H × W × 3 uint8 of its camera's size, or from a camera it does not know.
         """
         if t is not None and not math.isfinite(t):
             raise InputError(f"t must be a finite time, s; got {t!r}")
+        unknown = [name for name in images if name not in self.cameras]
+        if unknown:
+            raise InputError(
+                f"images from unknown camera(s) {unknown}; the cameras are {list(self.cameras)}"
+            )
         command = (
             None if q_command is None else as_joint_vector(q_command, self.arm.nq, "q_command")
         )
@@ -203,7 +209,9 @@ class SilhouetteJointEstimator(JointTrack):
         joints = self.joint_filter
         start = self._project(joints.predict(interval, towards, spread))
         self._prior_cache = None
-        seen = {name: image for name, image in images.items() if image is not None}
+        seen = {
+            name: self._checked(name, image) for name, image in images.items() if image is not None
+        }
         cold = self._cold
         views = self._whole_views(seen) if cold else self._views(seen, start)
         count = sum(len(view.points) for view in views)
@@ -253,6 +261,17 @@ class SilhouetteJointEstimator(JointTrack):
         return self.model.residuals(q_checked, views)
 
     # -- internals ------------------------------------------------------------------------
+
+    def _checked(self, name: str, image: object) -> Image:
+        """An RGB image of the camera's size (pixels are read with its intrinsics)."""
+        rgb = checked_image(image)
+        camera = self.cameras[name]
+        if rgb.shape[:2] != (camera.height, camera.width):
+            raise InputError(
+                f"the image from {name!r} has shape {rgb.shape}; the camera's image is "
+                f"({camera.height}, {camera.width}, 3)"
+            )
+        return rgb
 
     def _views(self, images: Mapping[str, Image], q: FloatArray) -> list[ViewData]:
         """Each view's outline around the arm predicted at ``q``."""

@@ -6,6 +6,7 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 
+from ivr_pin.errors import InputError
 from ivr_pin.faults import Fault, FaultInjector
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.sim import World
@@ -112,6 +113,21 @@ def test_a_black_frame_or_no_frame_leaves_the_prediction(world: World) -> None:
     images = world.render()
     fit = estimator.update({"camera1": images["camera1"], "camera2": None}, t=2 / 30)
     assert fit.converged and float(np.abs(fit.q - q).max()) < 0.05
+
+
+def test_bad_input_is_refused_by_name(world: World) -> None:
+    estimator = SilhouetteJointEstimator(world.arm, world.camera_models())
+    images = world.render()
+    with pytest.raises(InputError, match="unknown camera"):
+        estimator.update({**images, "camera9": images["camera1"]}, t=0.0)
+    with pytest.raises(InputError, match="uint8"):
+        estimator.update({"camera1": images["camera1"].astype(float)}, t=0.0)
+    with pytest.raises(InputError, match="the camera's image is"):
+        estimator.update({"camera1": images["camera1"][:400]}, t=0.0)
+    with pytest.raises(InputError, match="finite"):
+        estimator.update(images, t=math.nan)
+    with pytest.raises(InputError, match="q_command"):
+        estimator.update(images, t=0.0, q_command=[0.0, 1.0])
 
 
 def test_perception_of_the_black_arm_gives_joints_and_targets(world: World) -> None:
