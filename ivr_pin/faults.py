@@ -10,8 +10,9 @@ A :class:`FaultInjector` sits between the World's renderer and perception
     it delivers no frame at all (``None``: a lost packet; perception counts it in
     ``Estimate.dropped``);
 ``delay``
-    it delivers the frame it took ``frames`` frames ago, as if it were new (a stalled pipeline:
-    the arm and targets in it are where they were);
+    it delivers the frame it took ``frames`` frames ago (a stalled pipeline: the arm and targets
+    in it are where they were), stamped with the time it was taken, as a camera stamps its
+    frames (:attr:`Delivery.taken`);
 ``noise``
     zero-mean Gaussian noise of ``std`` grey levels on every pixel and channel, clipped to
     0–255 (seeded: the same seed gives the same noise);
@@ -112,6 +113,20 @@ class Fault:
         return self.start <= t < self.stop
 
 
+@dataclass(frozen=True)
+class Delivery:
+    """A frame pair as the cameras deliver it.
+
+    Attributes:
+        images: each camera's image (``None``: dropped), by camera.
+        taken: when each delivered image was taken, s, by camera (a delayed frame's own time;
+            none for a dropped one).
+    """
+
+    images: Mapping[str, Image | None]
+    taken: Mapping[str, float]
+
+
 class FaultInjector:
     """Applies faults to each frame pair and counts the frame pairs each kind touched.
 
@@ -126,15 +141,16 @@ class FaultInjector:
         """Frame pairs each kind of fault touched, so far."""
         self._rng = np.random.default_rng(seed)
         depth = max((f.frames for f in self.faults if f.kind == "delay"), default=0)
-        self._history: dict[str, deque[Image]] = {}
+        self._history: dict[str, deque[tuple[float, Image]]] = {}
         self._depth = depth + 1
 
     def active(self, t: float) -> tuple[str, ...]:
         """The kinds of the faults active at ``t`` (s), each once."""
         return tuple(dict.fromkeys(f.kind for f in self.faults if f.active(t)))
 
-    def __call__(self, t: float, images: Mapping[str, Image | None]) -> dict[str, Image | None]:
-        """The frames at ``t`` (s) as the faulty cameras deliver them (``None``: dropped).
+    def __call__(self, t: float, images: Mapping[str, Image | None]) -> Delivery:
+        """The frames taken at ``t`` (s) as the faulty cameras deliver them, with the time each
+        delivered image was taken.
 
         Raises:
             InputError: a fault names a camera that is not among ``images``.
@@ -148,25 +164,29 @@ class FaultInjector:
         for name, image in images.items():
             if image is not None:
                 history = self._history.setdefault(name, deque(maxlen=self._depth))
-                history.append(image)
+                history.append((t, image))
         delivered = dict(images)
+        taken = {name: t for name, image in images.items() if image is not None}
         for kind in self.active(t):
             self.frames_by_kind[kind] += 1
         for fault in self.faults:
             if not fault.active(t):
                 continue
             for name in images if fault.camera is None else (fault.camera,):
-                delivered[name] = self._spoil(fault, name, delivered[name])
-        return delivered
+                if fault.kind == "delay" and delivered[name] is not None:
+                    history = self._history[name]
+                    taken[name], delivered[name] = history[max(0, len(history) - 1 - fault.frames)]
+                    continue
+                delivered[name] = self._spoil(fault, delivered[name])
+                if delivered[name] is None:
+                    taken.pop(name, None)
+        return Delivery(delivered, taken)
 
-    def _spoil(self, fault: Fault, camera: str, image: Image | None) -> Image | None:
+    def _spoil(self, fault: Fault, image: Image | None) -> Image | None:
         if fault.kind == "drop" or image is None:
             return None
         if fault.kind == "black":
             return np.zeros_like(image)
-        if fault.kind == "delay":
-            history = self._history[camera]
-            return history[max(0, len(history) - 1 - fault.frames)]
         if fault.kind == "noise":
             noise = self._rng.normal(0.0, fault.std, size=image.shape)
             noisy: Image = np.clip(image + noise, 0, 255).astype(np.uint8)

@@ -32,7 +32,7 @@ import numpy.typing as npt
 
 from ivr_pin.control import JointCommand, JointLimits, PIDGains, TargetTracker
 from ivr_pin.control.variants import null_space_controller
-from ivr_pin.faults import FaultInjector
+from ivr_pin.faults import Delivery, FaultInjector
 from ivr_pin.ground_truth import GroundTruth
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.sim import World
@@ -50,9 +50,10 @@ stall no lower level can leave (a soak's strict QP stopped that way 0.24 m from 
 reaches with |q2| ≤ 1.1 rad). 0.02 rad off the lock joints 1 and 3 are apart enough to move the
 end effector there; 0.1 rad cost joint-limits, whose sphere needs |q2| near π/2, 5 cm."""
 
-FrameFault = Callable[[float, dict[str, Image]], Mapping[str, Image | None]]
-"""Spoils a frame pair: (time s, the rendered images by camera) → the images perception gets
-(``None`` for a dropped view). A :class:`~ivr_pin.faults.FaultInjector` is one."""
+FrameFault = Callable[[float, dict[str, Image]], Delivery]
+"""Spoils a frame pair: (time s, the rendered images by camera) → what perception gets, the
+images (``None`` for a dropped view) and when each was taken. A
+:class:`~ivr_pin.faults.FaultInjector` is one."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,11 +105,13 @@ def closed_loop(
     for _ in range(frames):
         images = world.render()
         seen: Mapping[str, Image | None] = images
+        taken: Mapping[str, float] | None = None  # all taken now
         if fault is not None:
-            seen = fault(world.t, images)
+            delivery = fault(world.t, images)
+            seen, taken = delivery.images, delivery.taken
         faults = fault.active(world.t) if isinstance(fault, FaultInjector) else ()
         began = time.perf_counter()
-        estimate = perception.perceive(seen, world.t, q_command)
+        estimate = perception.perceive(seen, world.t, q_command, taken=taken)
         vision_ms = (time.perf_counter() - began) * 1e3
         truth = world.truth()
         q_control = truth.q if state_feedback else estimate.q

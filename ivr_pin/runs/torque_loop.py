@@ -131,11 +131,13 @@ def torque_closed_loop(
     for _ in range(frames):
         images = world.render()
         seen: Mapping[str, Image | None] = images
+        taken: Mapping[str, float] | None = None  # all taken now
         if fault is not None:
-            seen = fault(world.t, images)
+            delivery = fault(world.t, images)
+            seen, taken = delivery.images, delivery.taken
         reading = encoders.read()
         began = time.perf_counter()
-        estimate = perception.perceive(seen, world.t, reading.q)
+        estimate = perception.perceive(seen, world.t, reading.q, taken=taken)
         vision_ms = (time.perf_counter() - began) * 1e3
         truth = world.truth()
         frame_time = world.t

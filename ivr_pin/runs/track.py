@@ -300,6 +300,7 @@ def _logged_row(
         "vision_ms": vision_ms,
         "hidden": len(estimate.hidden),
         "dropped": len(estimate.dropped),
+        "stale": len(estimate.stale),
         "red_hidden": sum(obj == "red" for _, obj in estimate.hidden),
         "reprojection_rms_px": estimate.reprojection_rms_px,
         "sphere_coasting": estimate.sphere.coasting,

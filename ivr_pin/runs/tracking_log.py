@@ -30,6 +30,7 @@ class TrackingLog:
         vision_ms: (N,) perception per frame pair, ms.
         hidden: (N,) how many (camera, sphere or target) pairs perception did not see.
         dropped: (N,) how many cameras delivered no frame.
+        stale: (N,) how many cameras delivered a frame taken too long before (left out).
         faults: (N,) how many kinds of fault spoilt the frame pair (a FaultInjector's).
         red_hidden: (N,) in how many views the red sphere (the end effector) was not seen:
             tracking well puts it inside the orange sphere, which is larger.
@@ -91,6 +92,7 @@ class TrackingLog:
     vision_ms: FloatArray
     hidden: FloatArray
     dropped: FloatArray
+    stale: FloatArray
     faults: FloatArray
     red_hidden: FloatArray
     reprojection_rms_px: FloatArray

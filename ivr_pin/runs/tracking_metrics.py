@@ -182,6 +182,7 @@ def _fault_metrics(
         "fault_frames_by_kind": dict(log.fault_frames_by_kind),
         "fault_recovery_s": RECOVERY_S,
         "dropped_views": int(log.dropped.sum()),
+        "stale_views": int(log.stale.sum()),
         "hidden_views": int(log.hidden.sum()),
         "tracking_excess_rms_during_faults_m": _rms(excess[during]) if during.any() else math.nan,
         "tracking_excess_rms_without_faults_m": _rms(excess[clean]) if clean.any() else math.nan,

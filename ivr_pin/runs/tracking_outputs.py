@@ -158,7 +158,8 @@ def _fault_summary(metrics: dict[str, object]) -> list[str]:
     touched = ", ".join(f"{kind} {count}" for kind, count in kinds.items() if count)
     return [
         f"  faults in {metrics['fault_frames']} frame pairs ({touched}); dropped views "
-        f"{metrics['dropped_views']}; above the reach floor the error was RMS "
+        f"{metrics['dropped_views']}, stale views {metrics['stale_views']} (left out); above the "
+        "reach floor the error was RMS "
         f"{metrics['tracking_excess_rms_during_faults_m']:.3f} m during them (and "
         f"{metrics['fault_recovery_s']:g} s after), "
         f"{metrics['tracking_excess_rms_without_faults_m']:.3f} m otherwise"

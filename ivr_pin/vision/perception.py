@@ -13,6 +13,7 @@ Positions are in the base frame (joint 1), metres; angles in radians; pixels in 
 convention. Nothing here reads ground truth or imports mujoco.
 """
 
+import dataclasses
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -62,6 +63,9 @@ BOX_HALF_DIAGONAL = float(np.linalg.norm(BOX_HALF_SIZES))
 
 Image = npt.NDArray[np.uint8]
 
+STALE_AFTER_S = 0.5 / 30
+"""s: an image taken more than this before the estimate's time is stale (half a frame at the
+World's 30 Hz): fused with a fresh view, a three-frame-old one put the sphere 0.19 m off."""
 REACQUIRE_EVERY = 10
 """While something expected is missing, search a camera's whole frame every this many frames
 (the other frames search only the regions of interest around the predictions)."""
@@ -151,6 +155,8 @@ class Estimate:
             :data:`TARGET_CONTAMINATING`).
         rejected: the (camera, sphere) pairs the joint fit's outlier gate left out
             (:attr:`JointStateEstimate.rejected`).
+        stale: the cameras whose image was taken too long before the estimate's time to be
+            used (see :meth:`Perception.perceive`); left out like dropped ones.
     """
 
     t: float
@@ -171,6 +177,7 @@ class Estimate:
     )
     occluded: tuple[tuple[str, str], ...] = ()
     rejected: tuple[tuple[str, str], ...] = ()
+    stale: tuple[str, ...] = ()
     _report: list[tuple[FloatArray, FloatArray]] = field(
         repr=False, init=False, default_factory=list
     )
@@ -250,6 +257,8 @@ class Perception:
             predicts the arm where the drive's reference has taken it (see
             :class:`~ivr_pin.vision.joint_state.JointStateEstimator`), as the World exports it
             (``World.drive``).
+        stale_after_s: an image taken more than this before the estimate's time is stale and
+            left out (:meth:`perceive`'s ``taken``), s; default half a frame at 30 Hz.
     """
 
     def __init__(
@@ -260,9 +269,13 @@ class Perception:
         regions_of_interest: bool = True,
         reuse_last_frame: bool = True,
         drive: DriveProfile | None = None,
+        stale_after_s: float = STALE_AFTER_S,
     ) -> None:
         if len(cameras) < 2:
             raise InputError(f"perception needs at least two cameras; got {list(cameras)}")
+        if not (math.isfinite(stale_after_s) and stale_after_s >= 0):
+            raise InputError(f"stale_after_s must be a finite number ≥ 0; got {stale_after_s!r}")
+        self.stale_after_s = float(stale_after_s)
         self.cameras = dict(cameras)
         self.arm = ArmModel() if arm is None else arm
         self.regions_of_interest = bool(regions_of_interest)
@@ -338,21 +351,29 @@ class Perception:
         images: Mapping[str, Image | None],
         t: float,
         q_command: npt.ArrayLike | None = None,
+        *,
+        taken: Mapping[str, float] | None = None,
     ) -> Estimate:
-        """Estimate the arm and the targets from one image per camera taken at time ``t`` (s).
+        """Estimate the arm and the targets at time ``t`` (s) from one image per camera.
 
         Args:
             images: one RGB image per camera, by camera name; ``None`` for a camera whose frame
                 was dropped (everything it would have shown counts as hidden, and the camera is
                 listed in ``Estimate.dropped``).
-            t: when they were taken, s.
+            t: the time of the estimate, s: when the frames were taken.
             q_command: in a closed loop, the joint position command (rad) the arm has been
                 following since the previous frame: the joint fit predicts the arm there (see
                 :meth:`JointStateEstimator.update`).
+            taken: when each camera's image was taken, s, where that is not ``t`` (a camera
+                absent here took its image at ``t``). An image taken more than
+                ``stale_after_s`` before ``t`` is stale: it shows the arm and the targets where
+                they were, and is left out as a dropped one would be (listed in
+                ``Estimate.stale``) rather than fused with the fresh views.
 
         Raises:
             InputError: an image is missing for a camera, or is not an H×W×3 uint8 array of
-                the camera's size; a ``q_command`` that is not a finite (4,) array.
+                the camera's size; a ``q_command`` that is not a finite (4,) array; a time in
+                ``taken`` that is not finite or is after ``t``.
         """
         missing = [name for name in self.cameras if name not in images]
         if missing:
@@ -361,11 +382,15 @@ class Perception:
                 "for a camera whose frame was dropped)"
             )
         dropped = tuple(name for name in self.cameras if images[name] is None)
+        stale = self._stale(images, t, taken)
+        if stale:
+            images = {name: None if name in stale else image for name, image in images.items()}
         for name, image in images.items():
             if name in self.cameras and image is not None:
                 self._check_image(name, image)
         if isinstance(self.joint_state, SilhouetteJointEstimator):
-            return self._perceive_dark(self.joint_state, images, t, q_command, dropped)
+            estimate = self._perceive_dark(self.joint_state, images, t, q_command, dropped)
+            return dataclasses.replace(estimate, stale=stale) if stale else estimate
         sphere_pixels: dict[str, dict[str, FloatArray | None]] = {}
         views: dict[str, TargetObservation] = {}
         hidden: list[tuple[str, str]] = []
@@ -459,10 +484,32 @@ class Perception:
             visibility=visibility,
             occluded=tuple(occluded),
             rejected=fit.rejected,
+            stale=stale,
             report=lambda: self._baselines(sphere_pixels, views),
         )
 
     # -- internals ------------------------------------------------------------------------
+
+    def _stale(
+        self, images: Mapping[str, Image | None], t: float, taken: Mapping[str, float] | None
+    ) -> tuple[str, ...]:
+        """The cameras whose image (not a dropped one) was taken more than
+        ``stale_after_s`` before ``t``."""
+        if not taken:
+            return ()
+        stale = []
+        for name, when in taken.items():
+            if not (isinstance(when, int | float) and math.isfinite(when)):
+                raise InputError(f"taken[{name!r}] must be a finite time, s; got {when!r}")
+            if when > t + 1e-9:
+                raise InputError(
+                    f"the image from {name!r} was taken at {when} s, after the estimate's time "
+                    f"{t} s"
+                )
+            fresh = t - when <= self.stale_after_s
+            if name in self.cameras and images.get(name) is not None and not fresh:
+                stale.append(name)
+        return tuple(stale)
 
     def _check_image(self, name: str, image: Image) -> None:
         """An RGB image of the camera's size: pixels are read with the camera's intrinsics, and

@@ -1,5 +1,6 @@
 """Perception on rendered frames: occlusions, hidden targets, bad or missing images."""
 
+import math
 from collections.abc import Iterator
 from typing import Any
 
@@ -120,6 +121,43 @@ def test_a_dropped_frame_is_a_view_that_shows_nothing(world: World) -> None:
     back = perception.perceive(world.render(), world.t + 0.1)
     assert back.dropped == () and not back.sphere.coasting
     assert np.abs(back.q - q).max() < 0.02
+
+
+@pytest.mark.parametrize("robot", ["coloured", "black"])
+def test_a_stale_frame_is_left_out_as_a_dropped_one(robot: str) -> None:
+    """A frame taken three frames before, delivered as new: fused with the fresh view it would
+    show the arm and the targets where they were; it is left out instead, and said so."""
+    q = np.array([0.3, 0.4, -0.2, 0.5])
+    with World(light_sweep=False, robot=robot) as world:
+        world.reset(q, t=3.0)
+        old = world.render()
+        world.step(q + 0.1, 0.1)
+        fresh = world.render()
+        stale_seen, dropped_seen = (Perception(world.camera_models(), world.arm) for _ in "ab")
+        for perception in (stale_seen, dropped_seen):
+            perception.reset(q)
+        late = stale_seen.perceive(
+            {"camera1": old["camera1"], "camera2": fresh["camera2"]},
+            world.t,
+            taken={"camera1": world.t - 0.1},
+        )
+        gone = dropped_seen.perceive({"camera1": None, "camera2": fresh["camera2"]}, world.t)
+    assert late.stale == ("camera1",) and late.dropped == () and gone.stale == ()
+    np.testing.assert_array_equal(late.q, gone.q)
+    np.testing.assert_array_equal(late.sphere.position, gone.sphere.position)
+    # within half a frame a frame is fresh
+    assert (
+        stale_seen.perceive(fresh, world.t + 1 / 30, taken={"camera1": world.t + 0.02}).stale == ()
+    )
+
+
+def test_a_frame_from_the_future_or_without_a_time_is_refused(world: World) -> None:
+    perception = Perception(world.camera_models(), world.arm)
+    images = world.render()
+    with pytest.raises(InputError, match="after the estimate's time"):
+        perception.perceive(images, world.t, taken={"camera1": world.t + 1.0})
+    with pytest.raises(InputError, match="finite time"):
+        perception.perceive(images, world.t, taken={"camera1": math.nan})
 
 
 @pytest.mark.parametrize(

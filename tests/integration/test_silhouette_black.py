@@ -93,7 +93,7 @@ def test_spoilt_frames_still_give_the_pose(world: World, fault: Fault) -> None:
     poses = _random_poses(world, 8, seed=4)
     for q in poses[np.abs(poses[:, 3]) > 0.3][:3]:
         world.reset(q)
-        images = spoil(0.5, world.render())
+        images = spoil(0.5, world.render()).images
         estimator = SilhouetteJointEstimator(world.arm, world.camera_models(), initial=q + 0.02)
         fit = estimator.update(images, t=0.0)
         assert float(np.abs(fit.q - q).max()) < 0.03, fault

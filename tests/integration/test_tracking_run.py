@@ -9,10 +9,12 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 import pytest
 
 from ivr_pin import ArmModel
 from ivr_pin.arm_clearance import ArmBoxClearance
+from ivr_pin.faults import Delivery
 from ivr_pin.runs.cli import main
 from ivr_pin.runs.track import run_tracking
 from ivr_pin.runs.tracking_log import TrackingLog
@@ -140,18 +142,20 @@ def test_the_sphere_hidden_for_a_second_is_coasted_through() -> None:
         cameras = world.camera_models()
     orbit = original_sphere()
 
-    def paint_out(t: float, images: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    def paint_out(t: float, images: dict[str, np.ndarray]) -> Delivery:
+        taken = dict.fromkeys(images, t)
         if not 3.0 <= t < 4.0:
-            return images
-        painted = {}
+            return Delivery(images, taken)
+        painted: dict[str, npt.NDArray[np.uint8] | None] = {}
         for name, image in images.items():
             camera = cameras[name]
             centre = orbit(t)
             u, v = camera.project(centre)
             depth = float((camera.R @ centre + camera.t)[2])
             radius = round(1.5 * camera.K[1, 1] * 0.4 / depth)
-            painted[name] = cv2.circle(image.copy(), (round(u), round(v)), radius, (90, 90, 90), -1)
-        return painted
+            disc = cv2.circle(image.copy(), (round(u), round(v)), radius, (90, 90, 90), -1)
+            painted[name] = np.asarray(disc, dtype=np.uint8)
+        return Delivery(painted, taken)
 
     log = run_tracking(6.0, fault=paint_out)
     error = np.linalg.norm(log.end_effector - log.sphere_true, axis=1)

@@ -2,6 +2,7 @@
 closed loop keeps running through them."""
 
 import itertools
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -21,8 +22,8 @@ def frames(k: int) -> dict[str, np.ndarray]:
     return images
 
 
-def run(injector: FaultInjector, count: int) -> list[dict[str, np.ndarray | None]]:
-    return [injector(k * DT, frames(k)) for k in range(count)]
+def run(injector: FaultInjector, count: int) -> list[Mapping[str, np.ndarray | None]]:
+    return [injector(k * DT, frames(k)).images for k in range(count)]
 
 
 def test_each_kind_spoils_only_its_camera_and_only_while_it_is_on() -> None:
@@ -57,10 +58,32 @@ def test_each_kind_spoils_only_its_camera_and_only_while_it_is_on() -> None:
             assert (first[30:, :] == 128).all()
 
 
+def test_a_delivered_frame_carries_the_time_it_was_taken() -> None:
+    injector = FaultInjector(
+        [
+            Fault("delay", 10 * DT, 20 * DT, camera="camera1", frames=3),
+            Fault("drop", 25 * DT, 27 * DT),
+        ]
+    )
+    for k in range(30):
+        delivery = injector(k * DT, frames(k))
+        if 10 <= k < 20:
+            # the frame of three frames before, stamped when it was taken
+            assert delivery.taken["camera1"] == pytest.approx((k - 3) * DT)
+            image = delivery.images["camera1"]
+            assert image is not None and int(image[0, 0, 0]) == k - 3
+        elif 25 <= k < 27:
+            assert delivery.taken == {}  # dropped views have no time
+        else:
+            assert delivery.taken == {"camera1": k * DT, "camera2": k * DT}
+        if not 25 <= k < 27:
+            assert delivery.taken["camera2"] == k * DT
+
+
 def test_every_camera_when_none_is_named_and_the_noise_is_seeded() -> None:
     noise = Fault("noise", 0.0, 1.0)
     one, again, other = (FaultInjector([noise], seed=s) for s in (7, 7, 8))
-    a, b, c = one(0.0, frames(0)), again(0.0, frames(0)), other(0.0, frames(0))
+    a, b, c = (injector(0.0, frames(0)).images for injector in (one, again, other))
     for name in ("camera1", "camera2"):
         np.testing.assert_array_equal(a[name], b[name])
         assert not np.array_equal(a[name], c[name])  # type: ignore[arg-type]
