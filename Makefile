@@ -43,11 +43,14 @@ pictures: install
 	$(BIN)/ivr-pin compare --duration 30 --out out/pictures/compare
 	$(BIN)/ivr-pin track --duration 30 --gains report --out out/pictures/track-report
 	$(BIN)/ivr-pin render --out out/pictures/views --q 0.3 0.5 -0.4 0.8 --t 4 --detections
+	$(BIN)/ivr-pin track --scenario sim/scenarios/box-sweep.toml --variant qp-strict --duration 8 --out out/pictures/recorded --record out/pictures/recorded/run.rrd
+	bash scripts/recording-screenshot out/pictures/recorded/run.rrd out/pictures/recorded/viewer.png
 	mkdir -p docs
 	cp out/pictures/views/views.png docs/views.png
 	cp out/pictures/suite/suite.png docs/suite.png
 	cp out/pictures/compare/none/tracking.png docs/tracking-default.png
 	cp out/pictures/track-report/tracking.png docs/tracking-report.png
+	cp out/pictures/recorded/viewer.png docs/recording.png
 
 install: $(STAMP)
 

@@ -76,6 +76,18 @@ def _add_run_options(command: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_record_option(command: argparse.ArgumentParser, what: str) -> None:
+    """``--record FILE``: the run written as a rerun recording (ivr_pin.runs.recording)."""
+    command.add_argument(
+        "--record",
+        metavar="FILE",
+        default=None,
+        help=f"also write {what} as a rerun recording (FILE.rrd): both views with the "
+        "detections, the arm and the targets in 3-D, true and estimated, and the errors on one "
+        "timeline; open it with `rerun FILE.rrd`",
+    )
+
+
 def _add_robot_option(command: argparse.ArgumentParser, default: str | None = "coloured") -> None:
     """``--robot``: the bundled robot (:data:`~ivr_pin.resources.ROBOTS`) the command's world is
     built with; ``default`` ``None`` tells a command whether it was given."""
@@ -258,6 +270,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="TOML file of the targets' trajectories (default: the original orbits)",
     )
     _add_robot_option(estimate)
+    _add_record_option(estimate, "the run")
     estimate.set_defaults(run=estimate_command)
 
     track = commands.add_parser(
@@ -343,6 +356,7 @@ def build_parser() -> argparse.ArgumentParser:
         "times it, rad/s; default 0; angles are counted at 17 bits per turn)",
     )
     _add_robot_option(track)
+    _add_record_option(track, "the run")
     track.set_defaults(run=track_command)
 
     bench = commands.add_parser(
@@ -484,6 +498,9 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"with --drive torque, which to run (default all: {' '.join(TORQUE_COMPARED)})",
     )
     _add_robot_option(compare)
+    _add_record_option(
+        compare, "each variant's (or controller's) run, under its name (not with --suite)"
+    )
     compare.set_defaults(run=compare_command)
 
     sweep = commands.add_parser(

@@ -8,7 +8,9 @@ and notes on stderr; it returns 0 when it ran, 1 when the run itself failed (``s
 """
 
 import argparse
+import contextlib
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -18,6 +20,7 @@ from ivr_pin.errors import InputError
 from ivr_pin.runs.progress import Progress
 
 if TYPE_CHECKING:
+    from ivr_pin.runs.recording import RunRecording
     from ivr_pin.runs.video import RgbImage
     from ivr_pin.sim import World
 
@@ -67,6 +70,23 @@ def _world_for(args: argparse.Namespace) -> "World":
         resolution=(width, height),
         robot=args.robot,
     )
+
+
+@contextlib.contextmanager
+def _recording(path: str | None) -> "Iterator[RunRecording | None]":
+    """The ``--record`` file's recording while the run goes, closed after (None without)."""
+    if path is None:
+        yield None
+        return
+    from ivr_pin.runs.recording import RunRecording
+
+    with RunRecording(path) as recording:
+        yield recording
+
+
+def _print_recording(path: str | None) -> None:
+    if path is not None:
+        print(f"{path} (open it with: rerun {path})")
 
 
 def _output_dir(path: str) -> Path:
@@ -201,7 +221,7 @@ def estimate_command(args: argparse.Namespace) -> int:
     scenario = None if args.scenario is None else load_scenario(args.scenario)
     out = _output_dir(args.out)
     frames = max(1, round(args.duration * args.fps))
-    with Progress(frames, "estimate", "frame") as bar:
+    with _recording(args.record) as record, Progress(frames, "estimate", "frame") as bar:
         log = run_estimation(
             args.duration,
             move_joint1=args.joint1,
@@ -209,11 +229,13 @@ def estimate_command(args: argparse.Namespace) -> int:
             scenario=scenario,
             progress=lambda done, total: bar.update_to(done),
             robot=args.robot,
+            record=record,
         )
     metrics = write_estimation_outputs(log, out)
     print(estimation_summary(metrics))
     for name in ("metrics.json", "log.csv", "joints.png", "sphere.png"):
         print(out / name)
+    _print_recording(args.record)
     return 0
 
 
@@ -232,7 +254,7 @@ def track_command(args: argparse.Namespace) -> int:
         injector = FaultInjector(faults, seed=args.seed)
     out = _output_dir(args.out)
     frames = max(1, round(args.duration * CAMERA_RATE))
-    with Progress(frames, "track", "frame") as bar:
+    with _recording(args.record) as record, Progress(frames, "track", "frame") as bar:
         log = run_tracking(
             args.duration,
             GAINS[args.gains](),
@@ -247,6 +269,7 @@ def track_command(args: argparse.Namespace) -> int:
             joint_source=args.joints,
             encoders=EncoderSettings(args.encoder_noise, 10 * args.encoder_noise),
             robot=args.robot,
+            record=record,
         )
     metrics = write_tracking_outputs(log, out)
     print(tracking_summary(metrics, args.gains, args.state_feedback))
@@ -254,6 +277,7 @@ def track_command(args: argparse.Namespace) -> int:
     names += [p.name for p in sorted(out.glob("video.*"))] if args.video else []
     for name in names:
         print(out / name)
+    _print_recording(args.record)
     return 0
 
 
@@ -311,6 +335,11 @@ def compare_command(args: argparse.Namespace) -> int:
             "--suite runs the suite's own scenarios; give either --suite or --scenario FILE ..."
         )
     if args.suite or len(files) > 1:
+        if args.record is not None:
+            raise InputError(
+                "--record writes one scenario's runs; the suite's run in processes of their own "
+                "(record one scenario at a time: --scenario FILE --record FILE.rrd)"
+            )
         return _compare_suite(args, files)
     # one of the suite's files keeps its start pose (box-sweep's elbow on the box's side)
     entry = scenarios_from_files(files)[0] if files else None
@@ -319,7 +348,10 @@ def compare_command(args: argparse.Namespace) -> int:
     out = _output_dir(args.out)
     frames = max(1, round(duration * CAMERA_RATE))
     variants = args.variants
-    with Progress(frames * len(variants), "compare", "frame") as bar:
+    with (
+        _recording(args.record) as record,
+        Progress(frames * len(variants), "compare", "frame") as bar,
+    ):
         done_before = {name: index * frames for index, name in enumerate(variants)}
 
         def progress(name: str, done: int, total: int) -> None:
@@ -334,6 +366,7 @@ def compare_command(args: argparse.Namespace) -> int:
             progress=progress,
             q0=None if entry is None else entry.start_q,
             robot=args.robot,
+            record=record,
         )
     metrics = write_comparison_outputs(logs, out)
     print(comparison_table(metrics))
@@ -344,6 +377,7 @@ def compare_command(args: argparse.Namespace) -> int:
     if args.video:
         for path in sorted(out.glob("*.mp4")) + sorted(out.glob("*.gif")):
             print(path)
+    _print_recording(args.record)
     return 0
 
 
@@ -370,7 +404,10 @@ def _compare_torque(args: argparse.Namespace, files: list[str]) -> int:
     missing = "placo" in controllers and not anchor_available()
     if missing:
         controllers.remove("placo")
-    with Progress(frames * len(controllers), "compare", "frame") as bar:
+    with (
+        _recording(args.record) as record,
+        Progress(frames * len(controllers), "compare", "frame") as bar,
+    ):
         done_before = {name: index * frames for index, name in enumerate(controllers)}
 
         def progress(name: str, done: int, total: int) -> None:
@@ -383,6 +420,7 @@ def _compare_torque(args: argparse.Namespace, files: list[str]) -> int:
             q0=None if entry is None or entry.start_q is None else np.array(entry.start_q),
             progress=progress,
             robot=args.robot,
+            record=record,
         )
     metrics = write_torque_comparison(logs, out)
     print(torque_comparison_table(metrics, missing))
@@ -390,6 +428,7 @@ def _compare_torque(args: argparse.Namespace, files: list[str]) -> int:
     print(out / "tracking.png")
     for name in logs:
         print(out / name, "(metrics.json, log.csv, tracking.png)")
+    _print_recording(args.record)
     return 0
 
 

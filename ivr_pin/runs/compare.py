@@ -34,6 +34,7 @@ from ivr_pin.errors import InputError
 from ivr_pin.resources import robot_urdf_path
 from ivr_pin.runs.local_cluster import check_workers
 from ivr_pin.runs.plots import plot_distances, plot_scenario_runs, plot_suite
+from ivr_pin.runs.recording import RunRecording
 from ivr_pin.runs.scenario_suite import SuiteScenario
 from ivr_pin.runs.suite_runs import TORQUE_PREFIX, TORQUE_VARIANTS, SuiteRun, run_suite_runs
 from ivr_pin.runs.track import run_tracking
@@ -70,6 +71,7 @@ def run_comparison(
     progress: Callable[[str, int, int], None] | None = None,
     q0: Sequence[float] | None = None,
     robot: str = "coloured",
+    record: RunRecording | None = None,
 ) -> dict[str, TrackingLog]:
     """Run the closed loop once per variant.
 
@@ -82,6 +84,8 @@ def run_comparison(
         progress: called with (variant, frames done, frames in all) after every frame.
         q0: the arm's start pose, rad, the same for every variant (default upright, q = 0).
         robot: the bundled robot (:data:`~ivr_pin.resources.ROBOTS`).
+        record: a recording to log each run into, under its name
+            (:class:`~ivr_pin.runs.recording.RunRecording`).
 
     Raises:
         InputError: an unknown or repeated variant, or an unknown robot.
@@ -98,6 +102,8 @@ def run_comparison(
             variant=variant,
             q0=None if q0 is None else np.asarray(q0, dtype=np.float64),
             robot=robot,
+            record=record,
+            record_prefix=variant,
         )
     return logs
 

@@ -17,6 +17,7 @@ import numpy as np
 
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.runs.plots import plot_series_against_truth
+from ivr_pin.runs.recording import RunRecording
 from ivr_pin.scenario import Scenario
 from ivr_pin.sim import World
 from ivr_pin.trajectories import original_joint_motion
@@ -63,11 +64,14 @@ def run_estimation(
     progress: Callable[[int, int], None] | None = None,
     scenario: Scenario | None = None,
     robot: str = "coloured",
+    record: RunRecording | None = None,
 ) -> EstimationLog:
     """Run the vision experiment for ``duration`` seconds at ``fps`` camera frames per second,
     the targets moving as ``scenario`` says (default: the original orbits), with the bundled
     ``robot`` (:data:`~ivr_pin.resources.ROBOTS`: the black one's joints come from its
-    outline)."""
+    outline). With ``record``, every frame is logged into that recording as well (the views,
+    the arm and the targets, true and estimated, the errors;
+    :class:`~ivr_pin.runs.recording.RunRecording`)."""
     motion = original_joint_motion(move_joint1)
     rows: list[dict[str, object]] = []
     frames = max(1, round(duration * fps))
@@ -75,6 +79,8 @@ def run_estimation(
         world.reset(motion(0.0))
         perception = Perception(world.camera_models(), world.arm)
         perception.reset(motion(0.0))
+        if record is not None:
+            record.begin("", world.arm, perception.cameras)
         for frame in range(frames):
             if frame:
                 world.step(motion(world.t + 1 / fps), 1 / fps)
@@ -83,6 +89,9 @@ def run_estimation(
             estimate = perception.perceive(images, world.t)
             elapsed = (time.perf_counter() - start) * 1e3
             rows.append(_score(world, perception, estimate, elapsed))
+            if record is not None:
+                truth = world.truth()
+                record.log_frame(frame, world.t, images, estimate, truth.q, truth.sphere, truth.box)
             if progress is not None:
                 progress(frame + 1, frames)
     columns = {k: np.array([r[k] for r in rows], dtype=float) for k in rows[0]}

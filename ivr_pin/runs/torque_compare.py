@@ -23,6 +23,7 @@ from ivr_pin.control.torque_tracker import TORQUE_CONTROLLERS
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.runs.placo_tracker import PLACO
+from ivr_pin.runs.recording import RunRecording
 from ivr_pin.runs.track import EncoderSettings, run_tracking
 from ivr_pin.runs.tracking_log import TrackingLog
 from ivr_pin.runs.tracking_metrics import SETTLE_S
@@ -63,9 +64,12 @@ def run_torque_comparison(
     encoders: EncoderSettings | None = None,
     progress: Callable[[str, int, int], None] | None = None,
     robot: str = "coloured",
+    record: RunRecording | None = None,
 ) -> dict[str, TrackingLog]:
     """Run each of ``controllers`` (names in :data:`CONTROLLERS`) for ``duration`` s, with the
-    bundled robot ``robot`` (:data:`~ivr_pin.resources.ROBOTS`).
+    bundled robot ``robot`` (:data:`~ivr_pin.resources.ROBOTS`); with ``record``, each run is
+    logged into that recording under its controller's name
+    (:class:`~ivr_pin.runs.recording.RunRecording`).
 
     PlaCo is left out where its environment is missing (see :func:`anchor_available`).
 
@@ -91,6 +95,8 @@ def run_torque_comparison(
             encoders=encoders,
             progress=None if progress is None else _named(progress, name),
             robot=robot,
+            record=record,
+            record_prefix=name,
         )
     return logs
 

@@ -16,7 +16,7 @@ truth is read for scoring.
 
 import time
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
@@ -77,6 +77,7 @@ class TorqueFrame:
         steps: physics steps in the frame.
         step_us: the controller's median step over the frame, µs.
         vision_ms: perception of the frame pair, ms.
+        seen: the views as perception got them (spoilt by a fault; ``None``: dropped).
     """
 
     estimate: Estimate
@@ -91,6 +92,7 @@ class TorqueFrame:
     steps: int
     step_us: float
     vision_ms: float
+    seen: Mapping[str, Image | None] = field(default_factory=dict, repr=False)
 
 
 def torque_closed_loop(
@@ -199,6 +201,7 @@ def torque_closed_loop(
             steps=steps,
             step_us=float(np.median(times)),
             vision_ms=vision_ms,
+            seen=seen,
         )
 
 

@@ -28,6 +28,7 @@ from ivr_pin.ground_truth import GroundTruth
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.runs.loop import CAMERA_RATE, FrameFault, closed_loop, start_loop
 from ivr_pin.runs.placo_tracker import PLACO, PlacoTracker
+from ivr_pin.runs.recording import RunRecording
 from ivr_pin.runs.torque_loop import TorqueController, torque_closed_loop
 from ivr_pin.runs.tracking_log import LIMIT_TOLERANCE, TrackingLog, level_disturbance_array
 from ivr_pin.runs.tracking_metrics import tracking_metrics
@@ -75,6 +76,8 @@ def run_tracking(
     joint_source: str = "encoders",
     encoders: EncoderSettings | None = None,
     robot: str = "coloured",
+    record: RunRecording | None = None,
+    record_prefix: str = "",
 ) -> TrackingLog:
     """Run the closed loop for ``duration`` seconds and log it.
 
@@ -106,6 +109,9 @@ def run_tracking(
         encoders: with the torque drive, the encoders' noise and resolution (default
             :class:`EncoderSettings`'s).
         robot: the bundled robot (:data:`~ivr_pin.resources.ROBOTS`).
+        record: a recording to log every frame into (the views, the arm and the targets, true
+            and estimated, the errors; :class:`~ivr_pin.runs.recording.RunRecording`), under
+            ``record_prefix``.
 
     Raises:
         InputError: an unknown ``variant``, drive, torque controller, joint source or robot.
@@ -126,6 +132,8 @@ def run_tracking(
             joint_source,
             EncoderSettings() if encoders is None else encoders,
             robot,
+            record,
+            record_prefix,
         )
     frames = max(1, round(duration * CAMERA_RATE))
     rows: list[dict[str, object]] = []
@@ -139,6 +147,8 @@ def run_tracking(
         # as JointCommand.level_disturbance, (levels,); none does yet (the log then has None)
         levels: list[npt.ArrayLike | None] = []
         writer = open_tracking_video(video, world)
+        if record is not None:
+            record.begin(record_prefix, world.arm, cameras)
         try:
             for index, frame in enumerate(
                 closed_loop(world, perception, tracker, frames, state_feedback, fault)
@@ -160,6 +170,11 @@ def run_tracking(
                 )
                 if writer is not None:
                     writer.write(tracking_video_frame(frame, cameras, world))
+                if record is not None:
+                    record.log_frame(
+                        index, truth.t, frame.seen, estimate, truth.q, truth.sphere, truth.box,
+                        arm_box.distance,
+                    )  # fmt: skip
                 if progress is not None:
                     progress(index + 1, frames)
         finally:
@@ -199,6 +214,8 @@ def _run_torque_tracking(
     joint_source: str,
     encoders: EncoderSettings,
     robot: str,
+    record: RunRecording | None,
+    record_prefix: str,
 ) -> TrackingLog:
     """:func:`run_tracking` with the torque drive (its arguments there)."""
     if variant not in VARIANTS:
@@ -232,6 +249,8 @@ def _run_torque_tracking(
         box_half_sizes = tuple(float(h) for h in world.box_half_sizes)
         closest: list[str] = []
         loop = torque_closed_loop(world, perception, tracker, frames, sensors, joint_source, fault)
+        if record is not None:
+            record.begin(record_prefix, world.arm, perception.cameras)
         try:
             for index, frame in enumerate(loop):
                 truth, estimate, command = frame.truth, frame.estimate, frame.command
@@ -254,6 +273,11 @@ def _run_torque_tracking(
                         "secondary_acceleration": frame.secondary_acceleration,
                     }
                 )
+                if record is not None:
+                    record.log_frame(
+                        index, truth.t, frame.seen, estimate, truth.q, truth.sphere, truth.box,
+                        arm_box.distance,
+                    )  # fmt: skip
                 if progress is not None:
                     progress(index + 1, frames)
         finally:

@@ -23,7 +23,8 @@ def test_every_readme_example_runs(example: str) -> None:
 
 def test_every_readme_picture_is_made_by_make_pictures() -> None:
     """Pictures are produced by a command, not by hand: each one the README shows is copied
-    into docs/ by the Makefile's ``pictures`` target from an ``ivr-pin`` run's output."""
+    into docs/ by the Makefile's ``pictures`` target from an ``ivr-pin`` run's output (the
+    recording's, through the rerun viewer's screenshot of it)."""
     shown = set(re.findall(r"!\[[^\]]*\]\((docs/[^)]+)\)", README.read_text()))
     makefile = (README.parent / "Makefile").read_text()
     recipe = makefile.split("\npictures:")[1].split("\n\n")[0]
@@ -32,6 +33,8 @@ def test_every_readme_picture_is_made_by_make_pictures() -> None:
     for picture in shown:
         assert (README.parent / picture).stat().st_size > 10_000
     assert all(
-        line.startswith(("\t$(BIN)/ivr-pin ", "\tmkdir", "\tcp "))
+        line.startswith(
+            ("\t$(BIN)/ivr-pin ", "\tmkdir", "\tcp ", "\tbash scripts/recording-screenshot ")
+        )
         for line in recipe.splitlines()[1:]
     )
