@@ -56,6 +56,26 @@ def test_noise_is_gaussian_with_the_requested_spread() -> None:
     assert difference.std() == pytest.approx(5.0, rel=0.05)
 
 
+def test_consecutive_views_do_not_share_their_noise() -> None:
+    """The noise comes from a table at random offsets: two views of a still scene, one frame
+    after the other, and the two cameras of one frame, have uncorrelated noise."""
+    with World(light_sweep=False, resolution=SMALL) as clean:
+        reference = {name: image.astype(float) for name, image in clean.render().items()}
+    with World(light_sweep=False, image_noise_std=5.0, seed=3, resolution=SMALL) as noisy:
+        first, second = noisy.render(), noisy.render()
+    noise = {
+        (frame, name): (images[name].astype(float) - reference[name]).ravel()
+        for frame, images in (("first", first), ("second", second))
+        for name in images
+    }
+    pairs = [
+        (noise["first", "camera1"], noise["second", "camera1"]),
+        (noise["first", "camera1"], noise["first", "camera2"]),
+    ]
+    for a, b in pairs:
+        assert abs(float(np.corrcoef(a, b)[0, 1])) < 0.02
+
+
 def test_the_ambient_sweep_brightens_and_darkens_the_scene() -> None:
     def brightness(light_sweep: bool, t: float) -> float:
         with World(light_sweep=light_sweep, resolution=SMALL) as world:

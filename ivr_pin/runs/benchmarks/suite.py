@@ -172,12 +172,19 @@ def world_rows(quick: bool) -> list[BenchRow]:
     rows = []
     for t in timings:
         base = next(b for b in timings if b.case == t.case and b.method in world.BASELINES)
-        goal = t.method == world.PAIR and t.case.endswith(world.GOAL_SIZE)
+        goal, met = "", None
+        if t.method == world.PAIR and t.case.endswith(world.GOAL_SIZE):
+            goal, met = f"≤ {world.GOAL_PAIR_MS:g} ms", t.median <= world.GOAL_PAIR_MS
+        elif t.method == world.PAIR_NOISE:
+            # what the noise adds to the pair's render, measured against it in the same run
+            pair = next(p for p in timings if p.case == t.case and p.method == world.PAIR)
+            added = t.median - pair.median
+            goal = f"noise ≤ {world.GOAL_NOISE_MS:g} ms (adds {added:.1f})"
+            met = added <= world.GOAL_NOISE_MS
         rows.append(
             BenchRow(
                 "world", t.case, t.method, t.median, t.unit, base.method, t.median / base.median,
-                f"≤ {world.GOAL_PAIR_MS:g} ms" if goal else "",
-                t.median <= world.GOAL_PAIR_MS if goal else None,
+                goal, met,
             )
         )  # fmt: skip
     return rows

@@ -38,6 +38,10 @@ AA_SAMPLES = 4
 RENDER_TIME = 5.0
 PAIR = "pair (World.render())"
 PAIR_AA = f"pair, {AA_SAMPLES}× anti-aliasing"
+NOISE_STD = 20.0
+PAIR_NOISE = f"pair, image noise σ = {NOISE_STD:g}"
+GOAL_NOISE_MS = 5.0
+"""ms: the most the image noise may add to a frame pair's render."""
 MJ_STEP = "mujoco.mj_step"
 WORLD_STEP = "World.step(q, 0.002)"
 LOOP = "physics + both cameras at 30 Hz"
@@ -136,6 +140,11 @@ def render_timings(resolution: tuple[int, int], repeats: int, calls: int) -> lis
         rendered_state(world)
         median = median_ms_per_call(world.render, calls, repeats)
         timings.append(Timing(case, PAIR_AA, median, "ms"))
+    with World(light_sweep=True, resolution=resolution, image_noise_std=NOISE_STD) as world:
+        rendered_state(world)
+        world.render()  # the noise table is drawn once, with the first noisy image
+        median = median_ms_per_call(world.render, calls, repeats)
+        timings.append(Timing(case, PAIR_NOISE, median, "ms"))
     return timings
 
 
