@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from ivr_pin.drive_kernels import advance
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray, as_joint_vector
 
@@ -114,30 +115,36 @@ class JointReference:
         self.acceleration = np.zeros_like(self.position)
 
     def advance(self, target: FloatArray, target_velocity: FloatArray, dt: float) -> FloatArray:
-        """Move the reference one step ``dt`` (s) towards ``target`` (rad), which moves at
-        ``target_velocity`` (rad/s); return the new position."""
-        error = target - self.position
-        distance = np.abs(error)
-        step = self.acceleration_limit * dt
-        braking = np.sqrt(2 * self.acceleration_limit * distance + (step / 2) ** 2) - step / 2
-        wanted = target_velocity + np.sign(error) * np.minimum(braking, distance / dt)
-        wanted = np.clip(wanted, -self.velocity_limit, self.velocity_limit)
-        if self.lower is not None and self.upper is not None:
-            accelerate = 2 * self.acceleration_limit
-            up = np.maximum(self.upper - self.position, 0.0)
-            down = np.maximum(self.position - self.lower, 0.0)
-            wanted = np.clip(
-                wanted,
-                -(np.sqrt(accelerate * down + (step / 2) ** 2) - step / 2),
-                np.sqrt(accelerate * up + (step / 2) ** 2) - step / 2,
-            )
-        change = np.clip(wanted - self.velocity, -step, step)
-        self.velocity = self.velocity + change
-        self.acceleration = change / dt
-        self.position = self.position + self.velocity * dt
-        if self.lower is not None and self.upper is not None:
-            # braking in whole steps of a·dt can pass v_stop's continuous stop by up to a·dt²
-            self.position = np.clip(self.position, self.lower, self.upper)
+        r"""Move the reference one step ``dt`` (s) towards ``target`` (rad), which moves at
+        ``target_velocity`` (rad/s); return the new position.
+
+        Per joint, with the error :math:`e` to the target, :math:`s = a\,dt` and
+        :math:`v_b = \sqrt{2 a |e| + (s/2)^2} - s/2` (the speed from which the joint stops on
+        the target in whole steps): the wanted speed is :math:`\dot x^* + \mathrm{sign}(e)
+        \min(v_b, |e|/dt)`, clipped to the velocity limit and, with position limits, to the
+        braking speed of the room left towards each; the velocity changes towards it by at
+        most :math:`s`, and the position moves by the new velocity (clipped into the limits).
+        Computed by the compiled :func:`~ivr_pin.drive_kernels.advance`."""
+        position = np.empty_like(self.position)
+        velocity = np.empty_like(self.position)
+        acceleration = np.empty_like(self.position)
+        bounded = self.lower is not None and self.upper is not None
+        advance(
+            self.position,
+            self.velocity,
+            np.asarray(target, dtype=np.float64),
+            np.asarray(target_velocity, dtype=np.float64),
+            float(dt),
+            self.velocity_limit,
+            self.acceleration_limit,
+            self.lower if self.lower is not None else self.velocity_limit,
+            self.upper if self.upper is not None else self.velocity_limit,
+            bounded,
+            position,
+            velocity,
+            acceleration,
+        )
+        self.position, self.velocity, self.acceleration = position, velocity, acceleration
         return self.position
 
 

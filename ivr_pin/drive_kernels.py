@@ -1,0 +1,77 @@
+r"""The compiled step of :class:`~ivr_pin.drive.JointReference`: the servos' reference moved one
+physics step, joint by joint.
+
+The World's servos advance their reference every 2 ms physics step (16 or 17 times a camera
+frame), and the joint estimate's replica of the drive once a frame per call; numpy's twenty
+operations on four-element arrays took 35 µs a step, six times MuJoCo's own step. The maths is
+:meth:`~ivr_pin.drive.JointReference.advance`'s, written per joint in the same order, so the
+results are the same to the bit. Compiled by numba from an explicit signature at import (from
+the on-disk cache beside this module after the first time); ``_advance_py`` is the same function
+uncompiled, the tests' reference.
+"""
+
+import math
+from collections.abc import Callable
+
+import numba
+
+from ivr_pin.joint_vectors import FloatArray
+
+_F8_1D_IN = numba.types.Array(numba.float64, 1, "A", readonly=True)
+
+
+def _advance_py(
+    position: FloatArray,
+    velocity: FloatArray,
+    target: FloatArray,
+    target_velocity: FloatArray,
+    dt: float,
+    velocity_limit: FloatArray,
+    acceleration_limit: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+    bounded: bool,
+    new_position: FloatArray,
+    new_velocity: FloatArray,
+    new_acceleration: FloatArray,
+) -> None:
+    for i in range(position.shape[0]):
+        error = target[i] - position[i]
+        distance = abs(error)
+        step = acceleration_limit[i] * dt
+        half = step / 2
+        braking = math.sqrt(2 * acceleration_limit[i] * distance + half**2) - half
+        sign = 1.0 if error > 0 else -1.0 if error < 0 else 0.0
+        wanted = target_velocity[i] + sign * min(braking, distance / dt)
+        wanted = min(max(wanted, -velocity_limit[i]), velocity_limit[i])
+        if bounded:
+            accelerate = 2 * acceleration_limit[i]
+            up = max(upper[i] - position[i], 0.0)
+            down = max(position[i] - lower[i], 0.0)
+            low = -(math.sqrt(accelerate * down + half**2) - half)
+            high = math.sqrt(accelerate * up + half**2) - half
+            wanted = min(max(wanted, low), high)
+        change = min(max(wanted - velocity[i], -step), step)
+        new_velocity[i] = velocity[i] + change
+        new_acceleration[i] = change / dt
+        moved = position[i] + new_velocity[i] * dt
+        if bounded:
+            # braking in whole steps of a·dt can pass v_stop's continuous stop by up to a·dt²
+            moved = min(max(moved, lower[i]), upper[i])
+        new_position[i] = moved
+
+
+advance: Callable[..., None] = numba.njit(
+    numba.void(
+        _F8_1D_IN, _F8_1D_IN, _F8_1D_IN, _F8_1D_IN, numba.float64, _F8_1D_IN, _F8_1D_IN,
+        _F8_1D_IN, _F8_1D_IN, numba.boolean, numba.float64[:], numba.float64[:],
+        numba.float64[:],
+    ),
+    cache=True,
+    nogil=True,
+    error_model="numpy",
+)(_advance_py)  # fmt: skip
+"""``advance(position, velocity, target, target_velocity, dt, velocity_limit,
+acceleration_limit, lower, upper, bounded, new_position, new_velocity, new_acceleration)``: one
+step of :meth:`~ivr_pin.drive.JointReference.advance` into the three ``new_`` arrays (the
+position limits apply where ``bounded``)."""
