@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from ivr_pin.drive_kernels import advance
+from ivr_pin.drive_kernels import advance, advance_along
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray, as_joint_vector
 
@@ -107,6 +107,7 @@ class JointReference:
         self.position: FloatArray = np.zeros_like(self.velocity_limit)
         self.velocity: FloatArray = np.zeros_like(self.velocity_limit)
         self.acceleration: FloatArray = np.zeros_like(self.velocity_limit)
+        self._target = np.zeros_like(self.velocity_limit)  # advance_along's work array
 
     def reset(self, position: npt.ArrayLike) -> None:
         """Stand still at ``position`` (rad)."""
@@ -145,6 +146,23 @@ class JointReference:
             acceleration,
         )
         self.position, self.velocity, self.acceleration = position, velocity, acceleration
+        return self.position
+
+    def advance_along(
+        self, start: FloatArray, span: FloatArray, fraction: float, target_velocity: FloatArray,
+        dt: float,
+    ) -> FloatArray:  # fmt: skip
+        """:meth:`advance` towards ``start + span · fraction`` (rad), the reference's arrays
+        changed in place rather than made anew: the World's servos take this step every
+        physics step. Returns :attr:`position` (the array itself, not a copy)."""
+        lower = self.velocity_limit if self.lower is None else self.lower
+        upper = self.velocity_limit if self.upper is None else self.upper
+        bounded = self.lower is not None and self.upper is not None
+        advance_along(
+            start, span, float(fraction), target_velocity, float(dt), self.velocity_limit,
+            self.acceleration_limit, lower, upper, bounded, self._target, self.position,
+            self.velocity, self.acceleration,
+        )  # fmt: skip
         return self.position
 
 

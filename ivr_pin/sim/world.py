@@ -13,6 +13,7 @@ import numpy.typing as npt
 
 from ivr_pin.camera import CameraModel
 from ivr_pin.drive import DriveProfile, JointReference
+from ivr_pin.drive_kernels import exceeds, servo_controls
 from ivr_pin.errors import InputError, SimulationError
 from ivr_pin.ground_truth import GroundTruth
 from ivr_pin.joint_vectors import FloatArray, as_joint_vector
@@ -139,9 +140,9 @@ class World:
         )
 
         self._qpos = np.array(self._world.qpos_address)
-        self._dofs = np.array(self._world.dof_address)
-        self._servos = np.array(self._world.servo_actuators)
-        self._feedforward = np.array(self._world.feedforward_actuators)
+        self._dofs = np.array(self._world.dof_address, dtype=np.int64)
+        self._servos = np.array(self._world.servo_actuators, dtype=np.int64)
+        self._feedforward = np.array(self._world.feedforward_actuators, dtype=np.int64)
         kp = self.model.actuator_gainprm[self._servos, 0]
         # ctrl = x + (kv / kp) v makes the servo's damping act on v_ref - v, not on v
         self._velocity_lead = -self.model.actuator_biasprm[self._servos, 2] / kp
@@ -324,15 +325,18 @@ class World:
         servos, feedforward, dofs = self._servos, self._feedforward, self._dofs
         lead, inertia, bound = self._velocity_lead, self._inertia, self._speed_bound
         velocity = (end - start) / (steps * h)
+        span = end - start
+        ctrl, bias, gravity, qvel = data.ctrl, data.qfrc_bias, data.qfrc_gravcomp, data.qvel
         for k in range(1, steps + 1):
-            position = reference.advance(start + (end - start) * (k / steps), velocity, h)
+            position = reference.advance_along(start, span, k / steps, velocity, h)
             mujoco.mj_step1(model, data)  # positions and velocities: M(q), c(q, v) of now
             mujoco.mj_fullM(model, data, inertia)
-            data.ctrl[servos] = position + lead * reference.velocity
-            torque = inertia @ reference.acceleration + data.qfrc_bias - data.qfrc_gravcomp
-            data.ctrl[feedforward] = torque[dofs]
+            servo_controls(
+                position, reference.velocity, lead, inertia @ reference.acceleration, bias,
+                gravity, dofs, servos, feedforward, ctrl,
+            )  # fmt: skip
             mujoco.mj_step2(model, data)
-            if (np.abs(data.qvel[dofs]) > bound).any():
+            if exceeds(qvel, dofs, bound):
                 self.velocity_limit_exceeded_steps += 1
 
     def truth(self) -> GroundTruth:

@@ -101,6 +101,7 @@ def test_main_prints_every_case_and_writes_json_that_round_trips(
         ("render 48×32", world_benchmark.PAIR_NOISE, "ms"),
         ("physics step (2 ms)", world_benchmark.MJ_STEP, "µs"),
         ("physics step (2 ms)", world_benchmark.WORLD_STEP, "µs"),
+        ("physics step (2 ms)", world_benchmark.WORLD_FRAME_STEP, "µs"),
         ("closed loop, 0.1 s", world_benchmark.LOOP, "RTF"),
         ("closed loop, 0.1 s", world_benchmark.PHYSICS_ONLY, "RTF"),
     ]

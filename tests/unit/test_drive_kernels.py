@@ -68,3 +68,30 @@ def test_the_compiled_step_is_its_source() -> None:
         )  # fmt: skip
     for a, b in zip(compiled, source, strict=True):
         assert np.array_equal(a, b)
+
+
+def test_the_step_along_a_line_in_place_is_the_step_to_its_point() -> None:
+    rng = np.random.default_rng(5)
+    limits = (np.full(4, 5.0), np.full(4, 30.0), -np.full(4, 1.5), np.full(4, 1.5))
+    along, to_point = JointReference(*limits), JointReference(*limits)
+    start = rng.uniform(-1, 1, 4)
+    along.reset(start)
+    to_point.reset(start)
+    arrays = (along.position, along.velocity, along.acceleration)
+    end = rng.uniform(-1.5, 1.5, 4)
+    velocity = (end - start) / (17 * 0.002)
+    for k in range(1, 18):
+        returned = along.advance_along(start, end - start, k / 17, velocity, 0.002)
+        to_point.advance(start + (end - start) * (k / 17), velocity, 0.002)
+        assert returned is along.position
+        for a, b in zip(
+            (along.position, along.velocity, along.acceleration),
+            (to_point.position, to_point.velocity, to_point.acceleration),
+            strict=True,
+        ):
+            assert np.array_equal(a, b)
+    # in place: the same arrays throughout
+    assert all(
+        x is y
+        for x, y in zip(arrays, (along.position, along.velocity, along.acceleration), strict=True)
+    )

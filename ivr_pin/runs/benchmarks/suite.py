@@ -175,6 +175,9 @@ def world_rows(quick: bool) -> list[BenchRow]:
         goal, met = "", None
         if t.method == world.PAIR and t.case.endswith(world.GOAL_SIZE):
             goal, met = f"≤ {world.GOAL_PAIR_MS:g} ms", t.median <= world.GOAL_PAIR_MS
+        elif t.method == world.WORLD_FRAME_STEP:
+            ratio = t.median / base.median
+            goal, met = f"≤ {world.GOAL_STEP_RATIO:g}× mj_step", ratio <= world.GOAL_STEP_RATIO
         elif t.method == world.PAIR_NOISE:
             # what the noise adds to the pair's render, measured against it in the same run
             pair = next(p for p in timings if p.case == t.case and p.method == world.PAIR)

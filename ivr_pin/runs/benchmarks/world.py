@@ -44,6 +44,9 @@ GOAL_NOISE_MS = 5.0
 """ms: the most the image noise may add to a frame pair's render."""
 MJ_STEP = "mujoco.mj_step"
 WORLD_STEP = "World.step(q, 0.002)"
+WORLD_FRAME_STEP = "World.step(q, 1/30), per 2 ms step"
+GOAL_STEP_RATIO = 3.0
+"""The most a physics step may cost inside World.step's frame-long call, × a bare mj_step."""
 LOOP = "physics + both cameras at 30 Hz"
 PHYSICS_ONLY = "physics alone"
 
@@ -160,7 +163,18 @@ def physics_timings(repeats: int, calls: int) -> list[Timing]:
         rendered_state(world)
         q = world.truth().q
         wrapped = kinematics.median_us_per_q(lambda: world.step(q, 0.002), 1, calls, repeats)
-    return [Timing(case, MJ_STEP, bare, "µs"), Timing(case, WORLD_STEP, wrapped, "µs")]
+        # the loop's call: a camera frame's 16 or 17 steps, per step
+        rendered_state(world)
+        frames = max(1, calls // 17)
+        per_frame = kinematics.median_us_per_q(
+            lambda: world.step(q, 1 / CAMERA_RATE), 1, frames, repeats
+        )
+        in_frame = per_frame * world.timestep * CAMERA_RATE  # ÷ the 16.7 steps of a frame
+    return [
+        Timing(case, MJ_STEP, bare, "µs"),
+        Timing(case, WORLD_STEP, wrapped, "µs"),
+        Timing(case, WORLD_FRAME_STEP, in_frame, "µs"),
+    ]
 
 
 def loop_timings(resolution: tuple[int, int], seconds: float, repeats: int) -> list[Timing]:
