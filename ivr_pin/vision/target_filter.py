@@ -123,6 +123,17 @@ running on 0.9 m past it; the arm's damper, kept from the estimate, let the arm 
 the real box."""
 
 
+ACCELERATION_PROCESS_NOISE = 10.0
+"""m²/s⁵: the constant-acceleration model's default white-jerk density. A target turning fast
+turns its acceleration with it (on a 1 m circle at 1.5 m/s, 3.4 m/s³ of jerk): at the former
+0.5 the sphere's estimate ran 1.2 cm ahead on that circle, its speed 12 % high (15 mm RMS), and
+the arm tracked it to 45 mm (a figure-eight at 1.5 m/s to 22 mm). At 10: 4.7 mm RMS, the arm to
+22 mm (the figure-eight to 13 mm); the slow within-reach orbit stays at 3.7 mm and the standard
+estimate's sphere error goes from 1.9 / 3.7 to 2.0 / 4.0 mm (median / p95). At 20 and more a
+sudden reversal at 1.5 m/s is followed less cleanly (tests/unit/test_target_filter.py: 1.7 cm off
+0.2 s after the turn at 50, against 1 cm); docs/design.md, "Fast targets"."""
+
+
 @dataclass(frozen=True, eq=False)
 class TargetView:
     """One camera's pixel of a target's centre.
@@ -188,8 +199,8 @@ class TargetFilter:
             acceleration).
         process_noise: spectral density q of the white acceleration (``"velocity"``, m²/s³;
             default 0.02, which suits the orbits' accelerations of about 0.1 m/s²) or of the
-            white jerk (``"acceleration"``, m²/s⁵; default 0.5, which follows a turn at
-            1.5 m/s on a 3.4 m circle to 4 mm). Smaller values smooth more but lag
+            white jerk (``"acceleration"``, m²/s⁵; default
+            :data:`ACCELERATION_PROCESS_NOISE`). Smaller values smooth more but lag
             manoeuvres, larger ones follow them with noisier velocities.
         measurement_noise: standard deviation σ of a triangulated position, m.
         initial_velocity_std: standard deviation of the unknown velocity at the first fix, m/s.
@@ -224,7 +235,7 @@ class TargetFilter:
         if motion not in MOTIONS:
             raise InputError(f"motion must be one of {MOTIONS}; got {motion!r}")
         if process_noise is None:
-            process_noise = 0.02 if motion == "velocity" else 0.5
+            process_noise = 0.02 if motion == "velocity" else ACCELERATION_PROCESS_NOISE
         if coast_process_noise is None:
             coast_process_noise = process_noise if motion == "velocity" else 0.005
         for name, value in (
