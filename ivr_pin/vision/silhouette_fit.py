@@ -186,15 +186,6 @@ def _distances(
     return phi, s, t
 
 
-def project_points(camera: CameraModel, points: FloatArray) -> FloatArray:
-    """(M, 2) pixels of (M, 3) points, NaN for a point behind the camera."""
-    h = points @ camera.P[:, :3].T + camera.P[:, 3]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        pixels = h[:, :2] / h[:, 2:]
-    pixels[h[:, 2] <= 0] = math.nan
-    return pixels
-
-
 COLD_DIRECTIONS = 1200
 """Directions per link that the cold search tries (a Fibonacci sphere: about 6° apart)."""
 COLD_LINKS_KEPT = 12
@@ -248,7 +239,7 @@ def cold_candidates(
         points = starts[:, None] + fractions[None, :, None] * (ends - starts)[:, None]
         total = np.zeros(len(starts))
         for camera, field in fields.values():
-            pixels = project_points(camera, points.reshape(-1, 3)).reshape(len(starts), -1, 2)
+            pixels = camera.project(points.reshape(-1, 3)).reshape(len(starts), -1, 2)
             u = np.round(pixels[..., 0])
             v = np.round(pixels[..., 1])
             seen = (u >= 0) & (u < camera.width) & (v >= 0) & (v < camera.height)

@@ -62,7 +62,6 @@ from ivr_pin.vision.silhouette_fit import (
     SilhouetteModel,
     ViewData,
     cold_candidates,
-    project_points,
 )
 
 Image = npt.NDArray[np.uint8]
@@ -166,6 +165,7 @@ class SilhouetteJointEstimator(JointTrack):
         self.joint1_max_std = float(joint1_max_std)
         self.hold_tolerance_px2 = float(hold_tolerance_px2)
         self._still_axis = self.model.axis_points(np.zeros(arm.nq), moving_only=False)
+        self._largest_radius = max(part.radius for part in self.model.shape.parts)
 
     def update(
         self,
@@ -276,11 +276,11 @@ class SilhouetteJointEstimator(JointTrack):
     def _views(self, images: Mapping[str, Image], q: FloatArray) -> list[ViewData]:
         """Each view's outline around the arm predicted at ``q``."""
         axis = np.vstack([self.model.axis_points(q), self._still_axis])
-        radius = float(self.model.shape.place(q).radii.max())
+        radius = self._largest_radius
         views = []
         for name, image in images.items():
             camera = self.cameras[name]
-            seeds = project_points(camera, axis)
+            seeds = camera.project(axis)
             finite = seeds[np.isfinite(seeds).all(axis=1)]
             if not len(finite):
                 continue
@@ -296,7 +296,7 @@ class SilhouetteJointEstimator(JointTrack):
         """Each view's outline of the dark regions the still parts touch, in the whole frame."""
         views = []
         for name, image in images.items():
-            seeds = project_points(self.cameras[name], self._still_axis)
+            seeds = self.cameras[name].project(self._still_axis)
             outline = find_dark_outline(image, seeds[np.isfinite(seeds).all(axis=1)])
             if not outline.blank:
                 views.append(self.model.view_data(name, outline.points))

@@ -20,7 +20,6 @@ from ivr_pin.vision.silhouette_fit import (
     OUTLINE_INSET_PX,
     SilhouetteModel,
     cold_candidates,
-    project_points,
 )
 from ivr_pin.vision.silhouette_kernels import _outline_residuals_py, outline_residuals
 
@@ -43,7 +42,7 @@ def _cone_pixels(camera: CameraModel, centre: FloatArray, radius: float, count: 
     rays = math.cos(half_angle) * axis + math.sin(half_angle) * (
         np.cos(angles)[:, None] * side + np.sin(angles)[:, None] * up
     )
-    return project_points(camera, camera.position + rays)
+    return camera.project(camera.position + rays)
 
 
 def test_points_on_a_spheres_tangent_cone_have_zero_residual() -> None:
@@ -71,7 +70,7 @@ def test_the_residual_is_negative_inside_the_arm_and_grows_outside() -> None:
     placed = MODEL.shape.place(q)
     green = NAMES.index("green")
     for name, camera in CAMERAS.items():
-        centre = project_points(camera, placed.starts[green][None])[0]
+        centre = camera.project(placed.starts[green][None])[0]
         radius_px = (
             camera.K[1, 1] * 0.3 / float(np.linalg.norm(placed.starts[green] - camera.position))
         )
@@ -93,7 +92,7 @@ def test_jacobians_match_central_differences_near_the_outline() -> None:
         q = rng.uniform(BLACK.lower, BLACK.upper)
         views = []
         for name, camera in CAMERAS.items():
-            axis = project_points(camera, MODEL.axis_points(q))
+            axis = camera.project(MODEL.axis_points(q))
             near = axis[rng.integers(len(axis), size=400)] + rng.normal(0, 8, size=(400, 2))
             moving = MODEL.view_data(name, near)  # the points a moving part explains
             phi, _ = MODEL.residuals(q, [moving])
@@ -119,9 +118,7 @@ def test_outline_points_the_still_parts_explain_are_left_out() -> None:
     q = np.array([0.2, 0.9, 0.3, 0.7])
     placed = MODEL.shape.place(q)
     for name, camera in CAMERAS.items():
-        blue, green = project_points(
-            camera, placed.starts[[NAMES.index("blue"), NAMES.index("green")]]
-        )
+        blue, green = camera.project(placed.starts[[NAMES.index("blue"), NAMES.index("green")]])
         view = MODEL.view_data(name, [blue, green])
         assert len(view.points) == 1
         assert np.allclose(view.points[0], green)
@@ -134,7 +131,7 @@ def _drawn_masks(q: FloatArray) -> dict[str, np.ndarray]:
     for name, camera in CAMERAS.items():
         mask = np.zeros((camera.height, camera.width), np.uint8)
         for start, end, radius in zip(placed.starts, placed.ends, placed.radii, strict=True):
-            a, b = project_points(camera, np.array([start, end]))
+            a, b = camera.project(np.array([start, end]))
             depth = float(np.linalg.norm((start + end) / 2 - camera.position))
             width = camera.K[1, 1] * radius / depth
             pa, pb = tuple(int(v) for v in np.round(a)), tuple(int(v) for v in np.round(b))
