@@ -40,7 +40,9 @@ def _advance_py(
     new_acceleration: FloatArray,
 ) -> None:
     for i in range(position.shape[0]):
-        error = target[i] - position[i]
+        # the error to where the target was at the step's start, not where it is at its end:
+        # a reference that closed on the end rode a whole step ahead of a moving target
+        error = (target[i] - target_velocity[i] * dt) - position[i]
         distance = abs(error)
         step = acceleration_limit[i] * dt
         half = step / 2

@@ -224,6 +224,7 @@ class TargetTracker:
         obstacle: npt.ArrayLike | None = None,
         obstacle_velocity: npt.ArrayLike | None = None,
         q_reference: npt.ArrayLike | None = None,
+        target_acceleration: npt.ArrayLike | None = None,
     ) -> JointCommand:
         """One control step.
 
@@ -251,6 +252,13 @@ class TargetTracker:
                 :class:`~ivr_pin.drive.DriveReplica` replays it from the commands sent), taken
                 no further than :data:`REFERENCE_LEAD` from ``q_estimate``; ``None`` or
                 non-finite: the command is built on the estimate.
+            target_acceleration: :math:`\\ddot p^*`, ``(3,)`` m/s², base frame (the vision
+                filter's). The command is for ``dt`` from now, over which the target moves by
+                :math:`\\dot p^* \\Delta t + \\tfrac12 \\ddot p^* \\Delta t^2`: its mean velocity
+                over the step, :math:`\\dot p^* + \\tfrac12 \\ddot p^* \\Delta t`, is the
+                feed-forward (on a 1 m circle at 1.5 m/s the half step's turn is 1.2 mm a frame,
+                3.8 mm of steady error across the path without it). ``None`` or non-finite:
+                taken as zero.
 
         Returns:
             The command; ``refused`` when an input was not finite (see the module docstring).
@@ -284,6 +292,15 @@ class TargetTracker:
         if not math.isfinite(total) and not all(map(math.isfinite, (*q, *target, *target_speed))):
             return self._refuse(q, dt)
 
+        if target_acceleration is not None:
+            half_step = 0.5 * dt
+            ax, ay, az = _floats(target_acceleration, 3, "target_acceleration")
+            if math.isfinite(ax + ay + az):
+                target_speed = [
+                    target_speed[0] + half_step * ax,
+                    target_speed[1] + half_step * ay,
+                    target_speed[2] + half_step * az,
+                ]
         position, jacobian = self.kinematics(q_array)
         error = (target[0] - position[0], target[1] - position[1], target[2] - position[2])
         pid = self.pid

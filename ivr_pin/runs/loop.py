@@ -128,6 +128,7 @@ def closed_loop(
             obstacle=estimate.box.position,
             obstacle_velocity=estimate.box.velocity,
             q_reference=reference,
+            target_acceleration=estimate.sphere.acceleration,
         )
         step_us = (time.perf_counter_ns() - began) / 1e3
         yield LoopFrame(images, seen, faults, estimate, truth, command, step_us, vision_ms)

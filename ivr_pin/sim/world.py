@@ -144,8 +144,11 @@ class World:
         self._servos = np.array(self._world.servo_actuators, dtype=np.int64)
         self._feedforward = np.array(self._world.feedforward_actuators, dtype=np.int64)
         kp = self.model.actuator_gainprm[self._servos, 0]
-        # ctrl = x + (kv / kp) v makes the servo's damping act on v_ref - v, not on v
-        self._velocity_lead = -self.model.actuator_biasprm[self._servos, 2] / kp
+        # ctrl = x + (kv / kp) v makes the servo's damping act on v_ref - v, not on v; x is the
+        # reference at the step's start, where MuJoCo takes the servo's position error, and
+        # x_start = x_end - h v_end (the reference's own Euler step), so ctrl = x_end + (kv / kp
+        # - h) v_end: set to x_end, the servo pulled the arm a step ahead of its reference
+        self._velocity_lead = -self.model.actuator_biasprm[self._servos, 2] / kp - self.timestep
         if actuation == "torque":
             # the servos off: their force kp (ctrl - q) - kv v is then zero
             self.model.actuator_gainprm[self._servos, 0] = 0.0

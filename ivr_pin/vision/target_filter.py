@@ -169,6 +169,8 @@ class FilteredTarget:
         gated: how many measurements this frame the gate left out (a fix, and/or views' pixels).
         position_covariance: (3, 3) m², the position's covariance after this frame (NaN before
             the first measurement).
+        acceleration: (3,) m/s², the constant-acceleration model's (zero for constant
+            velocity; NaN before the first measurement).
     """
 
     t: float
@@ -179,6 +181,7 @@ class FilteredTarget:
     views: int = 0
     gated: int = 0
     position_covariance: FloatArray = field(default_factory=lambda: np.full((3, 3), np.nan))
+    acceleration: FloatArray = field(default_factory=lambda: np.zeros(3))
 
     @property
     def position_std(self) -> FloatArray:
@@ -665,6 +668,7 @@ class TargetFilter:
             views=views,
             gated=gated,
             position_covariance=self._p[:3, :3].copy() if known else np.full((3, 3), np.nan),
+            acceleration=self._x[6:9].copy() if self._order == 3 else np.zeros(3),
         )
 
 

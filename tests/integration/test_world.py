@@ -110,7 +110,8 @@ def test_full_range_steps_respect_the_velocity_limit_and_do_not_overshoot(
         assert max(qs) <= target[joint] + 1e-3  # no overshoot
         assert qs[-1] == pytest.approx(target[joint], abs=1e-3)
         assert world.velocity_limit_exceeded_steps == 0
-    assert peak >= 0.99 * world.arm.velocity_limit[3]  # the light joint reaches its limit
+    # the light joint reaches its reference's speed limit (the URDF's, less the drive's margin)
+    assert peak >= 0.99 * world.drive.velocity_limit[3]
 
 
 @pytest.mark.parametrize("move_joint1", [False, True])
@@ -333,3 +334,24 @@ def test_the_drive_replayed_from_the_commands_is_the_worlds_reference(
         off_command = max(off_command, float(np.abs(q - command).max()))
     assert off_reference < 0.03  # measured 0.017
     assert off_command > 3 * off_reference  # measured 0.097
+
+
+def test_the_arm_lands_on_each_command_a_frame_later(world: World) -> None:
+    """Commands along a steady joint ramp at 30 Hz (up to 0.6 rad/s, the fast targets' joint
+    speeds): once the servos ride it, the arm ends each frame on the command it was given, to
+    0.1 mrad (a frame is 16.67 physics steps: the command is reached on a step's boundary), not
+    ahead of it (the reference riding a step ahead and the servo's position error taken at the
+    step's end put it two physics steps ahead: 2.5 mrad here, 6 mm at the tip on the fast
+    circle)."""
+    speed = np.array([0.6, -0.4, 0.5, -0.6])
+    start = np.array([0.2, 0.3, -0.2, 0.4])
+    world.reset(start)
+    command = start.copy()
+    for _ in range(5):  # from rest the reference accelerates onto the ramp
+        world.step(command, 1 / 30)
+    misses = []
+    for k in range(1, 31):
+        command = start + speed * (k / 30)
+        world.step(command, 1 / 30)
+        misses.append(np.abs(world.truth().q - command).max())
+    assert max(misses[10:]) < 2e-4, max(misses[10:])

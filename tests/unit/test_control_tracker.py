@@ -380,3 +380,47 @@ def test_a_reference_far_ahead_of_the_estimate_is_taken_no_further_than_the_lead
         command = TargetTracker(arm).step(q, target, np.zeros(3), DT, q_reference=reference)
         base = q + np.sign(reference - q) * REFERENCE_LEAD
         np.testing.assert_allclose(command.q, base + command.dq * DT, rtol=0, atol=1e-12)
+
+
+def test_the_targets_acceleration_fed_forward_takes_the_turn_out_of_the_error(
+    arm: ArmModel,
+) -> None:
+    """A 1 m circle at 1.5 m/s within reach, the state perfect: fed only the target's velocity
+    the command aims along the tangent and misses the turn by ½ a Δt² a frame (4.1 mm RMS of
+    steady error, most of it across the path, with these gains); fed its acceleration too, the
+    error is about half that (2.2 mm: what is left is the joints' own curvature over a step,
+    p(q + q̇Δt) − p(q) − J q̇Δt). A non-finite acceleration is taken as zero, a wrong shape
+    refused."""
+    centre, radius, omega = np.array([3.4, 0.0, 6.8]), 1.0, 1.5
+
+    def motion(t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+        c, s = math.cos(omega * t), math.sin(omega * t)
+        position = centre + radius * np.array([0.0, s, c])
+        velocity = radius * omega * np.array([0.0, c, -s])
+        return position, velocity, -(omega**2) * (position - centre)
+
+    errors = {}
+    for fed in (False, True):
+        tracker = TargetTracker(arm)
+        q, steady = np.array([0.0, 0.3, -0.4, 0.9]), []
+        tracker.reset(q)
+        for k in range(300):
+            position, velocity, acceleration = motion(k * DT)
+            command = tracker.step(
+                q, position, velocity, DT, target_acceleration=acceleration if fed else None
+            )
+            q = command.q
+            if k >= 150:
+                steady.append(np.linalg.norm(command.error))
+        errors[fed] = rms(np.array(steady))
+    assert 0.0035 < errors[False] < 0.005, errors
+    assert errors[True] < errors[False] / 1.7, errors
+    tracker = TargetTracker(arm)
+    tracker.reset(np.zeros(4))
+    position, velocity, _ = motion(0.0)
+    plain = tracker.step(np.zeros(4), position, velocity, DT)
+    tracker.reset(np.zeros(4))
+    nan = tracker.step(np.zeros(4), position, velocity, DT, target_acceleration=[np.nan] * 3)
+    np.testing.assert_array_equal(plain.q, nan.q)
+    with pytest.raises(InputError, match="target_acceleration"):
+        tracker.step(np.zeros(4), position, velocity, DT, target_acceleration=[1.0, 2.0])

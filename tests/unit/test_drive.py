@@ -104,3 +104,21 @@ def test_bad_commands_are_refused() -> None:
         replica.follow(np.zeros(4), float("inf"))
     with pytest.raises(InputError, match="position"):
         replica.reset(np.zeros(5))
+
+
+def test_a_reference_riding_a_moving_target_is_on_it_not_a_step_ahead(
+    rng: np.random.Generator,
+) -> None:
+    """A target moving at a steady velocity within the limits, the reference started on it
+    at that velocity: after every step the reference is where the target is, to rounding.
+    (Closing on the target's end-of-step position, it rode a whole step, u·dt, ahead.)"""
+    for _ in range(20):
+        velocity = rng.uniform(-0.8, 0.8, 4) * VELOCITY
+        start = rng.uniform(-0.5, 0.5, 4)
+        reference = JointReference(VELOCITY, ACCELERATION)
+        reference.reset(start)
+        reference.velocity = velocity.copy()
+        for k in range(1, 200):
+            position = reference.advance(start + velocity * (k * 0.002), velocity, 0.002)
+            np.testing.assert_allclose(position, start + velocity * (k * 0.002), atol=1e-12)
+        np.testing.assert_allclose(reference.velocity, velocity, atol=1e-12)

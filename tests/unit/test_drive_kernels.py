@@ -11,7 +11,7 @@ def _numpy_step(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The step as numpy wrote it before the kernel (the arrays' formulas)."""
     a, v_max = reference.acceleration_limit, reference.velocity_limit
-    error = target - reference.position
+    error = (target - target_velocity * dt) - reference.position
     distance = np.abs(error)
     step = a * dt
     braking = np.sqrt(2 * a * distance + (step / 2) ** 2) - step / 2
