@@ -291,7 +291,7 @@ class Perception:
         # the sphere's filter follows its acceleration: seen by one camera alone, its depth is
         # the prediction's, and the orbits curve (see ivr_pin.vision.target_filter)
         # and, seen by one camera, reads its depth from its outline's radius too
-        self.sphere_filter: TargetFilter = TargetFilter("acceleration", target_radius=TARGET_RADIUS)
+        self.sphere_filter: TargetFilter = TargetFilter("jerk", target_radius=TARGET_RADIUS)
         self.box_filter = ConstantVelocityFilter()
         self._q = np.zeros(self.arm.nq)
         self._frames_since_full: dict[str, int] = {}

@@ -1,6 +1,6 @@
-r"""The targets' Kalman filter: each target's position and velocity (and acceleration).
+r"""The targets' Kalman filter: each target's position and velocity (and acceleration, jerk).
 
-Two motion models (:class:`TargetFilter`'s ``motion``):
+Three motion models (:class:`TargetFilter`'s ``motion``):
 
 * ``"velocity"``, constant velocity: state :math:`x = [p, v]` (base frame, m and m/s),
   covariance :math:`P` (6 × 6), driven by white acceleration noise of spectral density
@@ -20,7 +20,16 @@ Two motion models (:class:`TargetFilter`'s ``motion``):
   leaves the depth to the prediction, a curving path (the orbits' centripetal 0.11 m/s²) is
   followed on its acceleration instead of its tangent: over 3 s of one view on the
   within-reach orbit the worst error falls from 0.6 to 0.23 m (synthetic views, a sixth of the
-  error ½ a t² that constant velocity leaves along the depth).
+  error ½ a t² that constant velocity leaves along the depth);
+* ``"jerk"``, constant jerk: :math:`x = [p, v, a, j]` (12 × 12), driven by white snap of
+  density :math:`q` (m²/s⁷). In general, for the :math:`n`-th derivative driven by white noise,
+  :math:`F_{1,ik} = \Delta t^{k-i} / (k-i)!` (:math:`k \ge i`) and
+  :math:`Q_{1,ik} = q\,\Delta t^{m} / ((n-1-i)!\,(n-1-k)!\,m)`, :math:`m = 2n-1-i-k`, which
+  gives the two above for :math:`n = 2, 3`. A path that turns turns its acceleration: on a
+  circle the jerk is :math:`\omega^3 r`, and a constant-acceleration model leads it along the
+  path by an error that shrinks only as its noise grows, while the jerk model follows the turn
+  at the same noise (docs/design.md, "Fast targets"). The sphere's filter is this one
+  (:data:`JERK_PROCESS_NOISE`), its coasting model the smooth constant-acceleration one.
 
 **Two models.** A path that turns fast (1.5 m/s round a 3.4 m circle: a turning acceleration of
 0.64 m/s², a jerk of 0.28 m/s³) outruns a smooth model, which then leads it along the path (1.2
@@ -123,6 +132,16 @@ running on 0.9 m past it; the arm's damper, kept from the estimate, let the arm 
 the real box."""
 
 
+JERK_PROCESS_NOISE = 70.0
+"""m²/s⁷: the constant-jerk model's default white-snap density. Replayed on the closed loop's own
+fixes (20 s runs) against the constant-acceleration model at 10 m²/s⁵: the steady error a
+controller with Kp = 10/s is left with, (p̂ − p) + (v̂ − v)/Kp, went 11.4 → 7.0 mm RMS on the
+fast circle and 6.4 → 4.6 mm on the fast figure-eight, 4.6 mm on both slow orbits; 30 gives
+those 8.9, 4.9 and 4.3 mm, 300 gives 5.7, 4.8 and 5.2 mm (docs/design.md, "Fast targets")."""
+COAST_PROCESS_NOISE = 0.005
+"""m²/s⁵: the coasting model's jerk density (constant acceleration; see the module's two
+models)."""
+
 ACCELERATION_PROCESS_NOISE = 10.0
 """m²/s⁵: the constant-acceleration model's default white-jerk density. A target turning fast
 turns its acceleration with it (on a 1 m circle at 1.5 m/s, 3.4 m/s³ of jerk): at the former
@@ -169,8 +188,8 @@ class FilteredTarget:
         gated: how many measurements this frame the gate left out (a fix, and/or views' pixels).
         position_covariance: (3, 3) m², the position's covariance after this frame (NaN before
             the first measurement).
-        acceleration: (3,) m/s², the constant-acceleration model's (zero for constant
-            velocity; NaN before the first measurement).
+        acceleration: (3,) m/s², the acceleration and jerk models' estimate (zero for
+            constant velocity; NaN before the first measurement).
     """
 
     t: float
@@ -190,7 +209,7 @@ class FilteredTarget:
         return std
 
 
-MOTIONS = ("velocity", "acceleration")
+MOTIONS = ("velocity", "acceleration", "jerk")
 """The motion models of :class:`TargetFilter` (see the module)."""
 
 
@@ -198,26 +217,32 @@ class TargetFilter:
     """Kalman filter of one target's position and velocity (see the module for the maths).
 
     Args:
-        motion: ``"velocity"`` (constant velocity) or ``"acceleration"`` (constant
-            acceleration).
+        motion: ``"velocity"`` (constant velocity), ``"acceleration"`` (constant
+            acceleration) or ``"jerk"`` (constant jerk).
         process_noise: spectral density q of the white acceleration (``"velocity"``, m²/s³;
             default 0.02, which suits the orbits' accelerations of about 0.1 m/s²) or of the
             white jerk (``"acceleration"``, m²/s⁵; default
-            :data:`ACCELERATION_PROCESS_NOISE`). Smaller values smooth more but lag
+            :data:`ACCELERATION_PROCESS_NOISE`) or of the white snap (``"jerk"``, m²/s⁷;
+            default :data:`JERK_PROCESS_NOISE`). Smaller values smooth more but lag
             manoeuvres, larger ones follow them with noisier velocities.
         measurement_noise: standard deviation σ of a triangulated position, m.
         initial_velocity_std: standard deviation of the unknown velocity at the first fix, m/s.
         pixel_noise_px: standard deviation σ_px of one view's pixel of the target's centre, px
             (the default, 0.5 px, is σ = 0.02 m seen 18 m away by this world's cameras, whose
             focal length is 477 px).
-        initial_acceleration_std: with ``"acceleration"``, the standard deviation of the
-            unknown acceleration at the first fix, m/s².
+        initial_acceleration_std: with ``"acceleration"`` or ``"jerk"``, the standard
+            deviation of the unknown acceleration at the first fix, m/s².
         target_radius: the target sphere's radius, m, to read its depth from a view's radius
             (see the module); None (the box) reads none.
         radius_noise_px: standard deviation σ_r of a view's radius after its bias, px.
         coast_process_noise: q of the coasting model (see the module's two models), in the
-            units of ``process_noise``; default 0.005 with ``"acceleration"``, and with
-            ``"velocity"`` the same as ``process_noise``: a single model.
+            units of ``process_noise``; default :data:`COAST_PROCESS_NOISE` with
+            ``"acceleration"``, and with ``"velocity"`` the same as ``process_noise``: a single
+            model. With ``"jerk"`` the coasting model is a constant-acceleration one (m²/s⁵,
+            default :data:`COAST_PROCESS_NOISE`): taken over, its state leaves the jerk at zero
+            with the ``initial_jerk_std`` it starts with.
+        initial_jerk_std: with ``"jerk"``, the standard deviation of the unknown jerk at the
+            first fix (and after coasting), m/s³.
 
     Raises:
         InputError: an unknown motion, or a setting that is not a finite number > 0.
@@ -234,13 +259,18 @@ class TargetFilter:
         target_radius: float | None = None,
         radius_noise_px: float = 0.05,
         coast_process_noise: float | None = None,
+        initial_jerk_std: float = 5.0,
     ) -> None:
         if motion not in MOTIONS:
             raise InputError(f"motion must be one of {MOTIONS}; got {motion!r}")
         if process_noise is None:
-            process_noise = 0.02 if motion == "velocity" else ACCELERATION_PROCESS_NOISE
+            process_noise = {
+                "velocity": 0.02,
+                "acceleration": ACCELERATION_PROCESS_NOISE,
+                "jerk": JERK_PROCESS_NOISE,
+            }[motion]
         if coast_process_noise is None:
-            coast_process_noise = process_noise if motion == "velocity" else 0.005
+            coast_process_noise = process_noise if motion == "velocity" else COAST_PROCESS_NOISE
         for name, value in (
             ("process_noise", process_noise),
             ("measurement_noise", measurement_noise),
@@ -250,6 +280,7 @@ class TargetFilter:
             ("target_radius", 1.0 if target_radius is None else target_radius),
             ("radius_noise_px", radius_noise_px),
             ("coast_process_noise", coast_process_noise),
+            ("initial_jerk_std", initial_jerk_std),
         ):
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise InputError(f"{name} must be a finite number > 0; got {value!r}")
@@ -262,13 +293,15 @@ class TargetFilter:
         self.target_radius = None if target_radius is None else float(target_radius)
         self.radius_noise_px = float(radius_noise_px)
         self.coast_process_noise = float(coast_process_noise)
-        self._order = 2 if motion == "velocity" else 3
+        self.initial_jerk_std = float(initial_jerk_std)
+        self._order = MOTIONS.index(motion) + 2
         self._size = 3 * self._order
-        # the coasting model: the same filter, smoother, fed the same measurements
+        # the coasting model: the same filter (a jerk model's: constant acceleration),
+        # smoother, fed the same measurements
         self._coast: TargetFilter | None = None
-        if self.coast_process_noise != self.process_noise:
+        if self.coast_process_noise != self.process_noise or motion == "jerk":
             self._coast = TargetFilter(
-                motion,
+                "acceleration" if motion == "jerk" else motion,
                 self.coast_process_noise,
                 measurement_noise,
                 initial_velocity_std,
@@ -312,8 +345,8 @@ class TargetFilter:
 
     @property
     def covariance(self) -> FloatArray:
-        """(6, 6) covariance of [p, v] (m², m²/s, m²/s²), or (9, 9) of [p, v, a] with
-        ``"acceleration"``; a copy."""
+        """(6, 6) covariance of [p, v] (m², m²/s, m²/s²), (9, 9) of [p, v, a] with
+        ``"acceleration"``, (12, 12) of [p, v, a, j] with ``"jerk"``; a copy."""
         return self._p.copy()
 
     def predict(self, t: float) -> FloatArray:
@@ -322,8 +355,10 @@ class TargetFilter:
             return np.full(3, np.nan)
         dt = t - self._t
         position: FloatArray = self._x[:3] + dt * self._x[3:6]
-        if self._order == 3:
-            position += 0.5 * dt * dt * self._x[6:]
+        if self._order >= 3:
+            position += 0.5 * dt * dt * self._x[6:9]
+        if self._order == 4:
+            position += dt * dt * dt / 6 * self._x[9:12]
         return position
 
     def predict_motion(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -336,7 +371,12 @@ class TargetFilter:
             return nan, nan.copy(), nan.copy()
         dt = t - self._t
         x = self._x
-        if self._order == 3:
+        if self._order == 4:
+            jerk = x[9:12]
+            acceleration = x[6:9] + dt * jerk
+            velocity = x[3:6] + dt * x[6:9] + 0.5 * dt * dt * jerk
+            position = self.predict(t)
+        elif self._order == 3:
             acceleration = x[6:9].copy()
             velocity = x[3:6] + dt * acceleration
             position = x[:3] + dt * x[3:6] + 0.5 * dt * dt * acceleration
@@ -396,7 +436,7 @@ class TargetFilter:
                 return self._estimate(t, coasting=False, views=2, gated=gated)
         if coast is not None and self._coast is not None and self._coast.initialised:
             # no fix taken: the coasting model's state carries on, and is this filter's
-            self._x, self._p = self._coast._x.copy(), self._coast._p.copy()
+            self._take_over(self._coast)
             if gated:
                 self._rejecting(t)
             return coast
@@ -446,11 +486,24 @@ class TargetFilter:
         if before is not None and 0.0 < t - before[0] <= 2 * REACQUIRE_S:
             self._x[3:6] = (z - before[1]) / (t - before[0])
         variances = [self.measurement_noise**2] * 3 + [self.initial_velocity_std**2] * 3
-        if self._order == 3:
+        if self._order >= 3:
             variances += [self.initial_acceleration_std**2] * 3
+        if self._order == 4:
+            variances += [self.initial_jerk_std**2] * 3
         self._p = np.diag(variances)
         self._t = self._last_seen = t
         self._accepted(t)
+
+    def _take_over(self, coast: "TargetFilter") -> None:
+        """The coasting model's state as this filter's: a jerk model's jerk at zero, as
+        unknown as at the start and uncorrelated with the rest."""
+        n = coast._size
+        self._x = np.zeros(self._size)
+        self._x[:n] = coast._x
+        self._p = np.zeros((self._size, self._size))
+        self._p[:n, :n] = coast._p
+        if self._size > n:
+            self._p[n:, n:] = self.initial_jerk_std**2 * np.eye(self._size - n)
 
     def _accepted(self, t: float) -> None:
         self._rejecting_since = None
@@ -485,13 +538,33 @@ class TargetFilter:
         if self._order == 2:
             f1 = np.array([[1.0, dt], [0.0, 1.0]])
             q1 = np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
-        else:
+        elif self._order == 3:
             f1 = np.array([[1.0, dt, dt * dt / 2], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
             q1 = np.array(
                 [
                     [dt**5 / 20, dt**4 / 8, dt**3 / 6],
                     [dt**4 / 8, dt**3 / 3, dt**2 / 2],
                     [dt**3 / 6, dt**2 / 2, dt],
+                ]
+            )
+        else:  # the general form of the module's docstring
+            n = self._order
+            f1 = np.array(
+                [[dt ** (k - i) / math.factorial(k - i) if k >= i else 0.0 for k in range(n)]
+                 for i in range(n)]
+            )  # fmt: skip
+            q1 = np.array(
+                [
+                    [
+                        dt ** (2 * n - 1 - i - k)
+                        / (
+                            math.factorial(n - 1 - i)
+                            * math.factorial(n - 1 - k)
+                            * (2 * n - 1 - i - k)
+                        )
+                        for k in range(n)
+                    ]
+                    for i in range(n)
                 ]
             )
         f: FloatArray = np.kron(f1, np.eye(3))
@@ -668,7 +741,7 @@ class TargetFilter:
             views=views,
             gated=gated,
             position_covariance=self._p[:3, :3].copy() if known else np.full((3, 3), np.nan),
-            acceleration=self._x[6:9].copy() if self._order == 3 else np.zeros(3),
+            acceleration=self._x[6:9].copy() if self._order >= 3 else np.zeros(3),
         )
 
 

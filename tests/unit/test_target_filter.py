@@ -1,4 +1,4 @@
-"""The targets' constant-velocity Kalman filter."""
+"""The targets' Kalman filters: constant velocity, acceleration and jerk."""
 
 import numpy as np
 import pytest
@@ -14,6 +14,9 @@ from ivr_pin.vision.target_filter import (
     TargetView,
 )
 
+SPHERE_MOTIONS = ("acceleration", "jerk")
+"""The models a sphere's filter runs on (perception's is ``"jerk"``): each test of them holds
+for both."""
 FOCAL = 476.70143703768406  # this world's cameras: 800 × 800 px, 80° vertical field of view
 
 
@@ -123,7 +126,7 @@ def test_one_view_of_a_curved_path_for_three_seconds_stays_near_it() -> None:
     the filter had before, errs by up to 0.6 m: ½ a t² along the depth) and within 3 σ of its
     own covariance there."""
     rng = np.random.default_rng(3)
-    worst = {"velocity": 0.0, "acceleration": 0.0}
+    worst = {"velocity": 0.0, "acceleration": 0.0, "jerk": 0.0}
     for motion in worst:
         for camera in (CAMERA1, CAMERA2):
             for t0 in np.arange(0.0, 30.0, 2.5):
@@ -139,19 +142,20 @@ def test_one_view_of_a_curved_path_for_three_seconds_stays_near_it() -> None:
                     ray = _ray(camera, truth)
                     along = float(offset @ ray)
                     assert np.linalg.norm(offset - along * ray) < 0.02
-                    if motion == "acceleration":
+                    if motion != "velocity":
                         covariance = estimate.position_covariance
                         assert abs(along) <= 3 * np.sqrt(ray @ covariance @ ray)
                     worst[motion] = max(worst[motion], float(np.linalg.norm(offset)))
-    assert worst["acceleration"] < 0.3
+    assert worst["acceleration"] < 0.3 and worst["jerk"] < 0.3
     assert worst["velocity"] > 0.3  # the bound the constant-velocity filter cannot keep
 
 
-def test_one_view_lets_the_covariance_grow_along_the_depth_only() -> None:
+@pytest.mark.parametrize("motion", SPHERE_MOTIONS)
+def test_one_view_lets_the_covariance_grow_along_the_depth_only(motion: str) -> None:
     """Seen by one camera, the position's variance grows along that camera's ray, frame after
     frame, and stays at the view's precision across it; unseen, it grows every way."""
     rng = np.random.default_rng(4)
-    track = TargetFilter("acceleration")
+    track = TargetFilter(motion)
     _tracked(track, 10.0, rng)
     before = track.covariance[:3, :3]
     depth = []
@@ -171,11 +175,12 @@ def test_one_view_lets_the_covariance_grow_along_the_depth_only() -> None:
     assert np.linalg.eigvalsh(hidden - covariance).min() > 0  # unseen: it grows every way
 
 
-def test_a_wrong_blob_is_gated() -> None:
+@pytest.mark.parametrize("motion", SPHERE_MOTIONS)
+def test_a_wrong_blob_is_gated(motion: str) -> None:
     """The box's blob taken for the sphere: in one view of two, the fix it makes is gated and
     the other view alone is used; in the only view, it is gated and the filter predicts."""
     rng = np.random.default_rng(5)
-    track = TargetFilter("acceleration")
+    track = TargetFilter(motion)
     _tracked(track, 10.0, rng)
     t = 10.0
     truth, box = _orbit(t), _orbit(t) + np.array([1.0, -0.8, -1.5])
@@ -228,25 +233,27 @@ def test_bad_views_are_refused() -> None:
     with pytest.raises(InputError, match="pixel"):
         track.update(0.1, None, [TargetView(CAMERA1, np.array([np.nan, 1.0]))])
     with pytest.raises(InputError, match="motion"):
-        TargetFilter("jerk")
+        TargetFilter("snap")
 
 
-@pytest.mark.parametrize("motion", ["velocity", "acceleration"])
+@pytest.mark.parametrize("motion", ["velocity", "acceleration", "jerk"])
 def test_the_filter_is_the_kalman_filter_of_its_matrices(motion: str) -> None:
-    """Fixes at uneven intervals, with gaps: what the 6 × 6 (or 9 × 9) Kalman filter's
-    matrices give, written out."""
+    """Fixes at uneven intervals, with gaps: what the 6 × 6 (9 × 9, 12 × 12) Kalman filter's
+    matrices give, written out. (The jerk model's gaps are its coasting model's, another
+    filter: it gets a fix every time.)"""
     rng = np.random.default_rng(7)
     q, sigma, velocity_std, acceleration_std = 0.05, 0.03, 1.5, 0.5
     track = TargetFilter(
         motion, q, sigma, velocity_std, 0.5, acceleration_std, coast_process_noise=q
     )
-    order = 2 if motion == "velocity" else 3
+    order = {"velocity": 2, "acceleration": 3, "jerk": 4}[motion]
     t, x, p = 0.0, np.zeros(3 * order), np.eye(3 * order)
     started = False
     for _ in range(300):
         t += rng.choice([1 / 30, 1 / 15, 0.2])
         truth = np.array([np.sin(0.3 * t), np.cos(0.2 * t), 0.2 * t])
-        z = truth + rng.normal(0.0, sigma, 3) if rng.random() > 0.3 else None
+        gap = rng.random() < 0.3 and motion != "jerk"
+        z = None if gap else truth + rng.normal(0.0, sigma, 3)
         estimate = track.update(t, z)
         assert estimate.gated == 0
         if not started:
@@ -254,20 +261,33 @@ def test_the_filter_is_the_kalman_filter_of_its_matrices(motion: str) -> None:
                 continue
             started, last = True, t
             x = np.concatenate([z, np.zeros(3 * order - 3)])
-            stds = [sigma] * 3 + [velocity_std] * 3 + [acceleration_std] * 3 * (order - 2)
+            stds = [sigma] * 3 + [velocity_std] * 3 + [acceleration_std] * 3 * (order > 2)
+            stds += [5.0] * 3 * (order == 4)  # the jerk's default std, m/s³
             p = np.diag(np.square(stds))
             continue
         dt, last = t - last, t
         if order == 2:
             f1 = np.array([[1, dt], [0, 1]])
             q1 = np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
-        else:
+        elif order == 3:
             f1 = np.array([[1, dt, dt**2 / 2], [0, 1, dt], [0, 0, 1]])
             q1 = np.array(
                 [
                     [dt**5 / 20, dt**4 / 8, dt**3 / 6],
                     [dt**4 / 8, dt**3 / 3, dt**2 / 2],
                     [dt**3 / 6, dt**2 / 2, dt],
+                ]
+            )
+        else:
+            f1 = np.array(
+                [[1, dt, dt**2 / 2, dt**3 / 6], [0, 1, dt, dt**2 / 2], [0, 0, 1, dt], [0, 0, 0, 1]]
+            )
+            q1 = np.array(
+                [
+                    [dt**7 / 252, dt**6 / 72, dt**5 / 30, dt**4 / 24],
+                    [dt**6 / 72, dt**5 / 20, dt**4 / 8, dt**3 / 6],
+                    [dt**5 / 30, dt**4 / 8, dt**3 / 3, dt**2 / 2],
+                    [dt**4 / 24, dt**3 / 6, dt**2 / 2, dt],
                 ]
             )
         f, noise = np.kron(f1, np.eye(3)), q * np.kron(q1, np.eye(3))
@@ -334,7 +354,50 @@ def test_the_agile_model_follows_a_fast_turn_that_the_smooth_one_lags() -> None:
     assert np.sqrt(np.mean(np.square(errors[0.005]))) > 0.01
 
 
-def test_a_sudden_reversal_is_followed_and_a_faster_one_picked_up_at_its_new_velocity() -> None:
+def test_the_jerk_model_follows_a_fast_circle_that_the_acceleration_model_leads() -> None:
+    """A 1 m circle at 1.5 m/s (the fast-circle scenario's: a turning jerk of 3.4 m/s³), fixes
+    with the world's 2 mm of noise. What a controller with Kp = 10/s is left with, (p̂ − p) +
+    (v̂ − v)/Kp: the constant-acceleration model at its default runs ahead along the path by
+    about a centimetre; the jerk model at its default by a third of that, its error RMS under
+    0.7 of the other's. On a slow orbit (within-reach's) the two are within 10 %. In a frame
+    without a fix the jerk model's estimate is its coasting model's (constant acceleration)."""
+    rng = np.random.default_rng(12)
+
+    def circle(t: float) -> tuple[np.ndarray, np.ndarray]:
+        c, s = np.cos(1.5 * t), np.sin(1.5 * t)
+        return np.array([3.4, s, 6.8 + c]), 1.5 * np.array([0.0, c, -s])
+
+    def slow(t: float) -> tuple[np.ndarray, np.ndarray]:
+        return _orbit(t), (_orbit(t + 1e-4) - _orbit(t - 1e-4)) / 2e-4
+
+    found: dict[tuple[str, str], tuple[float, float]] = {}
+    for path_name, path in (("circle", circle), ("slow", slow)):
+        for motion in SPHERE_MOTIONS:
+            track, left, along = TargetFilter(motion), [], []
+            for k in range(600):
+                position, velocity = path(k / 30)
+                estimate = track.update(k / 30, position + rng.normal(0, 0.002, 3))
+                if k >= 150:
+                    miss = estimate.position - position + (estimate.velocity - velocity) / 10
+                    left.append(float(np.linalg.norm(miss)))
+                    along.append(float(miss @ velocity / np.linalg.norm(velocity)))
+            found[path_name, motion] = (float(np.sqrt(np.mean(np.square(left)))), np.mean(along))
+    assert found["circle", "acceleration"][1] > 0.007
+    assert found["circle", "jerk"][1] < found["circle", "acceleration"][1] / 3
+    assert found["circle", "jerk"][0] < 0.7 * found["circle", "acceleration"][0]
+    assert found["slow", "jerk"][0] < 1.1 * found["slow", "acceleration"][0]
+    track, coast = TargetFilter("jerk"), TargetFilter("acceleration", process_noise=0.005)
+    for k in range(120):
+        z = None if 60 <= k < 70 else circle(k / 30)[0] + rng.normal(0, 0.002, 3)
+        estimate, coasting = track.update(k / 30, z), coast.update(k / 30, z)
+        if z is None:
+            np.testing.assert_allclose(estimate.position, coasting.position, atol=1e-12)
+
+
+@pytest.mark.parametrize("motion", SPHERE_MOTIONS)
+def test_a_sudden_reversal_is_followed_and_a_faster_one_picked_up_at_its_new_velocity(
+    motion: str,
+) -> None:
     """A target at 1.5 m/s that turns back at once (its velocity changes by 3 m/s): every fix
     is taken (the second after the turn as a manoeuvre), the estimate is at most 7 cm off and
     within 1 cm 0.1 s later. At 3 m/s (a change of 6 m/s, 2 σ of MANOEUVRE_SPEED_STD) the first
@@ -350,7 +413,7 @@ def test_a_sudden_reversal_is_followed_and_a_faster_one_picked_up_at_its_new_vel
         def path(t: float, velocity: np.ndarray = velocity) -> np.ndarray:
             return np.array([0.0, 0.0, 6.0]) + velocity * (t if t < 5.0 else 10.0 - t)
 
-        track = TargetFilter("acceleration")
+        track = TargetFilter(motion)
         gated = 0
         for k in range(240):
             t = k / 30
@@ -372,7 +435,8 @@ def _outline_radius(camera: CameraModel, point: np.ndarray, radius: float) -> fl
     return 0.5 * (silhouette.radial_semi_axis + silhouette.tangential_semi_axis)
 
 
-def test_the_outline_radius_holds_the_depth_of_one_view() -> None:
+@pytest.mark.parametrize("motion", SPHERE_MOTIONS)
+def test_the_outline_radius_holds_the_depth_of_one_view(motion: str) -> None:
     """With the sphere's outline radius (biased by −0.05 px, 0.04 px of scatter, as fitted in
     the world's renders) the filter learns the bias while two views fix it, and then one view
     holds the depth to under 0.1 m over 3 s (0.07 m) where the prediction alone errs by decimetres
@@ -382,7 +446,7 @@ def test_the_outline_radius_holds_the_depth_of_one_view() -> None:
     worst = {False: 0.0, True: 0.0}
     for with_radius in worst:
         for t0 in np.arange(0.0, 30.0, 5.0):
-            track = TargetFilter("acceleration", target_radius=0.4)
+            track = TargetFilter(motion, target_radius=0.4)
             for k in range(round(t0 * 30) - 300, round(t0 * 30)):
                 t = k / 30
                 truth = _orbit(t)
@@ -406,7 +470,8 @@ def test_the_outline_radius_holds_the_depth_of_one_view() -> None:
     assert worst[False] > 2 * worst[True]
 
 
-def test_a_target_that_stops_dead_in_one_view_is_found_again() -> None:
+@pytest.mark.parametrize("motion", SPHERE_MOTIONS)
+def test_a_target_that_stops_dead_in_one_view_is_found_again(motion: str) -> None:
     """The soak's sphere: a hop at 4.7 m/s seen by both cameras, then by camera1 alone (the box
     spoils camera2's view) as it stops dead, then by nobody for 1.5 s, then by camera1 again
     (with its outline's radius) and later by both. Before, the lone view failed the gate once
@@ -420,7 +485,7 @@ def test_a_target_that_stops_dead_in_one_view_is_found_again() -> None:
         return start + velocity * min(t, stop)
 
     for gap in (False, True):
-        track = TargetFilter("acceleration", target_radius=0.4)
+        track = TargetFilter(motion, target_radius=0.4)
         errors = []
         for k in range(150):
             t = k / 30
@@ -444,7 +509,8 @@ def test_a_target_that_stops_dead_in_one_view_is_found_again() -> None:
         assert errors_at[round(4.2 * 30) :].max() < 0.02  # and by two
 
 
-def test_a_less_precise_second_view_fixes_the_depth_that_one_view_leaves_free() -> None:
+@pytest.mark.parametrize("motion", SPHERE_MOTIONS)
+def test_a_less_precise_second_view_fixes_the_depth_that_one_view_leaves_free(motion: str) -> None:
     """The soak's hold at 394 s: the sphere stops dead beside the box; camera1 sees it with its
     outline cut (no radius), camera2 only through the box's touch (the pixel of the sphere's
     arc, within 0.4 px, given 1 px). The stop leaves the track a velocity of 0.5 m/s along
@@ -454,7 +520,7 @@ def test_a_less_precise_second_view_fixes_the_depth_that_one_view_leaves_free() 
     still = np.array([0.5, 2.0, 7.3])
     worst = {}
     for second in (False, True):
-        track = TargetFilter("acceleration", target_radius=0.4)
+        track = TargetFilter(motion, target_radius=0.4)
         for k in range(60):  # two views, at rest
             track.update(k / 30, still + rng.normal(0, 0.004, 3))
         # a wrong velocity along camera1's ray (x), as a stop seen badly leaves it
@@ -486,7 +552,8 @@ def test_a_view_s_pixel_std_must_be_a_positive_number_or_nan(std: object) -> Non
         track.update(0.1, None, [view])
 
 
-def test_two_views_without_a_fix_that_disagree_do_not_let_the_depth_run_off() -> None:
+@pytest.mark.parametrize("motion", SPHERE_MOTIONS)
+def test_two_views_without_a_fix_that_disagree_do_not_let_the_depth_run_off(motion: str) -> None:
     """The soak's hold at 395 s (seed 2): the sphere stops dead at the end of a 2.9 m/s hop
     beside the box; camera2 sees it through the box's touch (its pixel alone, 1 px), camera1
     clear, so there is no fix. The stop leaves the track moving along camera2's ray: camera2's
@@ -495,7 +562,7 @@ def test_two_views_without_a_fix_that_disagree_do_not_let_the_depth_run_off() ->
     clock, and camera1's view is then taken as a manoeuvre."""
     rng = np.random.default_rng(4)
     still = np.array([0.1, -2.3, 7.3])
-    track = TargetFilter("acceleration", target_radius=0.4)
+    track = TargetFilter(motion, target_radius=0.4)
     for k in range(60):  # two views, at rest
         track.update(k / 30, still + rng.normal(0, 0.004, 3))
     for model in (track, track._coast):
@@ -514,7 +581,7 @@ def test_two_views_without_a_fix_that_disagree_do_not_let_the_depth_run_off() ->
     assert estimate.views == 2
 
 
-@pytest.mark.parametrize("model", ["velocity", "acceleration"])
+@pytest.mark.parametrize("model", ["velocity", "acceleration", "jerk"])
 def test_the_predicted_motion_is_the_derivative_of_the_predicted_position(model: str) -> None:
     rng = np.random.default_rng(5)
     track = TargetFilter(model)
