@@ -381,7 +381,8 @@ def test_the_jerk_model_follows_a_fast_circle_that_the_acceleration_model_leads(
                     miss = estimate.position - position + (estimate.velocity - velocity) / 10
                     left.append(float(np.linalg.norm(miss)))
                     along.append(float(miss @ velocity / np.linalg.norm(velocity)))
-            found[path_name, motion] = (float(np.sqrt(np.mean(np.square(left)))), float(np.mean(along)))
+            rms = float(np.sqrt(np.mean(np.square(left))))
+            found[path_name, motion] = (rms, float(np.mean(along)))
     assert found["circle", "acceleration"][1] > 0.007
     assert found["circle", "jerk"][1] < found["circle", "acceleration"][1] / 3
     assert found["circle", "jerk"][0] < 0.7 * found["circle", "acceleration"][0]
