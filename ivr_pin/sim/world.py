@@ -21,6 +21,7 @@ from ivr_pin.model import JOINT_SPHERES, ArmModel
 from ivr_pin.resources import data_dir, robot_urdf_path
 from ivr_pin.scenario import Scenario
 from ivr_pin.sim.build import ARM_PREFIX, VELOCITY_MARGIN, build_world_model
+from ivr_pin.sim.camera_renderers import CameraRenderers
 from ivr_pin.sim.lighting import AmbientSweep
 
 ACTUATIONS: tuple[str, ...] = ("servo", "torque")
@@ -134,7 +135,7 @@ class World:
         self._noise_table: npt.NDArray[np.int16] | None = None
         self._noise_table_std = 0.0
         self.resolution = self._checked_resolution(resolution)
-        self._renderer: mujoco.Renderer | None = None
+        self._renderers: CameraRenderers | None = None
         self.camera_names: tuple[str, ...] = tuple(
             self.model.camera(i).name for i in range(self.model.ncam)
         )
@@ -404,16 +405,13 @@ class World:
                 f"unknown camera(s) {unknown}; the world's cameras are {list(self.camera_names)}"
             )
         self._fresh()
-        renderer = self._renderer_for_images()
+        renderers = self._renderers_for_images()
         if self.ambient is not None:
             self.model.vis.headlight.ambient[:] = self.ambient(self.t)
-        images = {}
-        for name in names:
-            renderer.update_scene(self.data, camera=name)
-            image = renderer.render()
-            if self.image_noise_std > 0:
-                image = self._noisy(image)
-            images[name] = image
+        images = renderers.render(self.data, names)
+        if self.image_noise_std > 0:
+            for name in names:  # in the cameras' order: the same seed, the same images
+                images[name] = self._noisy(images[name])
         return images
 
     def _noisy(self, image: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
@@ -439,10 +437,11 @@ class World:
         return np.asarray(cv2.add(image, window, dtype=cv2.CV_8U), dtype=np.uint8)
 
     def close(self) -> None:
-        """Free the renderer's OpenGL context (the world can still step, and render again)."""
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        """Free the renderers' OpenGL contexts and threads (the world can still step, and
+        render again)."""
+        if self._renderers is not None:
+            self._renderers.close()
+            self._renderers = None
 
     def __enter__(self) -> "World":
         return self
@@ -475,18 +474,18 @@ class World:
             )
         return width, height
 
-    def _renderer_for_images(self) -> mujoco.Renderer:
-        if self._renderer is None:
+    def _renderers_for_images(self) -> CameraRenderers:
+        if self._renderers is None:
             width, height = self.resolution
             try:
-                self._renderer = mujoco.Renderer(self.model, height=height, width=width)
+                self._renderers = CameraRenderers(self.model, width, height, self.camera_names)
             except Exception as error:  # MuJoCo raises bare exceptions from its GL back ends
                 backend = os.environ.get("MUJOCO_GL", "(unset)")
                 raise SimulationError(
                     f"no OpenGL context for offscreen rendering (MUJOCO_GL={backend}): {error}; "
                     "on a machine without a display set MUJOCO_GL=egl (Mesa's EGL)"
                 ) from error
-        return self._renderer
+        return self._renderers
 
     def _mocap_id(self, body: str) -> int:
         mocap = int(self.model.body(body).mocapid[0])

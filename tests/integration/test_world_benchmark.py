@@ -26,9 +26,11 @@ def grey_levels(image: npt.NDArray[np.uint8]) -> int:
 
 def offscreen_samples(world: World) -> int:
     """The multisampling of the offscreen buffer the world's renderer really made."""
-    renderer = world._renderer  # made by the first render; private, but this is what is tested
-    assert renderer is not None
-    return int(renderer._mjr_context.offSamples)
+    renderers = world._renderers  # made by the first render; private, but this is what is tested
+    assert renderers is not None
+    samples = {int(r._mjr_context.offSamples) for r in renderers.renderers.values()}
+    assert len(samples) == 1  # every camera's renderer alike
+    return samples.pop()
 
 
 def test_the_anti_aliased_world_renders_multisampled_with_smoother_edges() -> None:
@@ -97,6 +99,7 @@ def test_main_prints_every_case_and_writes_json_that_round_trips(
         ("render 48×32", "camera camera1", "ms"),
         ("render 48×32", "camera camera2", "ms"),
         ("render 48×32", world_benchmark.PAIR, "ms"),
+        ("render 48×32", world_benchmark.PAIR_IN_TURN, "ms"),
         ("render 48×32", world_benchmark.PAIR_AA, "ms"),
         ("render 48×32", world_benchmark.PAIR_NOISE, "ms"),
         ("physics step (2 ms)", world_benchmark.MJ_STEP, "µs"),
@@ -104,11 +107,13 @@ def test_main_prints_every_case_and_writes_json_that_round_trips(
         ("physics step (2 ms)", world_benchmark.WORLD_FRAME_STEP, "µs"),
         ("closed loop, 0.1 s", world_benchmark.LOOP, "RTF"),
         ("closed loop, 0.1 s", world_benchmark.PHYSICS_ONLY, "RTF"),
+        ("closed loop, 0.1 s", world_benchmark.TRACK_LOOP, "RTF"),
     ]
     assert all(isinstance(t.median, float) and t.median > 0 for t in timings)
     for t in timings:
         assert t.method in printed
     assert "4× anti-aliasing:" in printed and "World.step:" in printed
     assert "Goal: both 800×800 views in ≤ 25 ms per pair" in printed
+    assert "Goal: ivr-pin track's loop at ≥ 2.5× real time" in printed
     assert "(measured at 48×32)" in printed
     assert printed.rstrip().endswith(("meets it", "MISSES it"))

@@ -178,6 +178,8 @@ def world_rows(quick: bool) -> list[BenchRow]:
         elif t.method == world.WORLD_FRAME_STEP:
             ratio = t.median / base.median
             goal, met = f"≤ {world.GOAL_STEP_RATIO:g}× mj_step", ratio <= world.GOAL_STEP_RATIO
+        elif t.method == world.TRACK_LOOP:
+            goal, met = f"≥ {world.GOAL_TRACK_RTF:g}× real time", t.median >= world.GOAL_TRACK_RTF
         elif t.method == world.PAIR_NOISE:
             # what the noise adds to the pair's render, measured against it in the same run
             pair = next(p for p in timings if p.case == t.case and p.method == world.PAIR)

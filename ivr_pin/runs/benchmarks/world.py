@@ -5,13 +5,18 @@ Run: ``ivr-pin bench`` (all of them), or ``python -m ivr_pin.runs.benchmarks.wor
 with ``MUJOCO_GL=egl`` on a machine without a display (``make`` exports it). Prints medians over
 the repeats, in one run:
 
-* the render time of each camera and of both (``World.render()``) with the ambient sweep on,
-  and of both at 4× multisample anti-aliasing, with its ratio to the default;
+* the render time of each camera and of both (``World.render()``, each camera's renderer in a
+  thread of its own: :mod:`ivr_pin.sim.camera_renderers`) with the ambient sweep on, of both
+  in turn on one thread, and of both at 4× multisample anti-aliasing, with its ratio to the
+  default;
 * the time of one 2 ms physics step, bare ``mujoco.mj_step`` and ``World.step(q, 0.002)``;
 * the real-time factor (simulated s ÷ wall s) of physics at 500 Hz with both cameras rendered at
-  30 Hz while following the original joint motion, and of the same physics without rendering.
+  30 Hz while following the original joint motion, of the same physics without rendering, and
+  of the whole closed loop of ``ivr-pin track`` (render, perception, the controller, physics:
+  :func:`ivr_pin.runs.loop.closed_loop` on the original orbit).
 
-Goal: both 800×800 views rendered in ≤ 25 ms per pair.
+Goals: both 800×800 views rendered in ≤ 25 ms per pair; the track's loop at ≥ 2.5× real
+time.
 """
 
 import argparse
@@ -26,6 +31,7 @@ from pathlib import Path
 
 import mujoco
 
+from ivr_pin.runs import loop
 from ivr_pin.runs.benchmarks import kinematics
 from ivr_pin.sim import World
 from ivr_pin.trajectories import JointMotion, original_joint_motion
@@ -37,6 +43,7 @@ AA_SAMPLES = 4
 # the rendered state: mid-sweep, the arm bent at every joint and both targets in view
 RENDER_TIME = 5.0
 PAIR = "pair (World.render())"
+PAIR_IN_TURN = "pair, cameras in turn (one thread)"
 PAIR_AA = f"pair, {AA_SAMPLES}× anti-aliasing"
 NOISE_STD = 20.0
 PAIR_NOISE = f"pair, image noise σ = {NOISE_STD:g}"
@@ -49,6 +56,9 @@ GOAL_STEP_RATIO = 3.0
 """The most a physics step may cost inside World.step's frame-long call, × a bare mj_step."""
 LOOP = "physics + both cameras at 30 Hz"
 PHYSICS_ONLY = "physics alone"
+TRACK_LOOP = "ivr-pin track's loop (render, perception, control, physics)"
+GOAL_TRACK_RTF = 2.5
+"""The real-time factor ``ivr-pin track``'s loop is to reach (issue 17's goal; 3 wished for)."""
 
 
 @dataclass(frozen=True)
@@ -139,6 +149,15 @@ def render_timings(resolution: tuple[int, int], repeats: int, calls: int) -> lis
             median = median_ms_per_call(partial(world.render, [name]), calls, repeats)
             timings.append(Timing(case, f"camera {name}", median, "ms"))
         timings.append(Timing(case, PAIR, median_ms_per_call(world.render, calls, repeats), "ms"))
+        names = world.camera_names
+
+        def in_turn() -> None:
+            for name in names:  # one camera per call: rendered on this thread
+                world.render([name])
+
+        timings.append(
+            Timing(case, PAIR_IN_TURN, median_ms_per_call(in_turn, calls, repeats), "ms")
+        )
     with make_world(resolution, AA_SAMPLES) as world:
         rendered_state(world)
         median = median_ms_per_call(world.render, calls, repeats)
@@ -187,7 +206,23 @@ def loop_timings(resolution: tuple[int, int], seconds: float, repeats: int) -> l
             runs = [closed_loop(world, motion, seconds, render) for _ in range(repeats)]
             median = statistics.median(run.real_time_factor for run in runs)
             timings.append(Timing(case, method, median, "RTF"))
+        runs = [track_loop(world, seconds) for _ in range(repeats)]
+        median = statistics.median(run.real_time_factor for run in runs)
+        timings.append(Timing(case, TRACK_LOOP, median, "RTF"))
     return timings
+
+
+def track_loop(world: World, seconds: float) -> LoopRun:
+    """``seconds`` of ``ivr-pin track``'s closed loop on ``world`` (the original orbit, the
+    default gains, joints from the cameras): everything a frame of the command does, timed."""
+    perception, tracker = loop.start_loop(world)
+    world.render()  # the first render makes the GL contexts: keep it out of the timing
+    frames = round(seconds * CAMERA_RATE)
+    start_t, start = world.t, time.perf_counter()
+    for _ in loop.closed_loop(world, perception, tracker, frames):
+        pass
+    wall = time.perf_counter() - start
+    return LoopRun(world.t - start_t, wall, 2 * frames)
 
 
 def run(
@@ -252,6 +287,12 @@ def report(timings: list[Timing]) -> str:
     measured = "" if size == GOAL_SIZE else f" (measured at {size})"
     lines.append(
         f"Goal: both {GOAL_SIZE} views in ≤ {GOAL_PAIR_MS:g} ms per pair: {pair.median:.1f} ms"
+        f"{measured}: {verdict} it"
+    )
+    track = by_method[TRACK_LOOP]
+    verdict = "meets" if track.median >= GOAL_TRACK_RTF else "MISSES"
+    lines.append(
+        f"Goal: ivr-pin track's loop at ≥ {GOAL_TRACK_RTF:g}× real time: {track.median:.2f}×"
         f"{measured}: {verdict} it"
     )
     return "\n".join(lines)
