@@ -120,6 +120,8 @@ RADIUS_STEP_M = 1e-3
 REACQUIRE_S = 0.1
 """s: a filter whose every measurement has been gated out this long starts again at the next
 two-view fix (it is lost: a target that jumped, or a track that followed the wrong blob)."""
+TRANSITIONS_KEPT = 4
+"""How many frame intervals' F and Q a filter keeps (see ``_propagate``)."""
 RAY_DEPTH_STD = 0.2
 """The depth's standard deviation, as a share of the distance, of a filter started again on one
 view's ray (see :class:`TargetFilter`)."""
@@ -325,7 +327,7 @@ class TargetFilter:
         self._rejecting_since: float | None = None  # first frame of an unbroken run of gating
         self._rejected_fix: tuple[float, FloatArray] | None = None  # its latest fix (t, z)
         self._radius_bias: dict[str, tuple[float, float]] = {}  # camera: (bias px, weight)
-        self._transition: tuple[float, FloatArray, FloatArray] | None = None  # dt, F, Q
+        self._transitions: list[tuple[float, FloatArray, FloatArray]] = []  # (dt, F, Q)
 
     @property
     def radius_bias(self) -> dict[str, float]:
@@ -526,15 +528,19 @@ class TargetFilter:
         """x ← F x, P ← F P Fᵀ + Q (see the module)."""
         if dt <= 0:
             return
-        if self._transition is None or abs(self._transition[0] - dt) > 1e-9 * dt:
-            # the same interval to rounding (k/30 − (k−1)/30 varies in its last bits)
-            self._transition = (dt, *self._matrices(dt))
-        _, f, noise = self._transition
+        # the same interval to rounding (k/30 − (k−1)/30 varies in its last bits); a world
+        # stepping in 2 ms has two frame intervals (16 and 17 steps), so a few are kept
+        kept = next((t for t in self._transitions if abs(t[0] - dt) <= 1e-9 * dt), None)
+        if kept is None:
+            kept = (dt, *self._matrices(dt))
+            self._transitions = [kept, *self._transitions[: TRANSITIONS_KEPT - 1]]
+        _, f, noise = kept
         self._x = f @ self._x
         self._p = f @ self._p @ f.T + noise
 
     def _matrices(self, dt: float) -> tuple[FloatArray, FloatArray]:
-        """F and Q over ``dt`` (s): made once per interval (frames come at a steady rate)."""
+        """F and Q over ``dt`` (s): made once per interval (frames come at a steady rate; the
+        last :data:`TRANSITIONS_KEPT` intervals' are kept)."""
         if self._order == 2:
             f1 = np.array([[1.0, dt], [0.0, 1.0]])
             q1 = np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
