@@ -31,6 +31,10 @@ from ivr_pin.vision.arm_shape import ArmShape, arm_is_dark
 from ivr_pin.vision.blob import blob_edges
 from ivr_pin.vision.blob_memory import BlobMemory
 from ivr_pin.vision.circle_fit import fit_arc
+from ivr_pin.vision.interacting_target_filter import (
+    AGILE_JERK_PROCESS_NOISE,
+    InteractingTargetFilter,
+)
 from ivr_pin.vision.joint_state import JointStateEstimator
 from ivr_pin.vision.link_angles import joint_angles_arctan2
 from ivr_pin.vision.segmentation import checked_image, find_blobs, shows_colour
@@ -291,7 +295,13 @@ class Perception:
         # the sphere's filter follows its acceleration: seen by one camera alone, its depth is
         # the prediction's, and the orbits curve (see ivr_pin.vision.target_filter)
         # and, seen by one camera, reads its depth from its outline's radius too
-        self.sphere_filter: TargetFilter = TargetFilter("jerk", target_radius=TARGET_RADIUS)
+        # the smooth constant-jerk model and an agile one, mixed (the IMM)
+        self.sphere_filter = InteractingTargetFilter(
+            [
+                TargetFilter("jerk", target_radius=TARGET_RADIUS),
+                TargetFilter("jerk", AGILE_JERK_PROCESS_NOISE, target_radius=TARGET_RADIUS),
+            ]
+        )
         self.box_filter = ConstantVelocityFilter()
         self._q = np.zeros(self.arm.nq)
         self._frames_since_full: dict[str, int] = {}

@@ -328,6 +328,7 @@ class TargetFilter:
         self._rejected_fix: tuple[float, FloatArray] | None = None  # its latest fix (t, z)
         self._radius_bias: dict[str, tuple[float, float]] = {}  # camera: (bias px, weight)
         self._transitions: list[tuple[float, FloatArray, FloatArray]] = []  # (dt, F, Q)
+        self._fix_log_likelihood: float | None = None
 
     @property
     def radius_bias(self) -> dict[str, float]:
@@ -339,6 +340,40 @@ class TargetFilter:
     def t(self) -> float | None:
         """Time of the last update, s; None before the first measurement."""
         return self._t
+
+    @property
+    def fix_log_likelihood(self) -> float | None:
+        r"""The last update's two-view fix's log-likelihood under the filter's prediction,
+        :math:`\ln N(\nu; 0, S)` with :math:`S = H P H^T + \sigma^2 I` (the covariance the
+        fix was taken with, a manoeuvre's widened one included); ``None`` when that update took
+        no fix (none given, gated, the first, a start again). What a multiple-model estimator
+        weighs its models by (:mod:`~ivr_pin.vision.interacting_target_filter`)."""
+        return self._fix_log_likelihood
+
+    @property
+    def state(self) -> tuple[FloatArray, FloatArray]:
+        """The state x and its covariance P (see :attr:`covariance`), copies."""
+        return self._x.copy(), self._p.copy()
+
+    def set_state(self, x: FloatArray, p: FloatArray) -> None:
+        """Replace the state and its covariance (a multiple-model estimator's mixed prior) of
+        an initialised filter; the rest of it (its clock, gate, coasting model) is kept.
+
+        Raises:
+            InputError: the filter has had no measurement, or shapes other than
+                :attr:`state`'s, or values that are not finite.
+        """
+        x, p = np.asarray(x, dtype=np.float64), np.asarray(p, dtype=np.float64)
+        if self._t is None:
+            raise InputError("set_state needs an initialised filter (one measurement first)")
+        if x.shape != self._x.shape or p.shape != self._p.shape:
+            raise InputError(
+                f"state must be shaped {self._x.shape} and {self._p.shape}; got {x.shape}, "
+                f"{p.shape}"
+            )
+        if not (np.isfinite(x).all() and np.isfinite(p).all()):
+            raise InputError("state must be finite")
+        self._x, self._p = x.copy(), p.copy()
 
     @property
     def initialised(self) -> bool:
@@ -416,6 +451,7 @@ class TargetFilter:
         if self._t is not None and t < self._t:
             raise InputError(f"t must not go backwards: {t} s after {self._t} s")
         coast = None if self._coast is None else self._coast.update(t, z, checked)
+        self._fix_log_likelihood = None
         if self._t is None:
             if z is None:
                 return self._estimate(t, coasting=True)
@@ -578,9 +614,17 @@ class TargetFilter:
         return f, noise
 
     def _correct_position(self, z: FloatArray) -> bool:
-        """The Kalman update with the fix ``z`` (H = [I 0]), unless it fails the gate."""
+        """The Kalman update with the fix ``z`` (H = [I 0]), unless it fails the gate; the
+        fix's log-likelihood kept (:attr:`fix_log_likelihood`)."""
         h = np.eye(3, self._size)
-        return self._correct(z - self._x[:3], h, self.measurement_noise**2, GATE_CHI2_POSITION)
+        innovation = z - self._x[:3]
+        s = self._p[:3, :3] + self.measurement_noise**2 * np.eye(3)
+        if not self._correct(innovation, h, self.measurement_noise**2, GATE_CHI2_POSITION):
+            return False
+        _, log_determinant = np.linalg.slogdet(2 * np.pi * s)
+        distance = float(innovation @ np.linalg.solve(s, innovation))
+        self._fix_log_likelihood = -0.5 * (distance + float(log_determinant))
+        return True
 
     def _correct_manoeuvre(self, z: FloatArray, t: float) -> bool:
         """The fix ``z`` as a manoeuvre (see the module's gate), since the last fix taken."""
