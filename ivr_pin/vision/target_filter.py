@@ -328,7 +328,7 @@ class TargetFilter:
         self._rejected_fix: tuple[float, FloatArray] | None = None  # its latest fix (t, z)
         self._radius_bias: dict[str, tuple[float, float]] = {}  # camera: (bias px, weight)
         self._transitions: list[tuple[float, FloatArray, FloatArray]] = []  # (dt, F, Q)
-        self._fix_log_likelihood: float | None = None
+        self._fix: tuple[FloatArray, FloatArray] | None = None  # this update's (ν, S)
 
     @property
     def radius_bias(self) -> dict[str, float]:
@@ -348,7 +348,11 @@ class TargetFilter:
         fix was taken with, a manoeuvre's widened one included); ``None`` when that update took
         no fix (none given, gated, the first, a start again). What a multiple-model estimator
         weighs its models by (:mod:`~ivr_pin.vision.interacting_target_filter`)."""
-        return self._fix_log_likelihood
+        if self._fix is None:
+            return None
+        innovation, s = self._fix
+        _, log_determinant = np.linalg.slogdet(2 * np.pi * s)
+        return -0.5 * (float(innovation @ np.linalg.solve(s, innovation)) + float(log_determinant))
 
     @property
     def state(self) -> tuple[FloatArray, FloatArray]:
@@ -451,7 +455,7 @@ class TargetFilter:
         if self._t is not None and t < self._t:
             raise InputError(f"t must not go backwards: {t} s after {self._t} s")
         coast = None if self._coast is None else self._coast.update(t, z, checked)
-        self._fix_log_likelihood = None
+        self._fix = None
         if self._t is None:
             if z is None:
                 return self._estimate(t, coasting=True)
@@ -615,15 +619,21 @@ class TargetFilter:
 
     def _correct_position(self, z: FloatArray) -> bool:
         """The Kalman update with the fix ``z`` (H = [I 0]), unless it fails the gate; the
-        fix's log-likelihood kept (:attr:`fix_log_likelihood`)."""
-        h = np.eye(3, self._size)
+        innovation and its covariance kept (:attr:`fix_log_likelihood`).
+
+        :meth:`_correct`'s products with H written out: P Hᵀ is P's first three columns and
+        H P Hᵀ its upper-left block (the same numbers: H's ones and zeros add nothing)."""
         innovation = z - self._x[:3]
-        s = self._p[:3, :3] + self.measurement_noise**2 * np.eye(3)
-        if not self._correct(innovation, h, self.measurement_noise**2, GATE_CHI2_POSITION):
+        ph = self._p[:, :3]
+        s = ph[:3] + self.measurement_noise**2 * np.eye(3)
+        inverse = np.linalg.inv(s)
+        if not float(innovation @ inverse @ innovation) <= GATE_CHI2_POSITION:
             return False
-        _, log_determinant = np.linalg.slogdet(2 * np.pi * s)
-        distance = float(innovation @ np.linalg.solve(s, innovation))
-        self._fix_log_likelihood = -0.5 * (distance + float(log_determinant))
+        gain = ph @ inverse
+        self._x = self._x + gain @ innovation
+        p = self._p - gain @ ph.T
+        self._p = 0.5 * (p + p.T)
+        self._fix = (innovation, s)
         return True
 
     def _correct_manoeuvre(self, z: FloatArray, t: float) -> bool:
@@ -806,6 +816,19 @@ def _position(measurement: npt.ArrayLike) -> FloatArray:
 
 
 def _view(view: object) -> TargetView:
+    if (
+        type(view) is TargetView
+        and type(view.pixel) is np.ndarray
+        and view.pixel.dtype == np.float64
+        and view.pixel.shape == (2,)
+        and type(view.camera) is CameraModel
+        and type(view.radius_px) is float
+        and type(view.pixel_std) is float
+        and math.isfinite(view.pixel[0] + view.pixel[1])
+        and (view.radius_px > 0 or math.isnan(view.radius_px))
+        and (0 < view.pixel_std < math.inf or math.isnan(view.pixel_std))
+    ):
+        return view  # the usual view, as perception makes it
     if not isinstance(view, TargetView) or not isinstance(view.camera, CameraModel):
         raise InputError(f"a view must be a TargetView of a CameraModel; got {view!r}")
     pixel = np.asarray(view.pixel, dtype=np.float64)
