@@ -19,7 +19,8 @@ blob that repeats keeps its centre). The stage medians need not add up to the to
 a median on its own), and the rest of ``perceive`` (predictions, regions, the report's
 baseline, the target filters) is not a stage of its own. The total over the first 3 s alone is
 printed too: the arm starts upright and the targets start close in one view, which makes those
-frames the dearest. Goal: ≤ 3 ms per frame pair with regions, over the standard run.
+frames the dearest. Goal: ≤ 2 ms per frame pair with regions, over the standard run (issue 17's;
+it was 3 ms before).
 
 The black-joint robot's pipeline (:func:`run_black`: the same motion, its joints fitted to its
 dark outline) is timed in the same run, by stage (its outline, the joint fit, which includes
@@ -43,7 +44,7 @@ from ivr_pin.trajectories import original_joint_motion
 from ivr_pin.vision import perception, silhouette_joint_state
 from ivr_pin.vision.perception import Perception
 
-GOAL_MS = 3.0
+GOAL_MS = 2.0
 BLACK_GOAL_MS = 10.0
 BLACK = "black arm"
 OUTLINE = "dark outline"
