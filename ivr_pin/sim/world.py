@@ -21,7 +21,6 @@ from ivr_pin.model import JOINT_SPHERES, ArmModel
 from ivr_pin.resources import data_dir, robot_urdf_path
 from ivr_pin.scenario import Scenario
 from ivr_pin.sim.build import ARM_PREFIX, VELOCITY_MARGIN, build_world_model
-from ivr_pin.sim.camera_renderers import CameraRenderers
 from ivr_pin.sim.lighting import AmbientSweep
 
 ACTUATIONS: tuple[str, ...] = ("servo", "torque")
@@ -135,7 +134,7 @@ class World:
         self._noise_table: npt.NDArray[np.int16] | None = None
         self._noise_table_std = 0.0
         self.resolution = self._checked_resolution(resolution)
-        self._renderers: CameraRenderers | None = None
+        self._renderer: mujoco.Renderer | None = None
         self.camera_names: tuple[str, ...] = tuple(
             self.model.camera(i).name for i in range(self.model.ncam)
         )
@@ -405,13 +404,16 @@ class World:
                 f"unknown camera(s) {unknown}; the world's cameras are {list(self.camera_names)}"
             )
         self._fresh()
-        renderers = self._renderers_for_images()
+        renderer = self._renderer_for_images()
         if self.ambient is not None:
             self.model.vis.headlight.ambient[:] = self.ambient(self.t)
-        images = renderers.render(self.data, names)
-        if self.image_noise_std > 0:
-            for name in names:  # in the cameras' order: the same seed, the same images
-                images[name] = self._noisy(images[name])
+        images = {}
+        for name in names:
+            renderer.update_scene(self.data, camera=name)
+            image = renderer.render()
+            if self.image_noise_std > 0:
+                image = self._noisy(image)
+            images[name] = image
         return images
 
     def _noisy(self, image: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
@@ -437,11 +439,10 @@ class World:
         return np.asarray(cv2.add(image, window, dtype=cv2.CV_8U), dtype=np.uint8)
 
     def close(self) -> None:
-        """Free the renderers' OpenGL contexts and threads (the world can still step, and
-        render again)."""
-        if self._renderers is not None:
-            self._renderers.close()
-            self._renderers = None
+        """Free the renderer's OpenGL context (the world can still step, and render again)."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
 
     def __enter__(self) -> "World":
         return self
@@ -474,18 +475,18 @@ class World:
             )
         return width, height
 
-    def _renderers_for_images(self) -> CameraRenderers:
-        if self._renderers is None:
+    def _renderer_for_images(self) -> mujoco.Renderer:
+        if self._renderer is None:
             width, height = self.resolution
             try:
-                self._renderers = CameraRenderers(self.model, width, height, self.camera_names)
+                self._renderer = mujoco.Renderer(self.model, height=height, width=width)
             except Exception as error:  # MuJoCo raises bare exceptions from its GL back ends
                 backend = os.environ.get("MUJOCO_GL", "(unset)")
                 raise SimulationError(
                     f"no OpenGL context for offscreen rendering (MUJOCO_GL={backend}): {error}; "
                     "on a machine without a display set MUJOCO_GL=egl (Mesa's EGL)"
                 ) from error
-        return self._renderers
+        return self._renderer
 
     def _mocap_id(self, body: str) -> int:
         mocap = int(self.model.body(body).mocapid[0])

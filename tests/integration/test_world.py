@@ -355,27 +355,3 @@ def test_the_arm_lands_on_each_command_a_frame_later(world: World) -> None:
         world.step(command, 1 / 30)
         misses.append(np.abs(world.truth().q - command).max())
     assert max(misses[10:]) < 2e-4, max(misses[10:])
-
-
-def test_the_cameras_rendered_side_by_side_are_the_cameras_rendered_in_turn(
-    rng: np.random.Generator,
-) -> None:
-    """World.render() draws each camera on its own renderer in a thread of its own
-    (ivr_pin.sim.camera_renderers): the images are those of the cameras drawn one at a time, to
-    the bit, noise and all (the same seed, the same images); after close() it renders again."""
-    together, in_turn = (World(image_noise_std=10.0, seed=5) for _ in range(2))
-    try:
-        for _ in range(4):
-            q = rng.uniform(-1.0, 1.0, 4)
-            t = float(rng.uniform(0.0, 30.0))
-            for world in (together, in_turn):
-                world.reset(q, t)
-            pair = together.render()
-            for name in in_turn.camera_names:
-                np.testing.assert_array_equal(pair[name], in_turn.render([name])[name])
-        together.close()
-        again = together.render()
-        assert set(again) == set(together.camera_names)
-    finally:
-        together.close()
-        in_turn.close()

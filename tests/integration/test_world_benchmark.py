@@ -26,11 +26,9 @@ def grey_levels(image: npt.NDArray[np.uint8]) -> int:
 
 def offscreen_samples(world: World) -> int:
     """The multisampling of the offscreen buffer the world's renderer really made."""
-    renderers = world._renderers  # made by the first render; private, but this is what is tested
-    assert renderers is not None
-    samples = {int(r._mjr_context.offSamples) for r in renderers.renderers.values()}
-    assert len(samples) == 1  # every camera's renderer alike
-    return samples.pop()
+    renderer = world._renderer  # made by the first render; private, but this is what is tested
+    assert renderer is not None
+    return int(renderer._mjr_context.offSamples)
 
 
 def test_the_anti_aliased_world_renders_multisampled_with_smoother_edges() -> None:
@@ -99,7 +97,6 @@ def test_main_prints_every_case_and_writes_json_that_round_trips(
         ("render 48×32", "camera camera1", "ms"),
         ("render 48×32", "camera camera2", "ms"),
         ("render 48×32", world_benchmark.PAIR, "ms"),
-        ("render 48×32", world_benchmark.PAIR_IN_TURN, "ms"),
         ("render 48×32", world_benchmark.PAIR_AA, "ms"),
         ("render 48×32", world_benchmark.PAIR_NOISE, "ms"),
         ("physics step (2 ms)", world_benchmark.MJ_STEP, "µs"),

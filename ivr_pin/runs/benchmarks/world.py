@@ -5,10 +5,8 @@ Run: ``ivr-pin bench`` (all of them), or ``python -m ivr_pin.runs.benchmarks.wor
 with ``MUJOCO_GL=egl`` on a machine without a display (``make`` exports it). Prints medians over
 the repeats, in one run:
 
-* the render time of each camera and of both (``World.render()``, each camera's renderer in a
-  thread of its own: :mod:`ivr_pin.sim.camera_renderers`) with the ambient sweep on, of both
-  in turn on one thread, and of both at 4× multisample anti-aliasing, with its ratio to the
-  default;
+* the render time of each camera and of both (``World.render()``) with the ambient sweep on,
+  and of both at 4× multisample anti-aliasing, with its ratio to the default;
 * the time of one 2 ms physics step, bare ``mujoco.mj_step`` and ``World.step(q, 0.002)``;
 * the real-time factor (simulated s ÷ wall s) of physics at 500 Hz with both cameras rendered at
   30 Hz while following the original joint motion, of the same physics without rendering, and
@@ -43,7 +41,6 @@ AA_SAMPLES = 4
 # the rendered state: mid-sweep, the arm bent at every joint and both targets in view
 RENDER_TIME = 5.0
 PAIR = "pair (World.render())"
-PAIR_IN_TURN = "pair, cameras in turn (one thread)"
 PAIR_AA = f"pair, {AA_SAMPLES}× anti-aliasing"
 NOISE_STD = 20.0
 PAIR_NOISE = f"pair, image noise σ = {NOISE_STD:g}"
@@ -149,15 +146,6 @@ def render_timings(resolution: tuple[int, int], repeats: int, calls: int) -> lis
             median = median_ms_per_call(partial(world.render, [name]), calls, repeats)
             timings.append(Timing(case, f"camera {name}", median, "ms"))
         timings.append(Timing(case, PAIR, median_ms_per_call(world.render, calls, repeats), "ms"))
-        names = world.camera_names
-
-        def in_turn() -> None:
-            for name in names:  # one camera per call: rendered on this thread
-                world.render([name])
-
-        timings.append(
-            Timing(case, PAIR_IN_TURN, median_ms_per_call(in_turn, calls, repeats), "ms")
-        )
     with make_world(resolution, AA_SAMPLES) as world:
         rendered_state(world)
         median = median_ms_per_call(world.render, calls, repeats)
@@ -216,7 +204,7 @@ def track_loop(world: World, seconds: float) -> LoopRun:
     """``seconds`` of ``ivr-pin track``'s closed loop on ``world`` (the original orbit, the
     default gains, joints from the cameras): everything a frame of the command does, timed."""
     perception, tracker = loop.start_loop(world)
-    world.render()  # the first render makes the GL contexts: keep it out of the timing
+    world.render()  # the first render makes the GL context: keep it out of the timing
     frames = round(seconds * CAMERA_RATE)
     start_t, start = world.t, time.perf_counter()
     for _ in loop.closed_loop(world, perception, tracker, frames):
