@@ -145,14 +145,12 @@ COAST_PROCESS_NOISE = 0.005
 models)."""
 
 ACCELERATION_PROCESS_NOISE = 10.0
-"""m²/s⁵: the constant-acceleration model's default white-jerk density. A target turning fast
-turns its acceleration with it (on a 1 m circle at 1.5 m/s, 3.4 m/s³ of jerk): at the former
-0.5 the sphere's estimate ran 1.2 cm ahead on that circle, its speed 12 % high (15 mm RMS), and
-the arm tracked it to 45 mm (a figure-eight at 1.5 m/s to 22 mm). At 10: 4.7 mm RMS, the arm to
-22 mm (the figure-eight to 13 mm); the slow within-reach orbit stays at 3.7 mm and the standard
-estimate's sphere error goes from 1.9 / 3.7 to 2.0 / 4.0 mm (median / p95). At 20 and more a
-sudden reversal at 1.5 m/s is followed less cleanly (tests/unit/test_target_filter.py: 1.7 cm off
-0.2 s after the turn at 50, against 1 cm); docs/design.md, "Fast targets"."""
+"""m²/s⁵: the constant-acceleration model's default white-jerk density (the sphere's filter
+before it ran on constant jerk). A target turning fast turns its acceleration with it (on a 1 m
+circle at 1.5 m/s, 3.4 m/s³ of jerk): at the former 0.5 the sphere's estimate ran 1.2 cm ahead
+on that circle, its speed 12 % high; at 10 it was 4.7 mm RMS off, and at 20 and more a sudden
+reversal at 1.5 m/s was followed less cleanly (1.7 cm off 0.2 s after the turn at 50, against
+1 cm); docs/design.md, "Fast targets"."""
 
 
 @dataclass(frozen=True, eq=False)
