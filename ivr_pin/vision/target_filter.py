@@ -35,11 +35,13 @@ Three motion models (:class:`TargetFilter`'s ``motion``):
 0.64 m/s², a jerk of 0.28 m/s³) outruns a smooth model, which then leads it along the path (1.2
 cm there with q = 0.005), while a model agile enough to follow it (q = 0.5, 4 mm) has velocity
 and acceleration estimates too noisy to coast on: over 3 s of one view it drifts 0.7 m along
-the depth, the smooth one 0.27 m. So the sphere's filter runs both on the same measurements
-(``process_noise`` and ``coast_process_noise``): the agile one is the estimate in every frame
-that has a two-view fix, and in a frame without one the smooth one's state is taken over, which
-the agile one carries on from when fixes come back. Each is a plain Kalman filter of the
-equations below.
+the depth, the smooth one 0.27 m (these figures are of the constant-acceleration models). So a
+filter runs both on the same measurements (``process_noise`` and ``coast_process_noise``): the
+agile one is the estimate in every frame that has a two-view fix, and in a frame without one
+the smooth one's state is taken over, which the agile one carries on from when fixes come
+back. Each is a plain Kalman filter of the equations below. (The sphere's filter in perception
+is two constant-jerk filters of this kind mixed by
+:mod:`~ivr_pin.vision.interacting_target_filter`.)
 
 Each frame brings one of three things:
 
