@@ -105,20 +105,14 @@ class InteractingTargetFilter:
 
     def predict(self, t: float) -> FloatArray:
         """The predicted position at ``t`` (s), m; NaN if never seen."""
-        mu = self._mu
-        position: FloatArray = sum(
-            (m * model.predict(t) for m, model in zip(mu, self.models, strict=True)),
-            np.zeros(3),
-        )
-        return position
+        return _mixture(self._mu, [model.predict(t) for model in self.models])
 
     def predict_motion(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
         """The predicted position (m), velocity (m/s) and acceleration (m/s²) at ``t`` (s),
         ``(3,)`` each, the models' weighted by their probabilities; NaN if never seen."""
         parts = [model.predict_motion(t) for model in self.models]
         position, velocity, acceleration = (
-            sum((m * part[k] for m, part in zip(self._mu, parts, strict=True)), np.zeros(3))
-            for k in range(3)
+            _mixture(self._mu, [part[k] for part in parts]) for k in range(3)
         )
         return position, velocity, acceleration
 
@@ -145,12 +139,7 @@ class InteractingTargetFilter:
             mixing = transition * mu[:, None] / predicted[None, :]  # μ_{i|j}
             states = [m.state for m in models]
             for j, model in enumerate(models):
-                x = sum(mixing[i, j] * states[i][0] for i in range(n))
-                p = sum(
-                    mixing[i, j] * (states[i][1] + np.outer(states[i][0] - x, states[i][0] - x))
-                    for i in range(n)
-                )
-                model.set_state(np.asarray(x), np.asarray(p))
+                model.set_state(*_moments(mixing[:, j], states))
         else:
             predicted = mu
         estimates = [model.update(t, measurement, views) for model in models]
@@ -169,26 +158,35 @@ class InteractingTargetFilter:
         likeliest = estimates[int(np.argmax(mu))]
         if not self.initialised:
             return likeliest
-        position = sum((m * e.position for m, e in zip(mu, estimates, strict=True)), np.zeros(3))
-        velocity = sum((m * e.velocity for m, e in zip(mu, estimates, strict=True)), np.zeros(3))
-        acceleration = sum(
-            (m * e.acceleration for m, e in zip(mu, estimates, strict=True)), np.zeros(3)
-        )
-        covariance = sum(
-            (
-                m * (e.position_covariance + np.outer(e.position - position, e.position - position))
-                for m, e in zip(mu, estimates, strict=True)
-            ),
-            np.zeros((3, 3)),
+        position, covariance = _moments(
+            mu, [(e.position, e.position_covariance) for e in estimates]
         )
         return FilteredTarget(
             t=likeliest.t,
-            position=np.asarray(position),
-            velocity=np.asarray(velocity),
+            position=position,
+            velocity=_mixture(mu, [e.velocity for e in estimates]),
             coasting=likeliest.coasting,
             seconds_since_seen=likeliest.seconds_since_seen,
             views=likeliest.views,
             gated=likeliest.gated,
-            position_covariance=np.asarray(covariance),
-            acceleration=np.asarray(acceleration),
+            position_covariance=covariance,
+            acceleration=_mixture(mu, [e.acceleration for e in estimates]),
         )
+
+
+def _mixture(weights: FloatArray, values: Sequence[FloatArray]) -> FloatArray:
+    """Σ_i w_i v_i of same-shaped arrays."""
+    total: FloatArray = sum(
+        (w * v for w, v in zip(weights, values, strict=True)), np.zeros_like(values[0])
+    )
+    return total
+
+
+def _moments(
+    weights: FloatArray, states: Sequence[tuple[FloatArray, FloatArray]]
+) -> tuple[FloatArray, FloatArray]:
+    """The mean and covariance of a mixture of Gaussians (x_i, P_i) weighted w_i:
+    x = Σ w_i x_i, P = Σ w_i (P_i + (x_i − x)(x_i − x)ᵀ)."""
+    mean = _mixture(weights, [x for x, _ in states])
+    spread = [p + np.outer(x - mean, x - mean) for x, p in states]
+    return mean, _mixture(weights, spread)

@@ -292,10 +292,10 @@ class Perception:
             else JointStateEstimator(self.arm, self.cameras, drive=drive)
         )
         self._shape = ArmShape(self.arm) if self.dark_arm else None
-        # the sphere's filter follows its acceleration: seen by one camera alone, its depth is
-        # the prediction's, and the orbits curve (see ivr_pin.vision.target_filter)
-        # and, seen by one camera, reads its depth from its outline's radius too
-        # the smooth constant-jerk model and an agile one, mixed (the IMM)
+        # the sphere's filter follows its acceleration and jerk (seen by one camera alone, its
+        # depth is the prediction's, and paths curve) and reads its depth from its outline's
+        # radius too; a smooth and an agile model, mixed (ivr_pin.vision.target_filter, and
+        # interacting_target_filter)
         self.sphere_filter = InteractingTargetFilter(
             [
                 TargetFilter("jerk", target_radius=TARGET_RADIUS),

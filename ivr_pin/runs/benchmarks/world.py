@@ -210,7 +210,7 @@ def track_loop(world: World, seconds: float) -> LoopRun:
     for _ in loop.closed_loop(world, perception, tracker, frames):
         pass
     wall = time.perf_counter() - start
-    return LoopRun(world.t - start_t, wall, 2 * frames)
+    return LoopRun(world.t - start_t, wall, len(world.camera_names) * frames)
 
 
 def run(
