@@ -1,13 +1,15 @@
-r"""Scenarios: what the two targets do, and the TOML files that say it.
+r"""Scenarios: what the two targets do, where the cameras stand, and the TOML files that say it.
 
 A :class:`Scenario` holds one trajectory (:mod:`ivr_pin.trajectories`) for each of the two
-targets, the orange sphere and the box; the original world's is :meth:`Scenario.original`, any
-other is read from a TOML file by :func:`load_scenario`.
+targets, the orange sphere and the box, and the cameras that watch them
+(:class:`~ivr_pin.camera_placement.CameraPlacement`); the original world's is
+:meth:`Scenario.original`, any other is read from a TOML file by :func:`load_scenario`.
 
 Scenario files
 --------------
-Two optional top-level tables, ``sphere`` and ``box``; a missing one keeps that target's
-original motion, and no other top-level key is allowed. Each is in one of two forms.
+Three optional top-level tables, ``sphere``, ``box`` and ``cameras``; a missing one keeps the
+original world's, and no other top-level key is allowed. ``sphere`` and ``box`` are each in one
+of two forms.
 
 *Periodic form*: all three sub-tables ``x``, ``y``, ``z``, each with
 
@@ -45,11 +47,39 @@ else (an unknown key, a missing axis, both forms at once, a wrong type, ``period
         { t = 12.0, position = [3.0, 0.0, 6.0] },
     ]
 
+*Cameras*: ``cameras`` has a table per camera, named by its key, in the order the file gives
+them; at least two. Each has
+
+* ``position``: [x, y, z], m, base frame (required);
+* ``look_at``: [x, y, z], m, base frame: a point in front of the camera on its optical axis
+  (required);
+* ``up``: [x, y, z], the direction that shows as up in the image; default [0, 0, 1];
+* ``fovy``: the vertical field of view, degrees, in (0, 180); default 80;
+* ``resolution``: [width, height], whole pixels; default [800, 800];
+* ``radial_distortion``: OpenCV's radial coefficients [k1] to [k1, k2, k3]; default none.
+
+A file with ``cameras`` has exactly the cameras it lists. For example, three cameras, the
+third looking down from 45° with a slightly barrel-shaped lens::
+
+    [cameras.camera1]
+    position = [18.0, 0.0, 5.5]
+    look_at = [0.0, 0.0, 5.5]
+    [cameras.camera2]
+    position = [0.0, -18.0, 5.5]
+    look_at = [0.0, 0.0, 5.5]
+    [cameras.overhead]
+    position = [-12.0, -12.0, 16.0]
+    look_at = [0.0, 0.0, 5.0]
+    resolution = [1024, 768]
+    radial_distortion = [-0.05]
+
+A camera whose values are wrong (look_at at its position, up along its axis, a distortion
+that folds the image) raises :class:`~ivr_pin.errors.TrajectoryError` as any other mistake.
+
 ``sim/scenarios/original.toml`` is the original world in this format.
 """
 
 import math
-import numbers
 import os
 import tomllib
 from collections.abc import Mapping
@@ -57,7 +87,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
-from ivr_pin.errors import TrajectoryError
+from ivr_pin import toml_fields as fields
+from ivr_pin.camera_placement import ORIGINAL_CAMERAS, CameraPlacement
+from ivr_pin.errors import InputError, TrajectoryError
+from ivr_pin.toml_fields import KeyPath
 from ivr_pin.trajectories import (
     AxisMotion,
     PeriodicTrajectory,
@@ -70,25 +103,42 @@ from ivr_pin.trajectories import (
 
 _TAU = 2 * math.pi
 _TARGETS = ("sphere", "box")
+_TOP_KEYS = (*_TARGETS, "cameras")
+_CAMERA_KEYS = ("position", "look_at", "up", "fovy", "resolution", "radial_distortion")
 _AXES = ("x", "y", "z")
 _WAYPOINT_KEYS = ("waypoints", "loop")
 _AXIS_KEYS = ("offset", "terms")
 _TERM_KEYS = ("sin", "cos", "period", "frequency", "phase")
 _WAYPOINT_ENTRY_KEYS = ("t", "position")
-_MAX_SHOWN = 120
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """What the two targets do: a trajectory for the orange sphere and one for the box.
+    """What the two targets do (a trajectory for the orange sphere and one for the box) and
+    the cameras that watch them.
 
     Attributes:
         sphere: the sphere's centre over time, m in the base frame.
         box: the box's centre over time, m in the base frame.
+        cameras: the cameras, two or more with distinct names; the original world's two by
+            default.
+
+    Raises:
+        InputError: fewer than two cameras, or two with one name.
     """
 
     sphere: Trajectory
     box: Trajectory
+    cameras: tuple[CameraPlacement, ...] = ORIGINAL_CAMERAS
+
+    def __post_init__(self) -> None:
+        cameras = tuple(self.cameras)
+        names = [camera.name for camera in cameras]
+        if len(cameras) < 2:
+            raise InputError(f"a scenario needs at least two cameras; got {names}")
+        if len(set(names)) != len(names):
+            raise InputError(f"the scenario's cameras need distinct names; got {names}")
+        object.__setattr__(self, "cameras", cameras)
 
     @classmethod
     def original(cls) -> "Scenario":
@@ -124,46 +174,83 @@ def parse_scenario(data: Mapping[str, object], source: str = "<scenario>") -> Sc
     """A scenario from parsed TOML (or any mapping of the same shape).
 
     Args:
-        data: the top-level table, with optional ``sphere`` and ``box`` tables.
+        data: the top-level table, with optional ``sphere``, ``box`` and ``cameras`` tables.
         source: where ``data`` came from, for error messages (usually the file name).
 
     Returns:
-        The scenario; a target without a table keeps its original motion.
+        The scenario; a target without a table keeps its original motion, and without a
+        ``cameras`` table the original cameras watch.
 
     Raises:
         TrajectoryError: ``data`` is not a valid scenario; the message names ``source``, the key
             path, the value given and what was expected.
     """
-    top = _KeyPath(source)
-    table = _table(data, top, _TARGETS, "the scenario's top-level table")
+    top = KeyPath(source)
+    table = fields.table(data, top, _TOP_KEYS, "the scenario's top-level table")
     original = Scenario.original()
     sphere = _target(table["sphere"], top.key("sphere")) if "sphere" in table else original.sphere
     box = _target(table["box"], top.key("box")) if "box" in table else original.box
-    return Scenario(sphere=sphere, box=box)
+    cameras = (
+        _cameras(table["cameras"], top.key("cameras")) if "cameras" in table else ORIGINAL_CAMERAS
+    )
+    return Scenario(sphere=sphere, box=box, cameras=cameras)
 
 
-@dataclass(frozen=True)
-class _KeyPath:
-    """Where a value sits in a scenario: its source and a key path like ``box.waypoints[2].t``."""
-
-    source: str
-    path: str = ""
-
-    def key(self, name: object) -> "_KeyPath":
-        return _KeyPath(self.source, f"{self.path}.{name}" if self.path else str(name))
-
-    def index(self, i: int) -> "_KeyPath":
-        return _KeyPath(self.source, f"{self.path}[{i}]")
-
-    def fail(self, problem: str) -> TrajectoryError:
-        return TrajectoryError(f"{self.source}: {self.path or 'the top level'} {problem}")
-
-    def expected(self, what: str, value: object) -> TrajectoryError:
-        return self.fail(f"must be {what}; got {_describe(value)}")
+def _cameras(value: object, at: KeyPath) -> tuple[CameraPlacement, ...]:
+    if not isinstance(value, Mapping):
+        raise at.expected("a table of cameras, one table per camera name", value)
+    if len(value) < 2:
+        raise at.fail(f"needs at least two cameras; got {fields.describe(value)}")
+    return tuple(_camera(str(name), entry, at.key(name)) for name, entry in value.items())
 
 
-def _target(value: object, at: _KeyPath) -> Trajectory:
-    table = _table(value, at, _AXES + _WAYPOINT_KEYS, "a periodic or a waypoint trajectory")
+def _camera(name: str, value: object, at: KeyPath) -> CameraPlacement:
+    table = fields.table(value, at, _CAMERA_KEYS, "a camera {position, look_at, ...}")
+    for key in ("position", "look_at"):
+        if key not in table:
+            raise at.key(key).fail(
+                f"is missing: a camera needs position and look_at (m, base frame); got "
+                f"{fields.describe(value)}"
+            )
+    position = fields.position(table["position"], at.key("position"))
+    look_at = fields.position(table["look_at"], at.key("look_at"))
+    up = fields.position(table.get("up", [0.0, 0.0, 1.0]), at.key("up"))
+    fovy = fields.number(table.get("fovy", 80.0), at.key("fovy"), "a number of degrees")
+    if not 0.0 < fovy < 180.0:
+        raise at.key("fovy").expected("a number of degrees in (0, 180)", table["fovy"])
+    resolution = _resolution(table.get("resolution", [800, 800]), at.key("resolution"))
+    entries = fields.array(
+        table.get("radial_distortion", []),
+        at.key("radial_distortion"),
+        "an array of 1 to 3 numbers [k1, k2, k3]",
+    )
+    if len(entries) > 3:
+        raise at.key("radial_distortion").expected(
+            "an array of 1 to 3 numbers [k1, k2, k3]", table["radial_distortion"]
+        )
+    radial = tuple(
+        fields.number(k, at.key("radial_distortion").index(i), "a finite number")
+        for i, k in entries
+    )
+    try:
+        placement = CameraPlacement(name, position, look_at, up, fovy, resolution, radial)
+    except InputError as error:
+        raise at.fail(f"is not a usable camera: {error}") from None
+    return placement
+
+
+def _resolution(value: object, at: KeyPath) -> tuple[int, int]:
+    entries = fields.array(value, at, "an array of 2 whole numbers [width, height] (px)")
+    if len(entries) != 2 or not all(
+        isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= 4096 for _, v in entries
+    ):
+        raise at.expected("an array of 2 whole numbers [width, height] in 1..4096 (px)", value)
+    width, height = (int(v) for _, v in entries)  # type: ignore[call-overload]
+    return (width, height)
+
+
+def _target(value: object, at: KeyPath) -> Trajectory:
+    table = fields.table(value, at, _AXES + _WAYPOINT_KEYS, "a periodic or a waypoint trajectory")
     periodic = [key for key in _AXES if key in table]
     waypoint = [key for key in _WAYPOINT_KEYS if key in table]
     if periodic and waypoint:
@@ -179,61 +266,64 @@ def _target(value: object, at: _KeyPath) -> Trajectory:
         if axis not in table:
             raise at.key(axis).fail(
                 "is missing: the periodic form needs all of x, y, z (the waypoint form needs "
-                f"waypoints); got {_describe(table)}"
+                f"waypoints); got {fields.describe(table)}"
             )
         axes.append(_axis(table[axis], at.key(axis)))
     x, y, z = axes
     return PeriodicTrajectory(x=x, y=y, z=z)
 
 
-def _axis(value: object, at: _KeyPath) -> AxisMotion:
-    table = _table(value, at, _AXIS_KEYS, "an axis table with offset and terms")
-    offset = _number(table.get("offset", 0.0), at.key("offset"), "a finite number (m)")
-    terms = _array(table.get("terms", []), at.key("terms"), "an array of tables (the terms)")
+def _axis(value: object, at: KeyPath) -> AxisMotion:
+    table = fields.table(value, at, _AXIS_KEYS, "an axis table with offset and terms")
+    offset = fields.number(table.get("offset", 0.0), at.key("offset"), "a finite number (m)")
+    terms = fields.array(table.get("terms", []), at.key("terms"), "an array of tables (the terms)")
     return AxisMotion(offset, tuple(_term(term, at.key("terms").index(i)) for i, term in terms))
 
 
-def _term(value: object, at: _KeyPath) -> Sinusoid:
-    table = _table(value, at, _TERM_KEYS, "a term {sin or cos, period or frequency, phase}")
-    _exactly_one(table, at, ("sin", "cos"), "the amplitude, m")
-    _exactly_one(table, at, ("period", "frequency"), "period in s or frequency in Hz")
+def _term(value: object, at: KeyPath) -> Sinusoid:
+    table = fields.table(value, at, _TERM_KEYS, "a term {sin or cos, period or frequency, phase}")
+    fields.exactly_one(table, at, ("sin", "cos"), "the amplitude, m")
+    fields.exactly_one(table, at, ("period", "frequency"), "period in s or frequency in Hz")
     kind: Literal["sin", "cos"] = "sin" if "sin" in table else "cos"
-    amplitude = _number(table[kind], at.key(kind), "a finite number (the amplitude, m)")
+    amplitude = fields.number(table[kind], at.key(kind), "a finite number (the amplitude, m)")
     if "period" in table:
-        rate = _positive(table["period"], at.key("period"), "a finite number > 0 (seconds)")
+        rate = fields.positive(table["period"], at.key("period"), "a finite number > 0 (seconds)")
         omega, rate_key = _TAU / rate, "period"
     else:
-        rate = _positive(table["frequency"], at.key("frequency"), "a finite number > 0 (Hz)")
+        rate = fields.positive(table["frequency"], at.key("frequency"), "a finite number > 0 (Hz)")
         omega, rate_key = _TAU * rate, "frequency"
     if not math.isfinite(omega):
         raise at.key(rate_key).expected("a value giving a finite 2π/T or 2πf (rad/s)", rate)
-    phase = _number(table.get("phase", 0.0), at.key("phase"), "a finite number (radians)")
+    phase = fields.number(table.get("phase", 0.0), at.key("phase"), "a finite number (radians)")
     return Sinusoid(amplitude, omega, phase, kind)
 
 
-def _waypoints(table: Mapping[str, object], at: _KeyPath) -> WaypointTrajectory:
+def _waypoints(table: Mapping[str, object], at: KeyPath) -> WaypointTrajectory:
     if "waypoints" not in table:
         raise at.key("waypoints").fail(
             f"is missing: the waypoint form needs waypoints (loop is optional); got "
-            f"{_describe(table)}"
+            f"{fields.describe(table)}"
         )
     loop = table.get("loop", False)
     if not isinstance(loop, bool):
         raise at.key("loop").expected("a boolean (true or false)", loop)
-    entries = _array(table["waypoints"], at.key("waypoints"), "an array of {t, position} tables")
+    entries = fields.array(
+        table["waypoints"], at.key("waypoints"), "an array of {t, position} tables"
+    )
     if not entries:
         raise at.key("waypoints").expected("at least one {t, position} table", [])
     times: list[float] = []
     positions: list[tuple[float, float, float]] = []
     for i, entry in entries:
         here = at.key("waypoints").index(i)
-        waypoint = _table(entry, here, _WAYPOINT_ENTRY_KEYS, "a waypoint {t, position}")
+        waypoint = fields.table(entry, here, _WAYPOINT_ENTRY_KEYS, "a waypoint {t, position}")
         for key in _WAYPOINT_ENTRY_KEYS:
             if key not in waypoint:
                 raise here.key(key).fail(
-                    f"is missing: a waypoint needs t (s) and position (m); got {_describe(entry)}"
+                    "is missing: a waypoint needs t (s) and position (m); got "
+                    f"{fields.describe(entry)}"
                 )
-        t = _number(waypoint["t"], here.key("t"), "a finite number (seconds)")
+        t = fields.number(waypoint["t"], here.key("t"), "a finite number (seconds)")
         if times and not t > times[-1]:
             raise here.key("t").expected(
                 f"greater than the previous waypoint's t = {times[-1]!r} (t must increase "
@@ -241,80 +331,5 @@ def _waypoints(table: Mapping[str, object], at: _KeyPath) -> WaypointTrajectory:
                 waypoint["t"],
             )
         times.append(t)
-        positions.append(_position(waypoint["position"], here.key("position")))
+        positions.append(fields.position(waypoint["position"], here.key("position")))
     return WaypointTrajectory(tuple(times), tuple(positions), loop)
-
-
-def _position(value: object, at: _KeyPath) -> tuple[float, float, float]:
-    coordinates = _array(value, at, "an array of 3 numbers [x, y, z] (m)")
-    if len(coordinates) != 3:
-        raise at.expected("an array of 3 numbers [x, y, z] (m)", value)
-    x, y, z = (_number(c, at.index(i), "a finite number (m)") for i, c in coordinates)
-    return (x, y, z)
-
-
-def _table(
-    value: object, at: _KeyPath, allowed: tuple[str, ...], what: str
-) -> Mapping[str, object]:
-    if not isinstance(value, Mapping):
-        raise at.expected(f"a table ({what})", value)
-    for key, item in value.items():
-        if key not in allowed:
-            raise at.key(key).fail(
-                f"is not a known key (= {_describe(item)}); "
-                f"{at.path or 'the top level'} allows {', '.join(allowed)}"
-            )
-    return value
-
-
-def _array(value: object, at: _KeyPath, what: str) -> list[tuple[int, object]]:
-    if not isinstance(value, list | tuple):
-        raise at.expected(what, value)
-    return list(enumerate(value))
-
-
-def _exactly_one(
-    table: Mapping[str, object], at: _KeyPath, keys: tuple[str, str], what: str
-) -> None:
-    given = [key for key in keys if key in table]
-    if len(given) != 1:
-        raise at.fail(
-            f"needs exactly one of {' or '.join(keys)} ({what}); got "
-            f"{'both' if given else 'neither'} in {_describe(table)}"
-        )
-
-
-def _number(value: object, at: _KeyPath, what: str) -> float:
-    # bool is an int subclass, but `offset = true` is a mistake, not 1 m
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise at.expected(what, value)
-    try:
-        number = float(value)
-    except OverflowError:
-        raise at.expected(what, value) from None
-    if not math.isfinite(number):
-        raise at.expected(what, value)
-    return number
-
-
-def _positive(value: object, at: _KeyPath, what: str) -> float:
-    number = _number(value, at, what)
-    if not number > 0.0:
-        raise at.expected(what, value)
-    return number
-
-
-def _describe(value: object) -> str:
-    """``value``'s repr, shortened, with its TOML type where the repr alone could mislead."""
-    text = repr(dict(value)) if isinstance(value, Mapping) else repr(value)
-    if len(text) > _MAX_SHOWN:
-        text = text[: _MAX_SHOWN - 3] + "..."
-    if isinstance(value, bool):
-        return f"{text} (a boolean)"
-    if isinstance(value, str):
-        return f"{text} (a string)"
-    if isinstance(value, Mapping):
-        return f"{text} (a table)"
-    if isinstance(value, list | tuple):
-        return f"{text} (an array)"
-    return text

@@ -10,9 +10,9 @@
   <option timestep="0.002" integrator="implicitfast" gravity="0 0 -9.81"/>
 
   <visual>
-    <!-- the offscreen buffer holds one 800 x 800 camera image; no anti-aliasing, no shadows:
-         both cost 3x and more in render time on a CPU and the cameras of the original had none -->
-    <global offwidth="800" offheight="800"/>
+    <!-- no anti-aliasing, no shadows: both cost 3x and more in render time on a CPU and the
+         cameras of the original had none; the offscreen buffer is sized to the cameras when
+         the world is built -->
     <quality offsamples="0" shadowsize="0"/>
     <!-- the headlight carries the ambient light that ivr_pin.sim sweeps between 0.1 and 0.7 -->
     <headlight ambient="0.4 0.4 0.4" diffuse="0.3 0.3 0.3" specular="0 0 0"/>
@@ -38,17 +38,12 @@
     <light name="sun" pos="4 -4 30" dir="-0.1 0.1 -1" directional="true"
            diffuse="0.6 0.6 0.6" specular="0.2 0.2 0.2" castshadow="false"/>
 
-    <!-- 800 x 800, 80 degree field of view. camera1 looks along -x with image u along +y;
-         camera2 looks along +y with image u along +x; v grows downwards in both. -->
-    <camera name="camera1" pos="18 0 6" xyaxes="0 1 0 0 0 1" fovy="80" resolution="800 800"/>
-    <camera name="camera2" pos="0 -18 6" xyaxes="1 0 0 0 0 1" fovy="80" resolution="800 800"/>
+    <!-- no cameras here: they come from the scenario (ivr_pin.camera_placement; the original
+         world's two are ORIGINAL_CAMERAS there) -->
 
-    <!-- backdrops behind the arm as each camera sees it, so the black links stand out; a skybox
-         would do the same at three times the render cost on llvmpipe -->
-    <geom name="backdrop1" type="plane" pos="-25 0 22" xyaxes="0 1 0 0 0 1" size="50 25 5"
-          rgba="0.7 0.72 0.75 1" contype="0" conaffinity="0"/>
-    <geom name="backdrop2" type="plane" pos="0 25 22" xyaxes="1 0 0 0 0 1" size="50 25 5"
-          rgba="0.7 0.72 0.75 1" contype="0" conaffinity="0"/>
+    <!-- no backdrops here either: ivr_pin.sim.build stands one behind the arm as each camera
+         sees it, so the black links stand out (a skybox would do the same at three times the
+         render cost on llvmpipe) -->
 
     <site name="arm_mount" pos="0 0 0.5"/>
 

@@ -235,15 +235,17 @@ def build_parser() -> argparse.ArgumentParser:
         "--scenario",
         metavar="FILE",
         default=None,
-        help="TOML file of the targets' trajectories (default: the original orbits)",
+        help="TOML file of the targets' trajectories and the cameras (default: the original "
+        "orbits and cameras)",
     )
     world.add_argument(
         "--resolution",
         nargs=2,
         type=_positive_int,
         metavar=("W", "H"),
-        default=[800, 800],
-        help="size of each camera image, px, at most 800 × 800 (default: 800 800)",
+        default=None,
+        help="size of every camera's images, px, each keeping its field of view (default: the "
+        "scenario's cameras' own, 800 800 for the original two)",
     )
     render.set_defaults(run=render_command)
 

@@ -61,13 +61,12 @@ def _world_for(args: argparse.Namespace) -> "World":
 
     # Read the scenario before building the world: a bad file then fails in milliseconds.
     scenario = None if args.scenario is None else load_scenario(args.scenario)
-    width, height = args.resolution
     return World(
         scenario,
         light_sweep=not args.no_light_sweep,
         image_noise_std=args.noise,
         seed=args.seed,
-        resolution=(width, height),
+        resolution=None if args.resolution is None else (args.resolution[0], args.resolution[1]),
         robot=args.robot,
     )
 
@@ -192,8 +191,11 @@ def _render_video(args: argparse.Namespace) -> int:
         world.reset(motion(0.0), 0.0)
         directory = _output_dir(args.out)
         names = world.camera_names
-        width, height = world.resolution
-        frame_size = (len(names) * width + (len(names) - 1) * SEPARATOR_WIDTH, height)
+        sizes = [world.resolutions[n] for n in names]
+        frame_size = (
+            sum(w for w, _ in sizes) + (len(names) - 1) * SEPARATOR_WIDTH,
+            max(h for _, h in sizes),
+        )
         with (
             VideoWriter(directory / "render", fps, frame_size) as video,
             Progress(frames, "render", "frame") as bar,

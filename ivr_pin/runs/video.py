@@ -197,28 +197,31 @@ def label(image: RgbImage, text: str) -> RgbImage:
 
 
 def side_by_side(views: Sequence[RgbImage]) -> RgbImage:
-    """The views left to right, :data:`SEPARATOR_WIDTH` px of :data:`SEPARATOR_COLOUR` between.
+    """The views left to right, top-aligned, :data:`SEPARATOR_WIDTH` px of
+    :data:`SEPARATOR_COLOUR` between them and below the shorter ones.
 
     Raises:
-        InputError: no views, or views of different heights or not RGB uint8.
+        InputError: no views, or views not RGB uint8.
     """
     if not views:
         raise InputError("side_by_side needs at least one view")
     arrays = [np.asarray(view) for view in views]
-    height = arrays[0].shape[0]
     for i, array in enumerate(arrays):
-        if array.ndim != 3 or array.shape[0] != height or array.shape[2] != 3:
-            raise InputError(
-                f"views must be RGB of one height ({height} px); view {i} has shape {array.shape}"
-            )
+        if array.ndim != 3 or array.shape[2] != 3:
+            raise InputError(f"views must be RGB (H, W, 3); view {i} has shape {array.shape}")
         if array.dtype != np.uint8:
             raise InputError(f"views must be uint8; view {i} is {array.dtype}")
+    height = max(array.shape[0] for array in arrays)
     separator = np.empty((height, SEPARATOR_WIDTH, 3), dtype=np.uint8)
     separator[:] = SEPARATOR_COLOUR
     pieces: list[RgbImage] = []
     for i, array in enumerate(arrays):
         if i:
             pieces.append(separator)
+        if array.shape[0] < height:
+            below = np.empty((height - array.shape[0], array.shape[1], 3), dtype=np.uint8)
+            below[:] = SEPARATOR_COLOUR
+            array = np.vstack([array, below])
         pieces.append(array)
     joined: RgbImage = np.concatenate(pieces, axis=1)
     return joined

@@ -1,9 +1,15 @@
 """Building the MuJoCo model of the world: sim/world.xml with urdf/ivr_arm.urdf attached.
 
 The arm is never copied into an MJCF file: its URDF is loaded as an ``MjSpec`` and attached at
-the world's ``arm_mount`` site at run time, so the URDF stays the single source of truth.
+the world's ``arm_mount`` site at run time, so the URDF stays the single source of truth. The
+cameras are the scenario's (:mod:`ivr_pin.camera_placement`), added the same way: the world
+file has none of its own. Each camera gets a grey backdrop behind the arm as it sees it (a
+vertical plane :data:`BACKDROP_DISTANCE` beyond the base axis, facing the camera), so that the
+black links stand out against something other than the empty background; a camera right above
+the base axis sees the floor behind the arm and gets none.
 """
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -12,11 +18,19 @@ import numpy as np
 
 from ivr_pin.errors import SimulationError
 from ivr_pin.joint_vectors import FloatArray
+from ivr_pin.sim.lens import Lens
 
 ARM_PREFIX = "arm/"
 """Prefix of the arm's bodies, joints and geoms inside the world model."""
 
 ARM_MOUNT_SITE = "arm_mount"
+
+BACKDROP_DISTANCE = 25.0
+"""m from the base axis to each camera's backdrop, horizontally, away from the camera."""
+BACKDROP_HALF_SIZE = (50.0, 25.0)
+"""m: the backdrop plane's half width and half height; its centre is at its half height
+minus 3 m above the floor."""
+BACKDROP_RGBA = (0.7, 0.72, 0.75, 1.0)
 
 VELOCITY_MARGIN = 0.97
 """Share of each joint's URDF velocity limit the servo references may use, so that the servos'
@@ -61,9 +75,18 @@ class WorldModel:
 
 
 def build_world_model(
-    urdf: Path, world_xml: Path, samples: int = 512, gravity_compensation: bool = True
+    urdf: Path,
+    world_xml: Path,
+    lenses: Sequence[Lens] = (),
+    samples: int = 512,
+    gravity_compensation: bool = True,
 ) -> WorldModel:
-    """Compile ``world_xml`` with the arm of ``urdf`` attached, and tune its servos.
+    """Compile ``world_xml`` with the arm of ``urdf`` attached and a camera per lens, and tune
+    its servos.
+
+    Each lens's camera stands at its placement (base frame, moved to the floor frame by the
+    mount's offset) with its render's field of view and size; the offscreen buffer is made
+    large enough for the largest render.
 
     Each joint's position servo is made a critically damped second-order system with the natural
     frequency ω of the world's ``servo_natural_frequency`` at the largest inertia
@@ -79,6 +102,17 @@ def build_world_model(
     if mount is None:
         raise SimulationError(f"{world_xml} has no site {ARM_MOUNT_SITE!r} to attach the arm to")
     arm_root = mount.attach_body(arm.worldbody.first_body(), prefix=ARM_PREFIX)
+    if world.cameras:
+        raise SimulationError(
+            f"{world_xml} has cameras of its own ({', '.join(c.name for c in world.cameras)}); "
+            "the cameras come from the scenario (ivr_pin.camera_placement)"
+        )
+    for lens in lenses:
+        _add_camera(world, lens, np.asarray(mount.pos, dtype=np.float64))
+    for lens in lenses:
+        _add_backdrop(world, lens, np.asarray(mount.pos, dtype=np.float64))
+    world.visual.global_.offwidth = max((lens.render_size[0] for lens in lenses), default=1)
+    world.visual.global_.offheight = max((lens.render_size[1] for lens in lenses), default=1)
     for body in world.bodies:
         if body.name.startswith(ARM_PREFIX):
             body.gravcomp = 1.0 if gravity_compensation else 0.0
@@ -133,6 +167,40 @@ def build_world_model(
         acceleration_limit=ACCELERATION_MARGIN * effort / largest,
         base_position=base.xpos.copy(),
     )
+
+
+def _add_camera(world: mujoco.MjSpec, lens: Lens, mount: FloatArray) -> None:
+    placement = lens.placement
+    camera = world.worldbody.add_camera()
+    camera.name = placement.name
+    camera.pos = mount + np.asarray(placement.position)
+    # MuJoCo's camera axes in the world: OpenCV's x, -y, -z (it looks along its -z, y up)
+    axes = placement.rotation.T @ np.diag([1.0, -1.0, -1.0])
+    quaternion = np.zeros(4)
+    mujoco.mju_mat2Quat(quaternion, axes.ravel())
+    camera.quat = quaternion
+    camera.fovy = lens.render_fovy_deg
+    camera.resolution = list(lens.render_size)
+
+
+def _add_backdrop(world: mujoco.MjSpec, lens: Lens, mount: FloatArray) -> None:
+    away = -np.asarray(lens.placement.position[:2])  # from the camera towards the base axis
+    if np.linalg.norm(away) < 1e-6:
+        return
+    away /= np.linalg.norm(away)
+    half_width, half_height = BACKDROP_HALF_SIZE
+    backdrop = world.worldbody.add_geom()
+    backdrop.name = f"backdrop-{lens.placement.name}"
+    backdrop.type = mujoco.mjtGeom.mjGEOM_PLANE
+    backdrop.size = [half_width, half_height, 5.0]
+    backdrop.pos = [*(mount[:2] + BACKDROP_DISTANCE * away), half_height - 3.0]
+    # the plane's x axis horizontal, y up: its normal, x × y, points back at the camera
+    axes = np.column_stack([[away[1], -away[0], 0.0], [0.0, 0.0, 1.0], [-away[0], -away[1], 0.0]])
+    quaternion = np.zeros(4)
+    mujoco.mju_mat2Quat(quaternion, axes.ravel())
+    backdrop.quat = quaternion
+    backdrop.rgba = list(BACKDROP_RGBA)
+    backdrop.contype, backdrop.conaffinity = 0, 0
 
 
 def _actuators_per_joint(

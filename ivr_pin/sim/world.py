@@ -1,4 +1,5 @@
-"""World: the arm in MuJoCo with two cameras, two moving targets, light and ground truth."""
+"""World: the arm in MuJoCo with the scenario's cameras, two moving targets, light and ground
+truth."""
 
 import math
 import os
@@ -12,6 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ivr_pin.camera import CameraModel
+from ivr_pin.camera_placement import MAX_RESOLUTION, CameraPlacement
 from ivr_pin.drive import DriveProfile, JointReference
 from ivr_pin.drive_kernels import exceeds, servo_controls
 from ivr_pin.errors import InputError, SimulationError
@@ -21,6 +23,7 @@ from ivr_pin.model import JOINT_SPHERES, ArmModel
 from ivr_pin.resources import data_dir, robot_urdf_path
 from ivr_pin.scenario import Scenario
 from ivr_pin.sim.build import ARM_PREFIX, VELOCITY_MARGIN, build_world_model
+from ivr_pin.sim.lens import Lens
 from ivr_pin.sim.lighting import AmbientSweep
 
 ACTUATIONS: tuple[str, ...] = ("servo", "torque")
@@ -37,7 +40,7 @@ NOISE_TABLE_SIZE = 1 << 23
 
 
 class World:
-    r"""The simulated world: physics at 2 ms steps, two cameras rendered headless, ground truth.
+    r"""The simulated world: physics at 2 ms steps, cameras rendered headless, ground truth.
 
     Positions going in and out are in the arm's *base* frame (joint 1, 0.5 m above the floor).
 
@@ -68,8 +71,14 @@ class World:
     :attr:`saturated_torque_steps`. :meth:`step` then raises, as :meth:`apply_torque` does
     with servos.
 
+    The cameras are the scenario's (:attr:`Scenario.cameras
+    <ivr_pin.scenario.Scenario.cameras>`, the original two by default), each rendered at its
+    own resolution; one with lens distortion is rendered as a larger pinhole view and warped
+    (:class:`~ivr_pin.sim.lens.Lens`).
+
     Args:
-        scenario: the targets' trajectories; ``None`` gives the original world's orbits.
+        scenario: the targets' trajectories and the cameras; ``None`` gives the original
+            world's orbits and cameras.
         light_sweep: sweep the ambient light between 0.1 and 0.7 (on by default, as in the
             original); off keeps it at the ``sim/world.xml`` value.
         image_noise_std: standard deviation of Gaussian noise added to every rendered pixel, in
@@ -77,8 +86,8 @@ class World:
             clipped with the image to 0–255, from a seeded table of :data:`NOISE_TABLE_SIZE`
             Gaussian samples at a seeded random offset (:meth:`render`).
         seed: seed of the image noise.
-        resolution: (width, height) of the rendered images, px; at most the offscreen buffer
-            of ``sim/world.xml`` (800 × 800).
+        resolution: (width, height) of every camera's images, px, in place of the
+            scenario's (each camera keeps its field of view); ``None`` keeps them.
         urdf: the arm's URDF; ``None`` is the bundled one.
         world_xml: the world around the arm; ``None`` is the bundled ``sim/world.xml``.
         actuation: one of :data:`ACTUATIONS`.
@@ -87,7 +96,8 @@ class World:
 
     Raises:
         InputError: an unknown actuation or robot, both ``robot`` and ``urdf``, a negative or
-            non-finite noise, a resolution beyond the offscreen buffer.
+            non-finite noise, a resolution that is not two whole numbers of pixels in
+            1..4096.
         SimulationError: the world and the URDF do not build together.
     """
 
@@ -98,7 +108,7 @@ class World:
         light_sweep: bool = True,
         image_noise_std: float = 0.0,
         seed: int = 0,
-        resolution: tuple[int, int] = (800, 800),
+        resolution: tuple[int, int] | None = None,
         urdf: str | os.PathLike[str] | None = None,
         world_xml: str | os.PathLike[str] | None = None,
         actuation: str = "servo",
@@ -114,9 +124,23 @@ class World:
             )
         self.actuation = actuation
         self.arm = ArmModel(urdf)
+        self.scenario = Scenario.original() if scenario is None else scenario
+        self.camera_placements: tuple[CameraPlacement, ...] = (
+            self.scenario.cameras
+            if resolution is None
+            else tuple(
+                p.with_resolution(self._checked_resolution(resolution))
+                for p in self.scenario.cameras
+            )
+        )
+        """The cameras as the scenario places them (at ``resolution`` where one is given)."""
+        self._lenses = {p.name: Lens(p) for p in self.camera_placements}
         world_path = data_dir("sim") / "world.xml" if world_xml is None else Path(world_xml)
         self._world = build_world_model(
-            self.arm.urdf_path, world_path, gravity_compensation=actuation == "servo"
+            self.arm.urdf_path,
+            world_path,
+            tuple(self._lenses.values()),
+            gravity_compensation=actuation == "servo",
         )
         if self._world.joint_names != self.arm.joint_names:
             raise SimulationError(
@@ -125,7 +149,6 @@ class World:
             )
         self.model: mujoco.MjModel = self._world.model
         self.data: mujoco.MjData = mujoco.MjData(self.model)
-        self.scenario = Scenario.original() if scenario is None else scenario
         self.ambient = AmbientSweep() if light_sweep else None
         if not (math.isfinite(image_noise_std) and image_noise_std >= 0):
             raise InputError(f"image_noise_std must be a finite number ≥ 0; got {image_noise_std}")
@@ -133,8 +156,7 @@ class World:
         self._rng = np.random.default_rng(seed)
         self._noise_table: npt.NDArray[np.int16] | None = None
         self._noise_table_std = 0.0
-        self.resolution = self._checked_resolution(resolution)
-        self._renderer: mujoco.Renderer | None = None
+        self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
         self.camera_names: tuple[str, ...] = tuple(
             self.model.camera(i).name for i in range(self.model.ncam)
         )
@@ -375,19 +397,33 @@ class World:
 
     # -- cameras -------------------------------------------------------------------------
 
+    @property
+    def resolutions(self) -> dict[str, tuple[int, int]]:
+        """Each camera's image size (width, height), px, by name."""
+        return {p.name: p.resolution for p in self.camera_placements}
+
     def camera_models(self) -> dict[str, CameraModel]:
-        """Every camera as plain data (intrinsics, pose in the base frame, size), by name."""
-        width, height = self.resolution
+        """Every camera as plain data (intrinsics, distortion, pose in the base frame, size),
+        by name: the true cameras, their poses as MuJoCo places them."""
         models = {}
         for index, name in enumerate(self.camera_names):
             rotation_mj = self.data.cam_xmat[index].reshape(3, 3)
-            models[name] = CameraModel.from_vertical_fov(
+            lens = self._lenses[name]
+            width, height = lens.render_size
+            render = CameraModel.from_vertical_fov(
                 name,
                 width,
                 height,
                 math.radians(float(self.model.cam_fovy[index])),
                 position=self.data.cam_xpos[index] - self._base,
                 rotation=_MUJOCO_TO_OPENCV @ rotation_mj.T,
+            )
+            true = lens.placement.model()
+            # the render's focal length with the lens's own image size and distortion
+            K = true.K.copy()
+            K[0, 0] = K[1, 1] = render.K[1, 1]
+            models[name] = CameraModel(
+                name, true.width, true.height, K, render.R, render.t, true.distortion
             )
         return models
 
@@ -404,13 +440,14 @@ class World:
                 f"unknown camera(s) {unknown}; the world's cameras are {list(self.camera_names)}"
             )
         self._fresh()
-        renderer = self._renderer_for_images()
         if self.ambient is not None:
             self.model.vis.headlight.ambient[:] = self.ambient(self.t)
         images = {}
         for name in names:
+            lens = self._lenses[name]
+            renderer = self._renderer_for(lens.render_size)
             renderer.update_scene(self.data, camera=name)
-            image = renderer.render()
+            image = lens.image(renderer.render())
             if self.image_noise_std > 0:
                 image = self._noisy(image)
             images[name] = image
@@ -439,10 +476,10 @@ class World:
         return np.asarray(cv2.add(image, window, dtype=cv2.CV_8U), dtype=np.uint8)
 
     def close(self) -> None:
-        """Free the renderer's OpenGL context (the world can still step, and render again)."""
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        """Free the renderers' OpenGL contexts (the world can still step, and render again)."""
+        for renderer in self._renderers.values():
+            renderer.close()
+        self._renderers = {}
 
     def __enter__(self) -> "World":
         return self
@@ -457,36 +494,36 @@ class World:
 
     # -- internals -----------------------------------------------------------------------
 
-    def _checked_resolution(self, resolution: tuple[int, int]) -> tuple[int, int]:
-        buffer = (int(self.model.vis.global_.offwidth), int(self.model.vis.global_.offheight))
+    @staticmethod
+    def _checked_resolution(resolution: tuple[int, int]) -> tuple[int, int]:
         try:
             width, height = (int(v) for v in resolution)
         except (TypeError, ValueError):
             raise InputError(
                 f"resolution must be (width, height) in px; got {resolution!r}"
             ) from None
-        if width < 1 or height < 1:
-            raise InputError(f"resolution must be positive; got {width} × {height}")
-        if width > buffer[0] or height > buffer[1]:
-            raise SimulationError(
-                f"resolution {width} × {height} exceeds the offscreen buffer {buffer[0]} × "
-                f"{buffer[1]} of the world model; enlarge <visual><global offwidth offheight> "
-                "in sim/world.xml to render larger images"
+        if not (1 <= width <= MAX_RESOLUTION and 1 <= height <= MAX_RESOLUTION):
+            raise InputError(
+                f"resolution must be positive and at most {MAX_RESOLUTION} px a side; got "
+                f"{width} × {height}"
             )
         return width, height
 
-    def _renderer_for_images(self) -> mujoco.Renderer:
-        if self._renderer is None:
-            width, height = self.resolution
+    def _renderer_for(self, size: tuple[int, int]) -> mujoco.Renderer:
+        """The renderer of images of ``size`` (width, height), made on first use."""
+        renderer = self._renderers.get(size)
+        if renderer is None:
+            width, height = size
             try:
-                self._renderer = mujoco.Renderer(self.model, height=height, width=width)
+                renderer = mujoco.Renderer(self.model, height=height, width=width)
             except Exception as error:  # MuJoCo raises bare exceptions from its GL back ends
                 backend = os.environ.get("MUJOCO_GL", "(unset)")
                 raise SimulationError(
                     f"no OpenGL context for offscreen rendering (MUJOCO_GL={backend}): {error}; "
                     "on a machine without a display set MUJOCO_GL=egl (Mesa's EGL)"
                 ) from error
-        return self._renderer
+            self._renderers[size] = renderer
+        return renderer
 
     def _mocap_id(self, body: str) -> int:
         mocap = int(self.model.body(body).mocapid[0])

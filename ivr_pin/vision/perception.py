@@ -49,6 +49,7 @@ from ivr_pin.vision.target_filter import (
 )
 from ivr_pin.vision.targets import TargetObservation, classify_targets
 from ivr_pin.vision.triangulation import orthographic_fusion, triangulate
+from ivr_pin.vision.undistortion import Undistortion
 from ivr_pin.vision.visibility import (
     Body,
     BoxBody,
@@ -129,7 +130,9 @@ class Estimate:
     """What perception makes of one frame pair at time ``t`` (s).
 
     The report's baseline (:attr:`q_baseline`, :attr:`sphere_baseline`) is worked out when it
-    is first read: a closed loop never needs it.
+    is first read: a closed loop never needs it. It assumes the original world's two cameras
+    (the first two, looking along −x and +y, see
+    :func:`~ivr_pin.vision.triangulation.orthographic_fusion`) and is NaN with any others.
 
     Attributes:
         t: the frames' time, s.
@@ -201,12 +204,13 @@ class Estimate:
     @property
     def q_baseline(self) -> FloatArray:
         """The report's arctan2 joint angles from orthographic fusion (joint1 = 0), rad; NaN
-        where a sphere they need was not seen."""
+        where a sphere they need was not seen, or with cameras other than the original's."""
         return self._report_figures()[0]
 
     @property
     def sphere_baseline(self) -> FloatArray:
-        """The report's orthographic-fusion position of the sphere, m (NaN if unseen)."""
+        """The report's orthographic-fusion position of the sphere, m (NaN if unseen, or with
+        cameras other than the original's)."""
         return self._report_figures()[1]
 
     def _report_figures(self) -> tuple[FloatArray, FloatArray]:
@@ -247,8 +251,13 @@ class Perception:
     again; they change no estimate, only its cost (but for the still spheres, which keep their
     last observation between searches; see :data:`STATIC_EVERY`).
 
+    A camera with lens distortion has its images resampled to its pinhole's first
+    (:class:`~ivr_pin.vision.undistortion.Undistortion`); :attr:`cameras` holds the pinholes,
+    in which every pixel this class reports is.
+
     Args:
-        cameras: the calibrated cameras by name (two or more), as the world exports them.
+        cameras: the calibrated cameras by name (two or more), as the world exports them or
+            as ``ivr-pin calibrate`` estimates them.
         arm: the robot model; ``None`` loads the bundled arm.
         regions_of_interest: search each frame only in rectangles around the blobs predicted
             from the last estimates (and the whole frame now and then while something expected
@@ -280,7 +289,10 @@ class Perception:
         if not (math.isfinite(stale_after_s) and stale_after_s >= 0):
             raise InputError(f"stale_after_s must be a finite number ≥ 0; got {stale_after_s!r}")
         self.stale_after_s = float(stale_after_s)
-        self.cameras = dict(cameras)
+        self._undistortions = {
+            name: Undistortion(camera) for name, camera in cameras.items() if camera.distorted
+        }
+        self.cameras = {name: camera.pinhole for name, camera in cameras.items()}
         self.arm = ArmModel() if arm is None else arm
         self.regions_of_interest = bool(regions_of_interest)
         self.reuse_last_frame = bool(reuse_last_frame)
@@ -319,6 +331,7 @@ class Perception:
         self._still_silhouettes: dict[str, dict[str, SphereSilhouette | None]] = {}
         self._frame = 0  # frames since the last reset
         self._first_two = tuple(self.cameras)[:2]  # the views of the report's baseline
+        self._baseline_applies = _original_layout([self.cameras[n] for n in self._first_two])
         # each camera's P (3 rows) and the depth row of [R | t], stacked: (4 × cameras, 4)
         self._rows = np.vstack(
             [
@@ -398,6 +411,13 @@ class Perception:
         for name, image in images.items():
             if name in self.cameras and image is not None:
                 self._check_image(name, image)
+        if self._undistortions:
+            images = {
+                name: image
+                if image is None or name not in self._undistortions
+                else self._undistortions[name].image(image)
+                for name, image in images.items()
+            }
         if isinstance(self.joint_state, SilhouetteJointEstimator):
             estimate = self._perceive_dark(self.joint_state, images, t, q_command, dropped)
             return dataclasses.replace(estimate, stale=stale) if stale else estimate
@@ -851,6 +871,8 @@ class Perception:
         """
         q = np.full(self.arm.nq, np.nan)
         sphere = np.full(3, np.nan)
+        if not self._baseline_applies:
+            return q, sphere
         first, second = self._first_two
         origin1, origin2 = pixels[first]["yellow"], pixels[second]["yellow"]
         if origin1 is None or origin2 is None:
@@ -881,6 +903,25 @@ class Perception:
         if len(fused) == len(JOINT_SPHERES):
             q = joint_angles_arctan2(fused)
         return q, sphere
+
+
+_BASELINE_AXES = (
+    np.array([[0.0, 1.0, 0.0], [0.0, 0.0, -1.0], [-1.0, 0.0, 0.0]]),  # u +y, v -z, along -x
+    np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]),  # u +x, v -z, along +y
+)
+_BASELINE_AXIS_TOLERANCE = math.radians(1.0)
+
+
+def _original_layout(cameras: list[CameraModel]) -> bool:
+    """Whether two cameras face the arm as the original's do, the report's fusion's premise:
+    the first looking along −x with u along +y, the second along +y with u along +x (within
+    a degree)."""
+    if len(cameras) < 2:
+        return False
+    return all(
+        np.all(np.abs(camera.R - axes) < _BASELINE_AXIS_TOLERANCE)
+        for camera, axes in zip(cameras, _BASELINE_AXES, strict=False)
+    )
 
 
 def _shape_bodies(shape: ArmShape, q: FloatArray) -> list[Body]:

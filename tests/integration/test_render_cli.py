@@ -302,8 +302,14 @@ def test_side_by_side_puts_views_left_to_right_with_a_separator() -> None:
     assert np.array_equal(joined[:, :30], left)
     assert np.all(joined[:, 30 : 30 + SEPARATOR_WIDTH] == video.SEPARATOR_COLOUR)
     assert np.array_equal(joined[:, 30 + SEPARATOR_WIDTH :], right)
-    with pytest.raises(InputError, match="one height"):
-        side_by_side([left, _solid((0, 0, 0), (30, 21))])
+    # a taller view sets the height; the shorter ones are padded below with the separator
+    tall = side_by_side([left, _solid((0, 255, 0), (10, 26))])
+    assert tall.shape == (26, 30 + SEPARATOR_WIDTH + 10, 3)
+    assert np.array_equal(tall[:20, :30], left)
+    assert np.all(tall[20:, :30] == video.SEPARATOR_COLOUR)
+    assert np.all(tall[:, 30 + SEPARATOR_WIDTH :] == (0, 255, 0))
+    with pytest.raises(InputError, match="must be RGB"):
+        side_by_side([left, np.zeros((20, 30), dtype=np.uint8)])
 
 
 def test_a_label_changes_only_the_top_left_corner() -> None:
@@ -327,7 +333,7 @@ BAD_INPUTS = [
     pytest.param(["--video", "--fps", "-30"], ["--fps", "> 0"], id="negative-fps"),
     pytest.param(["--video", "--fps", "fast"], ["--fps", "not a number"], id="text-fps"),
     pytest.param(["--noise", "-1"], ["--noise", "≥ 0"], id="negative-noise"),
-    pytest.param(["--resolution", "900", "100"], ["900 × 100", "offscreen buffer"], id="big"),
+    pytest.param(["--resolution", "5000", "100"], ["5000 × 100", "at most 4096"], id="big"),
     pytest.param(["--resolution", "0", "100"], ["--resolution", "≥ 1"], id="zero-size"),
     pytest.param(["--video", "--q", "0", "0", "0", "0"], ["--q", "without --video"], id="mix"),
     pytest.param(["--fps", "10"], ["--fps", "with --video"], id="fps-without-video"),

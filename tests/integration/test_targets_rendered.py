@@ -57,7 +57,7 @@ def run() -> list[View]:
     rng = np.random.default_rng(5)
     corners = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T * BOX_HALF_SIZE
     with World() as world:  # no image noise here: drawing it would slow the test down
-        renderer = mujoco.Renderer(world.model, *world.resolution[::-1])
+        renderer = mujoco.Renderer(world.model, *world.resolutions["camera1"][::-1])
         renderer.enable_segmentation_rendering()
         geoms = {name: world.model.geom(name).id for name in ("sphere", "box")}
         try:

@@ -238,8 +238,8 @@ def test_bad_input_gets_a_clear_error(
 
 
 def test_bad_world_settings_get_clear_errors(tmp_path: Path) -> None:
-    with pytest.raises(SimulationError, match=r"1000 × 800 exceeds the offscreen buffer 800 × 800"):
-        World(resolution=(1000, 800))
+    with pytest.raises(InputError, match=r"at most 4096 px a side; got 5000 × 800"):
+        World(resolution=(5000, 800))
     with pytest.raises(InputError, match="resolution must be positive"):
         World(resolution=(0, 800))
     with pytest.raises(InputError, match="image_noise_std"):

@@ -26,8 +26,8 @@ def grey_levels(image: npt.NDArray[np.uint8]) -> int:
 
 def offscreen_samples(world: World) -> int:
     """The multisampling of the offscreen buffer the world's renderer really made."""
-    renderer = world._renderer  # made by the first render; private, but this is what is tested
-    assert renderer is not None
+    # made by the first render; private, but this is what is tested
+    (renderer,) = world._renderers.values()
     return int(renderer._mjr_context.offSamples)
 
 

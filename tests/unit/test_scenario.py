@@ -55,7 +55,7 @@ def test_the_original_file_ships_with_the_data() -> None:
 def test_the_docstring_example_is_a_valid_scenario() -> None:
     doc = scenario_module.__doc__
     assert doc is not None
-    example = doc.split("For example::\n", 1)[1].split("\n\n``sim/", 1)[0]
+    example = doc.split("For example::\n", 1)[1].split("\n\n*Cameras*", 1)[0]
     scenario = parse_scenario(tomllib.loads(textwrap.dedent(example)))
     # z = 6 + 0.5 sin(2π · 0.1 · 15 + π/2) = 6 + 0.5 sin(3.5π)
     np.testing.assert_allclose(scenario.sphere(15.0), [0.0, 3.0, 5.5], atol=1e-12)
