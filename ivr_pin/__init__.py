@@ -20,6 +20,7 @@ if not (
 
 # after MUJOCO_GL: nothing may import mujoco before it is chosen
 from ivr_pin.errors import (
+    CameraFileError,
     InputError,
     IvrPinError,
     SimulationError,
@@ -35,6 +36,7 @@ __version__ = "0.1.0"
 __all__ = [
     "MARKER_FRAMES",
     "ArmModel",
+    "CameraFileError",
     "InputError",
     "IvrPinError",
     "SimulationError",

@@ -25,5 +25,9 @@ class TrajectoryError(IvrPinError, ValueError):
     """A trajectory or scenario file that is malformed: the message names the file and the key."""
 
 
+class CameraFileError(IvrPinError, ValueError):
+    """A camera-model file that is missing or malformed: the message names the file and the key."""
+
+
 class SimulationError(IvrPinError):
     """A request the simulated world cannot carry out (unknown camera, bad render size, ...)."""

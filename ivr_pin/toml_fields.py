@@ -11,7 +11,7 @@ import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from ivr_pin.errors import TrajectoryError
+from ivr_pin.errors import IvrPinError, TrajectoryError
 
 MAX_SHOWN = 120
 """Characters of a value shown in an error message."""
@@ -23,17 +23,19 @@ class KeyPath:
 
     source: str
     path: str = ""
+    error: type[IvrPinError] = TrajectoryError
+    """The exception a mistake raises (the file format's own)."""
 
     def key(self, name: object) -> "KeyPath":
-        return KeyPath(self.source, f"{self.path}.{name}" if self.path else str(name))
+        return KeyPath(self.source, f"{self.path}.{name}" if self.path else str(name), self.error)
 
     def index(self, i: int) -> "KeyPath":
-        return KeyPath(self.source, f"{self.path}[{i}]")
+        return KeyPath(self.source, f"{self.path}[{i}]", self.error)
 
-    def fail(self, problem: str) -> TrajectoryError:
-        return TrajectoryError(f"{self.source}: {self.path or 'the top level'} {problem}")
+    def fail(self, problem: str) -> IvrPinError:
+        return self.error(f"{self.source}: {self.path or 'the top level'} {problem}")
 
-    def expected(self, what: str, value: object) -> TrajectoryError:
+    def expected(self, what: str, value: object) -> IvrPinError:
         return self.fail(f"must be {what}; got {describe(value)}")
 
 
