@@ -174,7 +174,7 @@ def informative_poses(
     information = {
         name: sum(
             (m.T @ m for q in chosen for m in [_pose_rows(arm, name, camera, q, radii)]),
-            start=1e-9 * np.eye(7),
+            start=1e-9 * np.eye(_columns(camera)),
         )
         for name, camera in cameras.items()
     }
@@ -223,9 +223,16 @@ def _pose_rows(
         if reach <= u <= camera.width - 1 - reach and reach <= v <= camera.height - 1 - reach:
             whole.append(sphere)
     if not whole:
-        return np.zeros((0, 7))
+        return np.zeros((0, _columns(camera)))
     centres = np.array([placed[s] for s in whole])
     return sighting_jacobian(camera, centres, np.array([radii[s] for s in whole]))
+
+
+def _columns(camera: CameraModel) -> int:
+    """The parameters :func:`~ivr_pin.camera_calibration.sighting_jacobian` has for
+    ``camera``."""
+    k1, k2 = camera.distortion[:2]
+    return 7 + (2 if k2 else (1 if k1 else 0))
 
 
 def _clear(placed: dict[str, FloatArray], radii: dict[str, float]) -> bool:

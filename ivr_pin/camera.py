@@ -115,6 +115,27 @@ class CameraModel:
             return self
         return CameraModel(self.name, self.width, self.height, self.K, self.R, self.t)
 
+    def distort(self, pixels: npt.ArrayLike) -> FloatArray:
+        """The pixels ``(2,)`` or ``(N, 2)`` of this camera's image that see the rays its
+        :attr:`pinhole` sees at ``pixels`` (the inverse of :meth:`undistort`).
+
+        Raises:
+            InputError: not of shape (2,) or (N, 2), or not finite.
+        """
+        uv = np.asarray(pixels, dtype=np.float64)
+        if uv.shape[-1:] != (2,) or uv.ndim > 2 or not np.all(np.isfinite(uv)):
+            raise InputError(
+                f"pixels must be finite, of shape (2,) or (N, 2); got shape {uv.shape}"
+            )
+        if not self.distorted:
+            return uv.copy()
+        rays = np.linalg.solve(
+            self.K, np.column_stack([uv.reshape(-1, 2), np.ones(uv.size // 2)]).T
+        ).T
+        normalised = _distorted(rays[:, :2] / rays[:, 2:3], self.distortion)
+        distorted: FloatArray = (normalised @ self.K[:2, :2].T + self.K[:2, 2]).reshape(uv.shape)
+        return distorted
+
     def undistort(self, pixels: npt.ArrayLike) -> FloatArray:
         """The pixels ``(2,)`` or ``(N, 2)`` of this camera's image where its :attr:`pinhole`
         would see the same rays (the inverse of the distortion, iterated to 1e-12 px).

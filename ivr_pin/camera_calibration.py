@@ -568,11 +568,13 @@ def _camera_vector(camera: CameraModel) -> FloatArray:
 
 
 def sighting_jacobian(camera: CameraModel, centres: FloatArray, radii: FloatArray) -> FloatArray:
-    """(2n, 7) the derivative of the sightings' pixels (u, v interleaved) of spheres at
-    ``centres`` (n, 3) m with ``radii`` (n,) m by ``[f, rvec, tvec]``, by central differences:
-    what each sighting would tell the adjustment about ``camera``."""
+    """(2n, 7 + k) the derivative of the sightings' pixels (u, v interleaved) of spheres at
+    ``centres`` (n, 3) m with ``radii`` (n,) m by ``[f, rvec, tvec]`` and, for a camera with
+    radial distortion, its k radial coefficients (k1, and k2 where it is non-zero), by central
+    differences: what each sighting would tell the adjustment about ``camera``."""
     base = _camera_vector(camera)
-    columns = (0, 3, 4, 5, 6, 7, 8)
+    terms = 2 if base[10] else (1 if base[9] else 0)
+    columns = (0, 3, 4, 5, 6, 7, 8, 9, 10)[: 7 + terms]
     jacobian = np.empty((2 * len(centres), len(columns)))
     for k, i in enumerate(columns):
         step = 1e-6 * max(1.0, abs(base[i]))
@@ -587,8 +589,9 @@ def sighting_jacobian(camera: CameraModel, centres: FloatArray, radii: FloatArra
 
 
 def position_variance(information: FloatArray, camera: CameraModel) -> float:
-    """m²: the trace of the camera centre's covariance, given the information matrix (7, 7)
-    of ``[f, rvec, tvec]`` (whitened: one unit per standard deviation of a pixel)."""
+    """m²: the trace of the camera centre's covariance, given the information matrix of
+    :func:`sighting_jacobian`'s parameters (whitened: one unit per standard deviation of a
+    pixel)."""
     covariance = np.linalg.pinv(information)
     rvec, _ = cv2.Rodrigues(camera.R)
     gradient = _position_gradient(np.ravel(rvec), camera.t)

@@ -6,8 +6,10 @@ The arm is moved through poses in two rounds: first :data:`FIRST_ROUND` of
 calibration is made, then the rest picked for the cameras so found
 (:func:`~ivr_pin.calibration_poses.informative_poses`). At each pose the arm is held still until
 its joints settle and they are read by its encoders (17-bit, as the torque drive's); every
-camera's image of it is searched for the joint spheres (:func:`sphere_sightings`), and the
-sightings of both rounds go to :func:`~ivr_pin.camera_calibration.calibrate_cameras`. The
+camera's image of it is searched for the joint spheres
+(:func:`~ivr_pin.vision.calibration_sightings.sphere_sightings`), and the sightings of both rounds go to :func:`~ivr_pin.camera_calibration.calibrate_cameras`; the
+cameras it finds refine the sightings' centres
+(:func:`~ivr_pin.vision.calibration_sightings.refined_centre`), which calibrate them again. The
 targets are parked under the floor for the whole run, out of every view. The true cameras score
 the result (position, orientation, focal length, principal point) and, through the same
 sightings, give the floor the reprojection error cannot go below: the detections' own error.
@@ -20,7 +22,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import numpy.typing as npt
 
 from ivr_pin.calibration_poses import CalibrationPoses, calibration_poses, informative_poses
 from ivr_pin.camera import CameraModel
@@ -34,14 +35,12 @@ from ivr_pin.camera_calibration import (
 from ivr_pin.camera_file import camera_file_text
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
-from ivr_pin.model import JOINT_SPHERES, ArmModel
+from ivr_pin.model import ArmModel
 from ivr_pin.scenario import Scenario
 from ivr_pin.sim import JointEncoders, World
 from ivr_pin.trajectories import WaypointTrajectory
-from ivr_pin.vision.blob import blob_edges
-from ivr_pin.vision.circle_fit import fit_arc
+from ivr_pin.vision.calibration_sightings import Sighting, refined_centre, sphere_sightings
 from ivr_pin.vision.perception import SPHERE_RADII
-from ivr_pin.vision.segmentation import find_blobs
 
 ENCODER_RESOLUTION = 2 * math.pi / 2**17
 """rad per count of the encoders the poses are read with."""
@@ -49,13 +48,6 @@ SETTLE_S = 2.0
 """s: the longest the arm is given to settle at a pose after its move."""
 SETTLED_RAD_S = 1e-4
 """rad/s: the arm counts as still at a pose once every joint is slower than this."""
-MIN_ARC = 0.75
-"""The least share of its circle a sphere's outline must follow to be a sighting."""
-MIN_FILL = 0.85
-"""The least ratio of a sphere's blob's area to its fitted circle's: less is a sphere cut by
-something in front (a link, another sphere)."""
-BORDER_PX = 2
-"""A blob this close to the image's border may be cut by it: not a sighting."""
 FIRST_ROUND = 8
 """Poses of the first round, spread for any camera; the rest are picked for the cameras the
 first round found."""
@@ -124,7 +116,7 @@ def run_calibration(
     parked = WaypointTrajectory((0.0,), (_PARKED,))
     first = calibration_poses_for(min(poses, FIRST_ROUND), seed)
     reads: list[FloatArray] = []
-    sightings: list[SphereSighting] = []
+    seen: list[tuple[int, str, str, Sighting]] = []  # (pose, camera, sphere, sighting)
     with World(
         Scenario(parked, parked, scenario.cameras),
         image_noise_std=image_noise_std,
@@ -139,12 +131,26 @@ def run_calibration(
                 _hold(world, q)
                 reads.append(encoders.read().q)
                 for name, image in world.render().items():
-                    for sphere, pixel in sphere_sightings(image).items():
-                        sightings.append(SphereSighting(len(reads) - 1, name, sphere, pixel))
+                    for sphere, sighting in sphere_sightings(image).items():
+                        seen.append((len(reads) - 1, name, sphere, sighting))
                 if progress is not None:
                     progress(len(reads), poses)
 
-        def data() -> CalibrationData:
+        def data(cameras: Mapping[str, CameraModel] | None = None) -> CalibrationData:
+            """The sightings so far: the circles' centres, or with ``cameras`` the centres
+            refined for them."""
+            sightings = []
+            placed = [arm.frame_positions(q) for q in reads]
+            for pose, name, sphere, sighting in seen:
+                centre = sighting.centre
+                if cameras is not None:
+                    refined = refined_centre(
+                        sighting.blob, cameras[name], placed[pose][sphere], SPHERE_RADII[sphere]
+                    )
+                    if refined is None:
+                        continue
+                    centre = refined
+                sightings.append(SphereSighting(pose, name, sphere, centre))
             return CalibrationData(
                 poses=np.array(reads),
                 sightings=tuple(sightings),
@@ -156,16 +162,18 @@ def run_calibration(
         visit(first.poses)
         chosen = first.poses
         if poses > len(first.poses):
-            rough = calibrate_cameras(arm, data(), "none", "centre").models
+            rough = calibrate_cameras(arm, data(), distortion, "centre").models
             more = informative_poses(
                 arm, rough, chosen, poses - len(chosen), seed=seed + 1, sphere_radii=SPHERE_RADII
             )
             visit(more)
             chosen = np.vstack([chosen, more])
         truth = world.camera_models()
-        final = data()
-    calibration = calibrate_cameras(arm, final, distortion, principal_point)
-    data_used = final
+        # the circles' centres calibrate the cameras; those cameras refine the centres (the
+        # ellipses' shapes, vision.calibration_sightings), which calibrate them again
+        first_pass = calibrate_cameras(arm, data(), distortion, principal_point)
+        data_used = data(first_pass.models)
+    calibration = calibrate_cameras(arm, data_used, distortion, principal_point)
     floor = reprojection_errors(arm, data_used, truth)
     return CalibrationRun(
         poses=CalibrationPoses(chosen, _spread(arm, chosen)),
@@ -205,41 +213,6 @@ def _hold(world: World, q: FloatArray) -> None:
         if np.all(np.abs(world.joint_velocity) < SETTLED_RAD_S):
             return
         world.step(q, 0.1)
-
-
-def sphere_sightings(image: npt.NDArray[np.uint8]) -> dict[str, FloatArray]:
-    """The joint spheres seen whole in ``image``, by colour: the centre of the circle fitted to
-    each one's outline, px.
-
-    A sphere counts when its colour's largest blob keeps clear of the image's border by
-    :data:`BORDER_PX`, its outline follows at least :data:`MIN_ARC` of the fitted circle
-    (:func:`~ivr_pin.vision.circle_fit.fit_arc`, trimmed: a link crossing the outline is left
-    out of the fit) and the blob fills at least :data:`MIN_FILL` of the circle; anything less
-    is a sphere cut by something in front, whose circle would be off.
-    """
-    height, width = image.shape[:2]
-    found = {}
-    blobs = find_blobs(image, JOINT_SPHERES)
-    for colour in JOINT_SPHERES:
-        candidates = blobs.get(colour, [])
-        if not candidates:
-            continue
-        blob = candidates[0]
-        x, y, w, h = blob.bbox
-        if (
-            x < BORDER_PX
-            or y < BORDER_PX
-            or x + w > width - BORDER_PX
-            or y + h > height - BORDER_PX
-        ):
-            continue
-        circle = fit_arc(blob_edges(blob))
-        if circle is None or circle.arc < MIN_ARC:
-            continue
-        if blob.area < MIN_FILL * math.pi * circle.radius**2:
-            continue
-        found[colour] = np.asarray(circle.centre, dtype=np.float64)
-    return found
 
 
 def camera_error(estimate: CameraModel, truth: CameraModel) -> CameraError:

@@ -419,9 +419,10 @@ class World:
                 rotation=_MUJOCO_TO_OPENCV @ rotation_mj.T,
             )
             true = lens.placement.model()
-            # the render's focal length with the lens's own image size and distortion
+            # the render's focal length (at the lens's scale) with the lens's own image size
+            # and distortion
             K = true.K.copy()
-            K[0, 0] = K[1, 1] = render.K[1, 1]
+            K[0, 0] = K[1, 1] = render.K[1, 1] / lens.scale
             models[name] = CameraModel(
                 name, true.width, true.height, K, render.R, render.t, true.distortion
             )
