@@ -22,7 +22,7 @@ module estimates, for each camera, its focal length :math:`f` (square pixels), p
 3. **Model selection** (``"auto"``): each camera keeps 0, 1 or 2 radial coefficients, and a
    principal point of its own or the image's centre, whichever of the six gives the least
    Bayesian information criterion :math:`n \ln(\mathrm{RSS}/n) + p \ln n` over its
-   sightings. A camera some metres from the arm sees its principal point and its orientation
+   sightings (those within :data:`OUTLIER_SIGMAS` of the fit). A camera some metres from the arm sees its principal point and its orientation
    almost alike (a pixel of the one is a 0.1° turn of the other); the criterion frees the
    point only where the sightings tell them apart.
 4. **Uncertainty.** The covariance of the parameters is :math:`s^2 (J^T J)^{-1}` at the
@@ -123,6 +123,7 @@ class CameraEstimate:
         rejected: how many of them ended beyond :data:`OUTLIER_SIGMAS` (kept, down-weighted
             by the robust loss).
         reprojection_rms_px: RMS of the sightings' reprojection errors (their lengths), px.
+        inlier_rms_px: the same over the sightings not rejected, px.
         reprojection_median_px: their median, px.
         position_std_m: the camera centre's standard deviation (the root of its covariance's
             trace), m.
@@ -139,6 +140,7 @@ class CameraEstimate:
     sightings: int
     rejected: int
     reprojection_rms_px: float
+    inlier_rms_px: float
     reprojection_median_px: float
     position_std_m: float
     orientation_std_deg: float
@@ -209,8 +211,9 @@ def calibrate_cameras(
         scores = {}
         for form, result in candidates.items():
             estimate = result.cameras[name]
-            n = 2 * estimate.sightings
-            rss = n / 2 * estimate.reprojection_rms_px**2
+            # over the inliers: an outlier's error, whatever the form, would outweigh the rest
+            n = 2 * max(estimate.sightings - estimate.rejected, 1)
+            rss = n / 2 * estimate.inlier_rms_px**2
             scores[form] = n * math.log(max(rss, 1e-300) / n) + form.size * math.log(n)
         chosen[name] = min(scores, key=lambda form: scores[form])
     if len(set(chosen.values())) == 1:
@@ -408,6 +411,8 @@ class _Problem:
                 np.array([k[0], k[1], 0.0, 0.0, 0.0]),
             )
             own = errors[self.rows[name]]
+            outlying = own > OUTLIER_SIGMAS * pixel_std * math.sqrt(2)
+            inlying = own[~outlying] if np.any(~outlying) else own
             cov = covariance[block, block]  # f, rvec, tvec first
             gradient = _position_gradient(rvec, tvec)
             position_cov = gradient @ cov[1:7, 1:7] @ gradient.T
@@ -417,8 +422,9 @@ class _Problem:
             cameras[name] = CameraEstimate(
                 model=model,
                 sightings=len(own),
-                rejected=int(np.sum(own > OUTLIER_SIGMAS * pixel_std * math.sqrt(2))),
+                rejected=int(np.sum(outlying)),
                 reprojection_rms_px=float(np.sqrt(np.mean(own**2))),
+                inlier_rms_px=float(np.sqrt(np.mean(inlying**2))),
                 reprojection_median_px=float(np.median(own)),
                 position_std_m=float(math.sqrt(max(np.trace(position_cov), 0.0))),
                 orientation_std_deg=math.degrees(math.sqrt(max(np.trace(cov[1:4, 1:4]), 0.0))),
@@ -604,15 +610,29 @@ def reprojection_errors(
     """Each camera's reprojection errors (px, the lengths) of ``data``'s sightings through
     ``cameras`` at the read poses: the same model as the adjustment's (ellipse centres,
     radial distortion), for scoring cameras from elsewhere (the true ones, say)."""
+    return {
+        name: np.linalg.norm(error, axis=1)
+        for name, (_, error) in reprojection_residuals(arm, data, cameras).items()
+    }
+
+
+def reprojection_residuals(
+    arm: ArmModel,
+    data: CalibrationData,
+    cameras: Mapping[str, CameraModel],
+    corrections: FloatArray | None = None,
+) -> dict[str, tuple[FloatArray, FloatArray]]:
+    """Each camera's sightings (N, 2) px and their reprojection errors, predicted minus seen
+    (N, 2) px, through ``cameras`` at the read poses plus ``corrections`` (P, 4) rad."""
     problem = _Problem.of(arm, data)
-    centres = problem.centres(np.zeros_like(data.poses))
-    errors = {}
+    centres = problem.centres(np.zeros_like(data.poses) if corrections is None else corrections)
+    residuals = {}
     for name in problem.names:
         params = _camera_vector(cameras[name])
         rows = problem.rows[name]
         predicted = _ellipse_centres(params, centres[rows], problem.radii[rows])
-        errors[name] = np.linalg.norm(predicted - problem.pixels[rows], axis=1)
-    return errors
+        residuals[name] = (problem.pixels[rows], predicted - problem.pixels[rows])
+    return residuals
 
 
 def sightings_by_camera(sightings: Sequence[SphereSighting]) -> dict[str, int]:

@@ -132,6 +132,36 @@ def _camera(name: str, value: object, at: KeyPath) -> CameraModel:
         raise at.fail(f"is not a usable camera: {error}") from None
 
 
+def matching_cameras(
+    cameras: Mapping[str, CameraModel], sizes: Mapping[str, tuple[int, int]], source: str = ""
+) -> dict[str, CameraModel]:
+    """``cameras`` in the order of ``sizes`` (the world's cameras and their image sizes),
+    checked to model exactly those cameras at those sizes.
+
+    Raises:
+        CameraFileError: a camera missing from ``cameras`` or one the world does not have, or
+            a camera modelled at another image size than the world's.
+    """
+    where = f"{source}: " if source else ""
+    missing = [name for name in sizes if name not in cameras]
+    extra = [name for name in cameras if name not in sizes]
+    if missing or extra:
+        raise CameraFileError(
+            f"{where}the camera models are of {list(cameras)}, the world's cameras are "
+            f"{list(sizes)}"
+            + (f"; no model of {missing}" if missing else "")
+            + (f"; no such camera as {extra}" if extra else "")
+        )
+    for name, (width, height) in sizes.items():
+        camera = cameras[name]
+        if (camera.width, camera.height) != (width, height):
+            raise CameraFileError(
+                f"{where}camera {name!r} is modelled at {camera.width} × {camera.height} px; "
+                f"the world's is {width} × {height}"
+            )
+    return {name: cameras[name] for name in sizes}
+
+
 def _pair(value: object, at: KeyPath, what: str) -> tuple[float, float]:
     entries = fields.array(value, at, what)
     if len(entries) != 2:

@@ -7,12 +7,13 @@ calibration is made, then the rest picked for the cameras so found
 (:func:`~ivr_pin.calibration_poses.informative_poses`). At each pose the arm is held still until
 its joints settle and they are read by its encoders (17-bit, as the torque drive's); every
 camera's image of it is searched for the joint spheres
-(:func:`~ivr_pin.vision.calibration_sightings.sphere_sightings`), and the sightings of both rounds go to :func:`~ivr_pin.camera_calibration.calibrate_cameras`; the
-cameras it finds refine the sightings' centres
-(:func:`~ivr_pin.vision.calibration_sightings.refined_centre`), which calibrate them again. The
-targets are parked under the floor for the whole run, out of every view. The true cameras score
-the result (position, orientation, focal length, principal point) and, through the same
-sightings, give the floor the reprojection error cannot go below: the detections' own error.
+(:func:`~ivr_pin.vision.calibration_sightings.sphere_sightings`). The sightings of both rounds
+go to :func:`~ivr_pin.camera_calibration.calibrate_cameras`; the cameras it finds refine the
+sightings' centres (:func:`~ivr_pin.vision.calibration_sightings.refined_centre`), which
+calibrate them again. The targets are parked under the floor for the whole run, out of every
+view. The true cameras score the result (position, orientation, focal length, principal point)
+and, through the same sightings, give the floor the reprojection error cannot go below: the
+detections' own error.
 """
 
 import json
@@ -31,11 +32,13 @@ from ivr_pin.camera_calibration import (
     SphereSighting,
     calibrate_cameras,
     reprojection_errors,
+    reprojection_residuals,
 )
 from ivr_pin.camera_file import camera_file_text
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.model import ArmModel
+from ivr_pin.runs.plots import plot_reprojection
 from ivr_pin.scenario import Scenario
 from ivr_pin.sim import JointEncoders, World
 from ivr_pin.trajectories import WaypointTrajectory
@@ -48,6 +51,8 @@ SETTLE_S = 2.0
 """s: the longest the arm is given to settle at a pose after its move."""
 SETTLED_RAD_S = 1e-4
 """rad/s: the arm counts as still at a pose once every joint is slower than this."""
+REPROJECTION_ARROW_SCALE = 200.0
+"""How many times longer than they are calibration.png draws the reprojection errors."""
 FIRST_ROUND = 8
 """Poses of the first round, spread for any camera; the rest are picked for the cameras the
 first round found."""
@@ -217,8 +222,10 @@ def _hold(world: World, q: FloatArray) -> None:
 
 def camera_error(estimate: CameraModel, truth: CameraModel) -> CameraError:
     """``estimate`` against ``truth`` (the same camera)."""
-    relative = estimate.R @ truth.R.T
-    angle = math.degrees(math.acos(max(-1.0, min(1.0, (np.trace(relative) - 1) / 2))))
+    # the angle of R_e R_tᵀ from its distance to I: ‖R - I‖_F = 2√2 sin(θ/2) (the trace's
+    # acos loses half the digits near 0)
+    distance = float(np.linalg.norm(estimate.R @ truth.R.T - np.eye(3)))
+    angle = math.degrees(2 * math.asin(min(1.0, distance / (2 * math.sqrt(2)))))
     focal = (estimate.K[0, 0] + estimate.K[1, 1]) / 2
     true_focal = (truth.K[0, 0] + truth.K[1, 1]) / 2
     return CameraError(
@@ -260,8 +267,9 @@ def calibration_metrics(run: CalibrationRun) -> dict[str, object]:
 
 
 def write_calibration_outputs(run: CalibrationRun, out: Path, cameras_file: Path) -> None:
-    """Write the calibrated cameras to ``cameras_file`` and the run's figures to
-    ``out/metrics.json``.
+    """Write the calibrated cameras to ``cameras_file``, the run's figures to
+    ``out/metrics.json`` and its reprojection errors, camera by camera, to
+    ``out/calibration.png``.
 
     Raises:
         InputError: a file that cannot be written.
@@ -295,6 +303,15 @@ def write_calibration_outputs(run: CalibrationRun, out: Path, cameras_file: Path
             path.write_text(content)
         except OSError as error:
             raise InputError(f"cannot write {path}: {error.strerror or error}") from None
+    residuals = reprojection_residuals(
+        ArmModel(), run.data, run.calibration.models, run.calibration.joint_corrections
+    )
+    plot_reprojection(
+        out / "calibration.png",
+        {name: (run.data.image_sizes[name], *residuals[name]) for name in residuals},
+        REPROJECTION_ARROW_SCALE,
+        f"ivr-pin calibrate: {len(run.poses.poses)} poses, the calibrated cameras' reprojection",
+    )
 
 
 def calibration_summary(run: CalibrationRun) -> str:

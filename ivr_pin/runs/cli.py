@@ -18,6 +18,7 @@ from ivr_pin.runs.commands import (
     DEFAULT_VIDEO_DURATION,
     DEFAULT_VIDEO_FPS,
     bench_command,
+    calibrate_command,
     compare_command,
     estimate_command,
     fk_table_command,
@@ -85,6 +86,17 @@ def _add_record_option(command: argparse.ArgumentParser, what: str) -> None:
         help=f"also write {what} as a rerun recording (FILE.rrd): both views with the "
         "detections, the arm and the targets in 3-D, true and estimated, and the errors on one "
         "timeline; open it with `rerun FILE.rrd`",
+    )
+
+
+def _add_cameras_option(command: argparse.ArgumentParser) -> None:
+    """``--cameras FILE``: the camera models perception is given (ivr_pin.camera_file)."""
+    command.add_argument(
+        "--cameras",
+        metavar="FILE",
+        default=None,
+        help="camera models for perception, as `ivr-pin calibrate` writes them (default: the "
+        "simulator's true cameras); they must model exactly the world's cameras",
     )
 
 
@@ -272,6 +284,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="TOML file of the targets' trajectories (default: the original orbits)",
     )
     _add_robot_option(estimate)
+    _add_cameras_option(estimate)
     _add_record_option(estimate, "the run")
     estimate.set_defaults(run=estimate_command)
 
@@ -358,6 +371,7 @@ def build_parser() -> argparse.ArgumentParser:
         "times it, rad/s; default 0; angles are counted at 17 bits per turn)",
     )
     _add_robot_option(track)
+    _add_cameras_option(track)
     _add_record_option(track, "the run")
     track.set_defaults(run=track_command)
 
@@ -500,10 +514,73 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"with --drive torque, which to run (default all: {' '.join(TORQUE_COMPARED)})",
     )
     _add_robot_option(compare)
+    _add_cameras_option(compare)
     _add_record_option(
         compare, "each variant's (or controller's) run, under its name (not with --suite)"
     )
     compare.set_defaults(run=compare_command)
+
+    calibrate = commands.add_parser(
+        "calibrate",
+        help="calibrate the cameras from the arm itself: intrinsics and poses, scored",
+        description=(
+            "Move the coloured arm through poses chosen to pin the cameras down (a first round "
+            "spread for any camera, the rest picked for the cameras the first round found), "
+            "find the joint spheres in every view, and estimate each camera's focal length, "
+            "principal point, radial distortion and pose in the arm's base frame (the direct "
+            "linear transform and solvePnP to start, then one robust bundle adjustment over "
+            "all cameras and poses). Writes the camera models to DIR/cameras.toml (or "
+            "--cameras-out FILE), which estimate, track and compare take as --cameras FILE, "
+            "and DIR/metrics.json; prints each camera's reprojection error, its estimated "
+            "uncertainty and its errors against the simulator's true cameras."
+        ),
+    )
+    calibrate.add_argument(
+        "--out", required=True, metavar="DIR", help="output directory (created if need be)"
+    )
+    calibrate.add_argument(
+        "--scenario",
+        metavar="FILE",
+        default=None,
+        help="TOML file whose cameras to calibrate (default: the original two); its targets "
+        "are parked out of view",
+    )
+    calibrate.add_argument(
+        "--poses",
+        type=_positive_int,
+        default=20,
+        metavar="N",
+        help="poses of the arm, 2-20 (default 20)",
+    )
+    calibrate.add_argument(
+        "--noise",
+        type=_finite_float,
+        default=0.0,
+        metavar="STD",
+        help="Gaussian image noise, grey levels (default 0)",
+    )
+    calibrate.add_argument("--seed", type=int, default=0, help="poses' and noise's seed")
+    calibrate.add_argument(
+        "--distortion",
+        choices=("auto", "none", "k1", "k1k2"),
+        default="auto",
+        help="radial distortion terms to estimate: chosen per camera by BIC (auto, default), "
+        "or none, k1, k1 and k2",
+    )
+    calibrate.add_argument(
+        "--principal-point",
+        choices=("auto", "centre", "free"),
+        default="auto",
+        help="the principal point: chosen per camera by BIC (auto, default), the image's "
+        "centre, or estimated",
+    )
+    calibrate.add_argument(
+        "--cameras-out",
+        metavar="FILE",
+        default=None,
+        help="where to write the camera models (default DIR/cameras.toml)",
+    )
+    calibrate.set_defaults(run=calibrate_command)
 
     sweep = commands.add_parser(
         "sweep",

@@ -20,6 +20,7 @@ from ivr_pin.errors import InputError
 from ivr_pin.runs.progress import Progress
 
 if TYPE_CHECKING:
+    from ivr_pin.camera import CameraModel
     from ivr_pin.runs.recording import RunRecording
     from ivr_pin.runs.video import RgbImage
     from ivr_pin.sim import World
@@ -215,12 +216,55 @@ def _render_video(args: argparse.Namespace) -> int:
     return 0
 
 
+def _camera_models(args: argparse.Namespace) -> "dict[str, CameraModel] | None":
+    """The ``--cameras FILE`` models (None without the option), read before any world is
+    built: a bad file then fails in milliseconds."""
+    from ivr_pin.camera_file import load_camera_file
+
+    path = getattr(args, "cameras", None)
+    return None if path is None else load_camera_file(path)
+
+
+def calibrate_command(args: argparse.Namespace) -> int:
+    from ivr_pin.runs.calibrate import (
+        calibration_summary,
+        run_calibration,
+        write_calibration_outputs,
+    )
+    from ivr_pin.scenario import load_scenario
+
+    if not 2 <= args.poses <= 20:
+        raise InputError(f"--poses must be 2-20; got {args.poses}")
+    if args.noise < 0:
+        raise InputError(f"--noise must be ≥ 0; got {args.noise}")
+    scenario = None if args.scenario is None else load_scenario(args.scenario)
+    out = _output_dir(args.out)
+    cameras_file = out / "cameras.toml" if args.cameras_out is None else Path(args.cameras_out)
+    with Progress(args.poses, "calibrate", "pose") as bar:
+        run = run_calibration(
+            scenario,
+            args.poses,
+            args.noise,
+            args.seed,
+            args.distortion,
+            args.principal_point,
+            progress=lambda done, total: bar.update_to(done),
+        )
+    write_calibration_outputs(run, out, cameras_file)
+    print(calibration_summary(run))
+    print(cameras_file)
+    print(out / "metrics.json")
+    print(out / "calibration.png")
+    return 0
+
+
 def estimate_command(args: argparse.Namespace) -> int:
     from ivr_pin.runs.estimate import estimation_summary, run_estimation, write_estimation_outputs
     from ivr_pin.scenario import load_scenario
 
     # read the scenario before the world is built: a bad file then fails in milliseconds
     scenario = None if args.scenario is None else load_scenario(args.scenario)
+    cameras = _camera_models(args)
     out = _output_dir(args.out)
     frames = max(1, round(args.duration * args.fps))
     with _recording(args.record) as record, Progress(frames, "estimate", "frame") as bar:
@@ -232,6 +276,7 @@ def estimate_command(args: argparse.Namespace) -> int:
             progress=lambda done, total: bar.update_to(done),
             robot=args.robot,
             record=record,
+            cameras=cameras,
         )
     metrics = write_estimation_outputs(log, out)
     print(estimation_summary(metrics))
@@ -248,6 +293,7 @@ def track_command(args: argparse.Namespace) -> int:
     from ivr_pin.scenario import load_scenario
 
     scenario = None if args.scenario is None else load_scenario(args.scenario)
+    cameras = _camera_models(args)
     injector = None
     if args.faults is not None:
         from ivr_pin.faults import FaultInjector, load_faults, standard_faults
@@ -272,6 +318,7 @@ def track_command(args: argparse.Namespace) -> int:
             encoders=EncoderSettings(args.encoder_noise, 10 * args.encoder_noise),
             robot=args.robot,
             record=record,
+            cameras=cameras,
         )
     metrics = write_tracking_outputs(log, out)
     print(tracking_summary(metrics, args.gains, args.state_feedback))
@@ -330,6 +377,11 @@ def compare_command(args: argparse.Namespace) -> int:
     from ivr_pin.scenario import load_scenario
 
     files = list(args.scenario or [])
+    if args.cameras is not None and (args.suite or len(files) > 1 or args.drive == "torque"):
+        raise InputError(
+            "--cameras is for one scenario's servo runs: not with --suite, several "
+            "--scenario files or --drive torque"
+        )
     if args.drive == "torque":
         return _compare_torque(args, files)
     if args.suite and files:
@@ -346,6 +398,7 @@ def compare_command(args: argparse.Namespace) -> int:
     # one of the suite's files keeps its start pose (box-sweep's elbow on the box's side)
     entry = scenarios_from_files(files)[0] if files else None
     scenario = None if entry is None else load_scenario(entry.path)
+    cameras = _camera_models(args)
     duration = 30.0 if args.duration is None else args.duration
     out = _output_dir(args.out)
     frames = max(1, round(duration * CAMERA_RATE))
@@ -369,6 +422,7 @@ def compare_command(args: argparse.Namespace) -> int:
             q0=None if entry is None else entry.start_q,
             robot=args.robot,
             record=record,
+            cameras=cameras,
         )
     metrics = write_comparison_outputs(logs, out)
     print(comparison_table(metrics))

@@ -23,11 +23,12 @@ finishes, and :func:`suite_table` prints one table of scenario × variant; the g
 
 import json
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 
+from ivr_pin.camera import CameraModel
 from ivr_pin.control import PIDGains
 from ivr_pin.control.variants import VARIANTS
 from ivr_pin.errors import InputError
@@ -72,6 +73,7 @@ def run_comparison(
     q0: Sequence[float] | None = None,
     robot: str = "coloured",
     record: RunRecording | None = None,
+    cameras: Mapping[str, CameraModel] | None = None,
 ) -> dict[str, TrackingLog]:
     """Run the closed loop once per variant.
 
@@ -86,6 +88,7 @@ def run_comparison(
         robot: the bundled robot (:data:`~ivr_pin.resources.ROBOTS`).
         record: a recording to log each run into, under its name
             (:class:`~ivr_pin.runs.recording.RunRecording`).
+        cameras: the camera models perception is given instead of the world's true ones.
 
     Raises:
         InputError: an unknown or repeated variant, or an unknown robot.
@@ -104,6 +107,7 @@ def run_comparison(
             robot=robot,
             record=record,
             record_prefix=variant,
+            cameras=cameras,
         )
     return logs
 

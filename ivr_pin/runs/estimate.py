@@ -9,12 +9,14 @@ import csv
 import json
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ivr_pin.camera import CameraModel
+from ivr_pin.camera_file import matching_cameras
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.runs.plots import plot_series_against_truth
 from ivr_pin.runs.recording import RunRecording
@@ -65,19 +67,27 @@ def run_estimation(
     scenario: Scenario | None = None,
     robot: str = "coloured",
     record: RunRecording | None = None,
+    cameras: Mapping[str, CameraModel] | None = None,
 ) -> EstimationLog:
     """Run the vision experiment for ``duration`` seconds at ``fps`` camera frames per second,
     the targets moving as ``scenario`` says (default: the original orbits), with the bundled
     ``robot`` (:data:`~ivr_pin.resources.ROBOTS`: the black one's joints come from its
     outline). With ``record``, every frame is logged into that recording as well (the views,
     the arm and the targets, true and estimated, the errors;
-    :class:`~ivr_pin.runs.recording.RunRecording`)."""
+    :class:`~ivr_pin.runs.recording.RunRecording`). ``cameras``: the camera models perception
+    is given (calibrated ones, :mod:`ivr_pin.camera_file`) instead of the world's true ones;
+    :func:`~ivr_pin.camera_file.matching_cameras` checks them against the world's."""
     motion = original_joint_motion(move_joint1)
     rows: list[dict[str, object]] = []
     frames = max(1, round(duration * fps))
     with World(scenario, robot=robot) as world:
         world.reset(motion(0.0))
-        perception = Perception(world.camera_models(), world.arm)
+        models = (
+            world.camera_models()
+            if cameras is None
+            else matching_cameras(cameras, world.resolutions)
+        )
+        perception = Perception(models, world.arm)
         perception.reset(motion(0.0))
         if record is not None:
             record.begin("", world.arm, perception.cameras)

@@ -30,6 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from ivr_pin.camera import CameraModel
+from ivr_pin.camera_file import matching_cameras
 from ivr_pin.control import JointCommand, JointLimits, PIDGains, TargetTracker
 from ivr_pin.control.variants import null_space_controller
 from ivr_pin.faults import Delivery, FaultInjector
@@ -161,9 +163,12 @@ def start_loop(
     q0: FloatArray | None = None,
     gains: PIDGains | None = None,
     variant: str = "none",
+    cameras: Mapping[str, CameraModel] | None = None,
 ) -> tuple[Perception, TargetTracker]:
     """Put the arm at ``q0`` (rad; default q = 0) and make the loop's perception and
-    controller, both told that pose, ready for :func:`closed_loop`.
+    controller, both told that pose, ready for :func:`closed_loop`. Perception is given
+    ``cameras`` (calibrated models, checked by :func:`~ivr_pin.camera_file.matching_cameras`)
+    or, by default, the world's true ones.
 
     Raises:
         InputError: an unknown ``variant``.
@@ -172,7 +177,10 @@ def start_loop(
     null_space = null_space_controller(variant, limits)
     start = np.zeros(world.arm.nq) if q0 is None else np.asarray(q0, dtype=np.float64)
     world.reset(start)
-    perception = Perception(world.camera_models(), world.arm, drive=world.drive)
+    models = (
+        world.camera_models() if cameras is None else matching_cameras(cameras, world.resolutions)
+    )
+    perception = Perception(models, world.arm, drive=world.drive)
     perception.reset(start)
     tracker = TargetTracker(world.arm, gains, null_space=null_space)
     tracker.reset(start)

@@ -9,6 +9,7 @@ import numpy.typing as npt
 
 # Figure without pyplot: no global backend or display, figures freed with their objects
 from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
 
 from ivr_pin.joint_vectors import FloatArray
 
@@ -295,3 +296,55 @@ def plot_suite(
 def _as_float(row: Mapping[str, object] | None, key: str) -> float:
     value = None if row is None else row.get(key)
     return float(value) if isinstance(value, int | float) else math.nan
+
+
+def plot_reprojection(
+    path: Path,
+    cameras: Mapping[str, tuple[tuple[int, int], FloatArray, FloatArray]],
+    scale: float,
+    title: str,
+) -> Path:
+    """One panel per camera: its image's frame, each sighting where it was seen and its
+    reprojection error as an arrow ``scale`` times as long.
+
+    Args:
+        path: the PNG to write.
+        cameras: name → ((width, height) px, seen (N, 2) px, predicted minus seen (N, 2) px).
+        scale: how many times the errors are drawn longer than they are.
+        title: the figure's title.
+    """
+    figure = Figure(figsize=(4.2 * len(cameras), 4.4))
+    axes = np.atleast_1d(figure.subplots(1, len(cameras)))
+    for axis, (name, ((width, height), seen, error)) in zip(axes, cameras.items(), strict=True):
+        axis.add_patch(_frame(width, height))
+        axis.quiver(
+            seen[:, 0],
+            seen[:, 1],
+            scale * error[:, 0],
+            scale * error[:, 1],
+            angles="xy",
+            scale_units="xy",
+            scale=1.0,
+            color="tab:red",
+            width=0.004,
+        )
+        axis.plot(seen[:, 0], seen[:, 1], ".", color="black", markersize=3)
+        lengths = np.linalg.norm(error, axis=1)
+        axis.set_title(
+            f"{name}: median {np.median(lengths):.3f} px, max {lengths.max():.3f} px",
+            fontsize=9,
+        )
+        axis.set_xlim(-0.02 * width, 1.02 * width)
+        axis.set_ylim(1.02 * height, -0.02 * height)  # v grows downwards, as in the image
+        axis.set_aspect("equal")
+        axis.set_xlabel("u (px)")
+        axis.set_ylabel("v (px)")
+    figure.suptitle(f"{title} (errors drawn {scale:g}× as long)")
+    figure.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=100)
+    return path
+
+
+def _frame(width: int, height: int) -> Rectangle:
+    return Rectangle((0, 0), width, height, fill=False, edgecolor="grey", linewidth=1.0)

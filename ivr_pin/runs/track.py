@@ -11,7 +11,7 @@ loop's timings).
 """
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,6 +19,8 @@ import numpy as np
 import numpy.typing as npt
 
 from ivr_pin.arm_clearance import ArmBoxClearance
+from ivr_pin.camera import CameraModel
+from ivr_pin.camera_file import matching_cameras
 from ivr_pin.control import PIDGains
 from ivr_pin.control.torque_tracker import TorqueTracker
 from ivr_pin.control.variants import VARIANTS
@@ -78,6 +80,7 @@ def run_tracking(
     robot: str = "coloured",
     record: RunRecording | None = None,
     record_prefix: str = "",
+    cameras: Mapping[str, CameraModel] | None = None,
 ) -> TrackingLog:
     """Run the closed loop for ``duration`` seconds and log it.
 
@@ -112,6 +115,8 @@ def run_tracking(
         record: a recording to log every frame into (the views, the arm and the targets, true
             and estimated, the errors; :class:`~ivr_pin.runs.recording.RunRecording`), under
             ``record_prefix``.
+        cameras: the camera models perception is given (calibrated ones,
+            :mod:`ivr_pin.camera_file`) instead of the world's true ones.
 
     Raises:
         InputError: an unknown ``variant``, drive, torque controller, joint source or robot.
@@ -134,11 +139,12 @@ def run_tracking(
             robot,
             record,
             record_prefix,
+            cameras,
         )
     frames = max(1, round(duration * CAMERA_RATE))
     rows: list[dict[str, object]] = []
     with World(scenario=scenario, image_noise_std=image_noise_std, seed=seed, robot=robot) as world:
-        perception, tracker = start_loop(world, q0, gains, variant)
+        perception, tracker = start_loop(world, q0, gains, variant, cameras)
         cameras = perception.cameras
         clearance = ArmBoxClearance(world.arm)
         box_half_sizes = tuple(float(h) for h in world.box_half_sizes)
@@ -216,6 +222,7 @@ def _run_torque_tracking(
     robot: str,
     record: RunRecording | None,
     record_prefix: str,
+    cameras: Mapping[str, CameraModel] | None = None,
 ) -> TrackingLog:
     """:func:`run_tracking` with the torque drive (its arguments there)."""
     if variant not in VARIANTS:
@@ -231,7 +238,12 @@ def _run_torque_tracking(
     ) as world:
         start = np.zeros(world.arm.nq) if q0 is None else np.asarray(q0, dtype=np.float64)
         world.reset(start)
-        perception = Perception(world.camera_models(), world.arm)
+        models = (
+            world.camera_models()
+            if cameras is None
+            else matching_cameras(cameras, world.resolutions)
+        )
+        perception = Perception(models, world.arm)
         perception.reset(start)
         tracker: TorqueController
         if controller == PLACO:
