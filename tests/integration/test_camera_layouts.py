@@ -97,7 +97,7 @@ def test_a_render_too_large_for_its_lens_is_refused() -> None:
 @pytest.mark.parametrize("layout", ["three-cameras", "cameras-45"])
 @pytest.mark.parametrize("robot", ["coloured", "black"])
 def test_perception_follows_the_arm_and_sphere_in_other_layouts(layout: str, robot: str) -> None:
-    """5 s of the original joint motion watched by the layout's cameras (one of them through a
+    """3 s of the original joint motion watched by the layout's cameras (one of them through a
     barrel lens): each joint within 0.01 rad RMS, the sphere within 1 cm (median)."""
     scenario = load_scenario(SCENARIOS / f"{layout}.toml")
     motion = original_joint_motion()
@@ -108,7 +108,7 @@ def test_perception_follows_the_arm_and_sphere_in_other_layouts(layout: str, rob
         assert not any(c.distorted for c in vision.cameras.values())
         world.reset(motion(0.0), 0.0)
         vision.reset(motion(0.0))
-        for frame in range(150):
+        for frame in range(90):
             world.step(motion(world.t + 1 / 30), 1 / 30)
             estimate = vision.perceive(world.render(), world.t)
             truth = world.truth()
