@@ -21,10 +21,12 @@ module estimates, for each camera, its focal length :math:`f` (square pixels), p
    of the projected centre by up to a few tenths of a pixel here), distorted.
 3. **Model selection** (``"auto"``): each camera keeps 0, 1 or 2 radial coefficients, and a
    principal point of its own or the image's centre, whichever of the six gives the least
-   Bayesian information criterion :math:`n \ln(\mathrm{RSS}/n) + p \ln n` over its
-   sightings (those within :data:`OUTLIER_SIGMAS` of the fit). A camera some metres from the arm sees its principal point and its orientation
-   almost alike (a pixel of the one is a 0.1° turn of the other); the criterion frees the
-   point only where the sightings tell them apart.
+   information criterion :math:`n \ln(\mathrm{RSS}/n) + \lambda p \ln n` over its sightings
+   (those within :data:`OUTLIER_SIGMAS` of the fit): Bayes's, with :data:`MODEL_PENALTY`
+   times its penalty :math:`\lambda`. A camera some metres from the
+   arm sees its principal point and its orientation almost alike (a pixel of the one is a 0.1°
+   turn of the other); the criterion frees the point only where the sightings tell them
+   apart.
 4. **Uncertainty.** The covariance of the parameters is :math:`s^2 (J^T J)^{-1}` at the
    solution (:math:`s^2` the residuals' variance factor); each camera's position, orientation
    and focal length standard deviations come from it to first order. The condition number of
@@ -59,6 +61,11 @@ ROBUST_SCALE = 3.0
 """The soft-L1 loss turns linear beyond this many standard deviations of a whitened residual."""
 OUTLIER_SIGMAS = 5.0
 """A sighting whose whitened residual exceeds this at the solution counts as rejected."""
+MODEL_PENALTY = 10.0
+r"""How many times the Bayesian information criterion's penalty per parameter the model choice
+charges. The sightings' errors are not all noise: on cameras without distortion, a radial
+coefficient lowers :math:`n \ln \mathrm{RSS}` by up to 30 (measured, 20 poses), where BIC
+would free it at 5 and a real lens (k1 = −0.05 to −0.08 here) lowers it by 200 and more."""
 INITIAL_PIXEL_STD = 0.3
 """px: the pixel noise the first pass of the adjustment assumes."""
 _TERMS = {"none": 0, "k1": 1, "k1k2": 2}
@@ -214,7 +221,9 @@ def calibrate_cameras(
             # over the inliers: an outlier's error, whatever the form, would outweigh the rest
             n = 2 * max(estimate.sightings - estimate.rejected, 1)
             rss = n / 2 * estimate.inlier_rms_px**2
-            scores[form] = n * math.log(max(rss, 1e-300) / n) + form.size * math.log(n)
+            scores[form] = n * math.log(
+                max(rss, 1e-300) / n
+            ) + MODEL_PENALTY * form.size * math.log(n)
         chosen[name] = min(scores, key=lambda form: scores[form])
     if len(set(chosen.values())) == 1:
         return candidates[next(iter(chosen.values()))]

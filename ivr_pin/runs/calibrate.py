@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 
 from ivr_pin.calibration_poses import CalibrationPoses, calibration_poses, informative_poses
 from ivr_pin.camera import CameraModel
@@ -51,6 +52,11 @@ SETTLE_S = 2.0
 """s: the longest the arm is given to settle at a pose after its move."""
 SETTLED_RAD_S = 1e-4
 """rad/s: the arm counts as still at a pose once every joint is slower than this."""
+FRAMES_PER_POSE = 8
+"""Frames taken at each pose and averaged, with image noise (the arm is still): their mean has
+a third of its noise, so that fewer of the shaded limb's pixels drop out of the segmentation
+(under noise of 20 grey levels, one frame's sightings of the small red sphere lean 0.06 px
+upwards). Without noise one frame is taken."""
 REPROJECTION_ARROW_SCALE = 200.0
 """How many times longer than they are calibration.png draws the reprojection errors."""
 FIRST_ROUND = 8
@@ -107,11 +113,13 @@ def run_calibration(
     principal_point: str = "auto",
     progress: Callable[[int, int], None] | None = None,
     light_sweep: bool = True,
+    frames_per_pose: int = FRAMES_PER_POSE,
 ) -> CalibrationRun:
     """Calibrate ``scenario``'s cameras (default the original two) from ``poses`` poses of the
     coloured arm, with ``image_noise_std`` grey levels of noise on the images (the module's
     run; ``distortion`` and ``principal_point`` are
-    :func:`~ivr_pin.camera_calibration.calibrate_cameras`'s).
+    :func:`~ivr_pin.camera_calibration.calibrate_cameras`'s). With image noise, each pose's
+    image is the mean of ``frames_per_pose`` frames.
 
     Raises:
         InputError: a pose count outside 2..20, an unknown distortion or principal-point
@@ -121,7 +129,8 @@ def run_calibration(
     parked = WaypointTrajectory((0.0,), (_PARKED,))
     first = calibration_poses_for(min(poses, FIRST_ROUND), seed)
     reads: list[FloatArray] = []
-    seen: list[tuple[int, str, str, Sighting]] = []  # (pose, camera, sphere, sighting)
+    # (pose, camera, sphere) -> its sightings, one per frame that showed it
+    seen: dict[tuple[int, str, str], list[Sighting]] = {}
     with World(
         Scenario(parked, parked, scenario.cameras),
         image_noise_std=image_noise_std,
@@ -135,27 +144,29 @@ def run_calibration(
             for q in targets:
                 _hold(world, q)
                 reads.append(encoders.read().q)
-                for name, image in world.render().items():
+                for name, image in _still_images(world, frames_per_pose).items():
                     for sphere, sighting in sphere_sightings(image).items():
-                        seen.append((len(reads) - 1, name, sphere, sighting))
+                        seen.setdefault((len(reads) - 1, name, sphere), []).append(sighting)
                 if progress is not None:
                     progress(len(reads), poses)
 
         def data(cameras: Mapping[str, CameraModel] | None = None) -> CalibrationData:
-            """The sightings so far: the circles' centres, or with ``cameras`` the centres
-            refined for them."""
+            """The sightings so far, each the mean over the frames that showed it: of the
+            circles' centres, or with ``cameras`` of the centres refined for them."""
             sightings = []
             placed = [arm.frame_positions(q) for q in reads]
-            for pose, name, sphere, sighting in seen:
-                centre = sighting.centre
+            for (pose, name, sphere), frames in seen.items():
+                centres = [sighting.centre for sighting in frames]
                 if cameras is not None:
-                    refined = refined_centre(
-                        sighting.blob, cameras[name], placed[pose][sphere], SPHERE_RADII[sphere]
-                    )
-                    if refined is None:
-                        continue
-                    centre = refined
-                sightings.append(SphereSighting(pose, name, sphere, centre))
+                    refined = [
+                        refined_centre(
+                            s.blob, cameras[name], placed[pose][sphere], SPHERE_RADII[sphere]
+                        )
+                        for s in frames
+                    ]
+                    centres = [c for c in refined if c is not None]
+                if centres:
+                    sightings.append(SphereSighting(pose, name, sphere, np.mean(centres, axis=0)))
             return CalibrationData(
                 poses=np.array(reads),
                 sightings=tuple(sightings),
@@ -191,6 +202,19 @@ def run_calibration(
         },
         truth_reprojection_median_px={name: float(np.median(e)) for name, e in floor.items()},
     )
+
+
+def _still_images(world: World, frames: int) -> dict[str, npt.NDArray[np.uint8]]:
+    """Each camera's image of the still arm: the mean of ``frames`` renders, rounded (their
+    noise averaged down; without noise the first render alone)."""
+    first = world.render()
+    if world.image_noise_std == 0 or frames <= 1:
+        return first
+    sums = {name: image.astype(np.float64) for name, image in first.items()}
+    for _ in range(frames - 1):
+        for name, image in world.render().items():
+            sums[name] += image
+    return {name: np.rint(total / frames).astype(np.uint8) for name, total in sums.items()}
 
 
 def _spread(arm: ArmModel, poses: FloatArray) -> float:
