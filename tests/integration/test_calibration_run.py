@@ -92,3 +92,36 @@ def test_calibrate_writes_a_camera_file_that_estimate_takes(
     error = capsys.readouterr().err
     assert "no model of ['camera3']" in error and "Traceback" not in error
     assert load_scenario(three).cameras[2].name == "camera3"
+
+
+@pytest.mark.parametrize(
+    ("args", "fragment"),
+    [
+        (["--poses", "25"], "--poses must be 2-20"),
+        (["--poses", "1"], "--poses must be 2-20"),
+        (["--noise", "-1"], "--noise must be ≥ 0"),
+        (["--scenario", "nowhere.toml"], "does not exist"),
+    ],
+)
+def test_calibrate_refuses_bad_input_with_a_message(
+    args: list[str], fragment: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "out"
+    assert main(["calibrate", "--out", str(out), *args]) == 2
+    error = capsys.readouterr().err
+    assert "ivr-pin calibrate: error:" in error and fragment in error, error
+    assert not out.exists()
+
+
+def test_compare_takes_cameras_for_one_scenario_only(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = ["compare", "--suite", "--out", str(tmp_path / "out"), "--cameras", "c.toml"]
+    assert main(argv) == 2
+    assert "--cameras is for one scenario's servo runs" in capsys.readouterr().err
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[cameras.camera1]\nresolution = [800, 800]\n")
+    track = ["track", "--duration", "1", "--out", str(tmp_path / "t"), "--cameras", str(bad)]
+    assert main(track) == 2
+    error = capsys.readouterr().err
+    assert "cameras.camera1.focal_length is missing" in error and "Traceback" not in error
