@@ -184,6 +184,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", required=True, metavar="DIR", help="output directory (created if need be)"
     )
     _add_robot_option(render)
+    _add_cameras_option(render)
     still = render.add_argument_group("still images (without --video)")
     still.add_argument(
         "--q",
@@ -425,6 +426,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     soak.add_argument("--out", metavar="DIR", default=None, help="write soak.json and soak.png")
     _add_robot_option(soak)
+    _add_cameras_option(soak)
     soak.set_defaults(run=soak_command)
 
     compare = commands.add_parser(
@@ -647,6 +649,7 @@ def build_parser() -> argparse.ArgumentParser:
         "cluster)",
     )
     _add_robot_option(sweep)
+    _add_cameras_option(sweep)
     sweep.set_defaults(run=sweep_command)
     return parser
 

@@ -104,6 +104,8 @@ def _output_dir(path: str) -> Path:
 def render_command(args: argparse.Namespace) -> int:
     """``render``: still images, or a video with ``--video``."""
     # Options of the other mode would be silently ignored; say so instead.
+    if args.cameras is not None and not args.detections:
+        raise InputError("--cameras applies only with --detections (perception's cameras)")
     if args.video:
         still_only = [
             name for name, value in (("--q", args.q), ("--t", args.t)) if value is not None
@@ -140,7 +142,7 @@ def _render_still(args: argparse.Namespace) -> int:
         world.reset(args.q, t)
         images = world.render()
         if args.detections:
-            images, summary = _with_detections(world, images)
+            images, summary = _with_detections(world, images, _camera_models(args))
             print(summary, file=sys.stderr)
     directory = _output_dir(args.out)
     outputs = dict(images)
@@ -159,13 +161,17 @@ def _render_still(args: argparse.Namespace) -> int:
 
 
 def _with_detections(
-    world: "World", images: dict[str, "RgbImage"]
+    world: "World", images: dict[str, "RgbImage"], models: "dict[str, CameraModel] | None"
 ) -> tuple[dict[str, "RgbImage"], str]:
-    """The images with what perception found in them drawn on, and a line on how well it did."""
+    """The images with what perception found in them drawn on, and a line on how well it did
+    (perception given ``models``, or the world's true cameras)."""
+    from ivr_pin.camera_file import matching_cameras
     from ivr_pin.runs.overlay import draw_detections
     from ivr_pin.vision.perception import Perception
 
-    cameras = world.camera_models()
+    cameras = (
+        world.camera_models() if models is None else matching_cameras(models, world.resolutions)
+    )
     estimate = Perception(cameras, world.arm).perceive_still(images, world.t)
     truth = world.truth()
     drawn = {n: draw_detections(images[n], estimate, cameras[n], world.arm) for n in images}
@@ -358,6 +364,7 @@ def soak_command(args: argparse.Namespace) -> int:
             variant=args.variant,
             progress=lambda done, total: bar.update_to(done),
             robot=args.robot,
+            cameras=_camera_models(args),
         )
     print(soak_summary(report))
     if out is not None:
@@ -564,6 +571,7 @@ def sweep_command(args: argparse.Namespace) -> int:
         args.duration,
         args.noise,
         robot=args.robot,
+        cameras=args.cameras,
     )
     # every scenario file is read here, before a cluster starts (run_sweep would, after)
     validate_episodes(grid)

@@ -27,7 +27,7 @@ from joint 3 (the gimbal lock of :mod:`ivr_pin.vision.joint_state`).
 import json
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -37,6 +37,7 @@ import psutil
 # Figure without pyplot: no global backend or display
 from matplotlib.figure import Figure
 
+from ivr_pin.camera import CameraModel
 from ivr_pin.errors import InputError
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.runs.loop import CAMERA_RATE, closed_loop, start_loop
@@ -193,6 +194,7 @@ def run_soak(
     variant: str = "none",
     progress: Callable[[int, int], None] | None = None,
     robot: str = "coloured",
+    cameras: Mapping[str, CameraModel] | None = None,
 ) -> SoakReport:
     """Run the closed loop for ``minutes`` of simulated time on :func:`random_targets`.
 
@@ -202,6 +204,7 @@ def run_soak(
         variant: the null-space controller (:data:`~ivr_pin.control.variants.VARIANTS`).
         progress: called with (frames done, frames in all) after every frame.
         robot: the bundled robot (:data:`~ivr_pin.resources.ROBOTS`).
+        cameras: the camera models perception is given instead of the world's true ones.
 
     Raises:
         InputError: ``minutes`` not a finite number > 0, an unknown variant or robot.
@@ -221,7 +224,7 @@ def run_soak(
     rss: list[tuple[float, float]] = []
     next_sample = 0.0
     with World(scenario=random_targets(duration, seed), robot=robot) as world:
-        perception, tracker = start_loop(world, variant=variant)
+        perception, tracker = start_loop(world, variant=variant, cameras=cameras)
         lower, upper = world.arm.lower - LIMIT_TOLERANCE, world.arm.upper + LIMIT_TOLERANCE
         for index, frame in enumerate(closed_loop(world, perception, tracker, frames)):
             truth, command = frame.truth, frame.command

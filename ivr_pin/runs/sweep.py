@@ -42,6 +42,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ivr_pin.camera_file import load_camera_file, matching_cameras
 from ivr_pin.control.variants import VARIANTS
 from ivr_pin.errors import InputError, IvrPinError
 from ivr_pin.joint_vectors import FloatArray
@@ -49,7 +50,7 @@ from ivr_pin.resources import ROBOTS, robot_urdf_path
 from ivr_pin.runs.local_cluster import check_workers, local_client
 from ivr_pin.runs.track import GAINS, run_tracking
 from ivr_pin.runs.tracking_metrics import tracking_metrics
-from ivr_pin.scenario import load_scenario
+from ivr_pin.scenario import Scenario, load_scenario
 
 if TYPE_CHECKING:
     # imported where a sweep runs on Dask: the serial path and the CLI's start stay light
@@ -77,6 +78,8 @@ class Episode:
         image_noise_std: Gaussian noise on every rendered pixel, grey levels.
         robot: the bundled robot (:data:`~ivr_pin.resources.ROBOTS`), which travels with the
             episode to its worker.
+        cameras: a camera-model file's path (:mod:`ivr_pin.camera_file`) perception is given
+            in place of the true cameras, or ``None``.
     """
 
     variant: str
@@ -86,6 +89,7 @@ class Episode:
     duration_s: float
     image_noise_std: float
     robot: str = "coloured"
+    cameras: str | None = None
 
     @property
     def scenario_name(self) -> str:
@@ -132,6 +136,7 @@ class EpisodeResult:
     duration_s: float
     image_noise_std: float
     robot: str
+    cameras: str | None
     q0: tuple[float, ...]
     tracking_rms_m: float
     tracking_max_m: float
@@ -189,6 +194,7 @@ def episodes(
     duration_s: float = 30.0,
     image_noise_std: float = 0.0,
     robot: str = "coloured",
+    cameras: str | None = None,
 ) -> list[Episode]:
     """Every combination of the values, variants outermost and seeds innermost.
 
@@ -201,6 +207,8 @@ def episodes(
         duration_s: s, each episode.
         image_noise_std: grey levels, each episode.
         robot: the bundled robot (:data:`~ivr_pin.resources.ROBOTS`), each episode.
+        cameras: a camera-model file for every episode's perception (made absolute), or
+            ``None`` for the true cameras.
 
     Raises:
         InputError: an empty or repeated list, or a value :func:`validate_episodes` rejects.
@@ -214,8 +222,9 @@ def episodes(
         if not values or len(set(values)) != len(values):
             raise InputError(f"{name} must be a non-empty list without repeats; got {values!r}")
     paths = [None if s is None else str(Path(s).absolute()) for s in scenarios]
+    camera_file = None if cameras is None else str(Path(cameras).absolute())
     built = [
-        Episode(variant, gain, seed, scenario, duration_s, image_noise_std, robot)
+        Episode(variant, gain, seed, scenario, duration_s, image_noise_std, robot, camera_file)
         for variant, gain, scenario, seed in itertools.product(variants, gains, paths, seeds)
     ]
     _check_values(built)
@@ -230,12 +239,21 @@ def validate_episodes(episodes: Sequence[Episode]) -> None:
             seed; a non-finite or non-positive duration; a negative or non-finite noise; an
             unknown robot.
         TrajectoryError: a scenario file that is missing or not a valid scenario.
+        CameraFileError: a camera file that is missing, malformed or does not model the
+            episode's scenario's cameras.
     """
     if not episodes:
         raise InputError("a sweep needs at least one episode; got none")
     _check_values(episodes)
-    for path in sorted({e.scenario for e in episodes if e.scenario is not None}):
-        load_scenario(path)
+    scenarios = {
+        path: None if path is None else load_scenario(path)
+        for path in {e.scenario for e in episodes}
+    }
+    for e in episodes:
+        if e.cameras is not None:
+            scenario = scenarios[e.scenario] or Scenario.original()
+            sizes = {p.name: p.resolution for p in scenario.cameras}
+            matching_cameras(load_camera_file(e.cameras), sizes, e.cameras)
 
 
 def _check_values(episodes: Iterable[Episode]) -> None:
@@ -289,6 +307,7 @@ def run_episode(episode: Episode) -> EpisodeResult:
         image_noise_std=episode.image_noise_std,
         seed=episode.seed,
         robot=episode.robot,
+        cameras=None if episode.cameras is None else load_camera_file(episode.cameras),
     )
     metrics = tracking_metrics(log)
     wall_s = time.perf_counter() - began
