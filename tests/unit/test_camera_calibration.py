@@ -91,7 +91,7 @@ def sightings_of(
 
 def errors(estimate: CameraModel, truth: CameraModel) -> tuple[float, float, float]:
     # the angle of R_e R_tᵀ from its distance to I (acos of the trace loses 8 digits near 0)
-    distance = np.linalg.norm(estimate.R @ truth.R.T - np.eye(3))
+    distance = float(np.linalg.norm(estimate.R @ truth.R.T - np.eye(3)))
     angle = math.degrees(2 * math.asin(min(1.0, distance / (2 * math.sqrt(2)))))
     focal = 100 * abs(estimate.K[0, 0] / truth.K[0, 0] - 1)
     return float(np.linalg.norm(estimate.position - truth.position)), angle, focal
@@ -103,7 +103,9 @@ def test_the_model_pixels_are_the_silhouettes_ellipse_centres(
     for camera in cameras_around(rng, 5, distortion=False).values():
         centres = rng.uniform([-3, -3, 1], [3, 3, 8], (20, 3))
         radii = rng.uniform(0.2, 0.8, 20)
-        expected = [s.centre for s in sphere_silhouettes(camera, centres, radii)]
+        silhouettes = sphere_silhouettes(camera, centres, radii)
+        expected = [s.centre for s in silhouettes if s is not None]
+        assert len(expected) == len(silhouettes)
         got = _ellipse_centres(_camera_vector(camera), centres, radii)
         np.testing.assert_allclose(got, expected, atol=1e-9)
 

@@ -44,7 +44,9 @@ def random_cameras(rng: np.random.Generator, count: int = 3) -> dict[str, Camera
 def test_written_cameras_read_back_to_the_bit(rng: np.random.Generator, tmp_path: Path) -> None:
     cameras = random_cameras(rng)
     file = tmp_path / "cameras.toml"
-    notes = {"cam-0": {"poses": 20, "reprojection_rms_px": 0.05, "method": "test"}}
+    notes: dict[str, dict[str, float | int | str]] = {
+        "cam-0": {"poses": 20, "reprojection_rms_px": 0.05, "method": "test"}
+    }
     file.write_text(camera_file_text(cameras, notes, header="a test\nof two lines"))
     back = load_camera_file(file)
     assert list(back) == list(cameras)
