@@ -167,6 +167,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="skip the simulated cameras: kinematics only, no 'from images' column",
     )
+    _add_cameras_option(fk_table)
     fk_table.set_defaults(run=fk_table_command)
 
     render = commands.add_parser(

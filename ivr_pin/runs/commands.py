@@ -46,7 +46,9 @@ def fk_table_command(args: argparse.Namespace) -> int:
     arm = ArmModel(args.urdf if args.robot is None else robot_urdf_path(args.robot))
     poses = None if args.poses is None else read_poses(args.poses, arm.nq)
     out = None if args.out is None else _output_dir(args.out)
-    rows = compute_fk_table(arm, poses, from_images=not args.no_images)
+    rows = compute_fk_table(
+        arm, poses, from_images=not args.no_images, cameras=_camera_models(args)
+    )
     print(format_fk_table(rows))
     if out is not None:
         write_fk_table(rows, out)

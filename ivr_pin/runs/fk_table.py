@@ -3,13 +3,14 @@ and the end effector estimated from the two camera images of the simulated world
 
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from ivr_pin import analytic
+from ivr_pin.camera import CameraModel
 from ivr_pin.joint_vectors import FloatArray
 from ivr_pin.model import ArmModel
 from ivr_pin.report import REPORT_FK_TABLE
@@ -57,12 +58,14 @@ def compute_fk_table(
     model: ArmModel | None = None,
     poses: Sequence[FloatArray] | None = None,
     from_images: bool = True,
+    cameras: Mapping[str, CameraModel] | None = None,
 ) -> list[FkTableRow]:
     """The table's rows: the report's ten poses, or ``poses`` (rad) when given.
 
     With ``from_images`` each pose is placed in the simulated world, both cameras are rendered,
-    and the joint angles are estimated from the images alone (a cold start, no history); the
-    end effector "from images" is the model's at those angles.
+    and the joint angles are estimated from the images alone (a cold start, no history; the
+    perception given ``cameras``, or the world's true ones); the end effector "from images" is
+    the model's at those angles.
     """
     model = ArmModel() if model is None else model
     if poses is None:
@@ -89,22 +92,31 @@ def compute_fk_table(
         ]
     if not from_images:
         return rows
-    estimates = estimate_end_effector_from_images(model, [row.q for row in rows])
+    estimates = estimate_end_effector_from_images(model, [row.q for row in rows], cameras)
     return [
         replace(row, from_images=estimate) for row, estimate in zip(rows, estimates, strict=True)
     ]
 
 
 def estimate_end_effector_from_images(
-    model: ArmModel, poses: Sequence[FloatArray]
+    model: ArmModel,
+    poses: Sequence[FloatArray],
+    cameras: Mapping[str, CameraModel] | None = None,
 ) -> list[FloatArray]:
-    """For each pose: place the arm, render both cameras, estimate q, return FK(q̂), m."""
+    """For each pose: place the arm, render both cameras, estimate q (perception given
+    ``cameras``, or the world's true ones), return FK(q̂), m."""
+    from ivr_pin.camera_file import matching_cameras
     from ivr_pin.sim import World
     from ivr_pin.vision.perception import Perception
 
     estimates = []
     with World(urdf=model.urdf_path) as world:
-        perception = Perception(world.camera_models(), model)
+        models = (
+            world.camera_models()
+            if cameras is None
+            else matching_cameras(cameras, world.resolutions)
+        )
+        perception = Perception(models, model)
         for q in poses:
             world.reset(q)
             estimate = perception.perceive_still(world.render(), world.t)
