@@ -226,16 +226,19 @@ def estimation_summary(metrics: dict[str, object]) -> str:
             f"{joint:<8}{rms['model'][joint]:12.4f}{peak['model'][joint]:12.4f}"
             f"{rms['baseline'][joint]:12.4f}{peak['baseline'][joint]:12.4f}"
         )
+    fusion = float(metrics["sphere_baseline_err_median_m"])  # type: ignore[arg-type]
     lines.append(
         "(rad; the report's method assumes joint 1 = 0"
         + (", and needs the joints' colours: none for the black robot)"
-        if metrics.get("robot") == "black" else ")")
+        if metrics.get("robot") == "black"
+        else ", and the original two cameras: none with these)" if math.isnan(fusion)
+        else ")")
     )  # fmt: skip
+    report = "none" if math.isnan(fusion) else f"median {fusion:.3f} m"
     lines.append(
         f"sphere: median {metrics['sphere_err_median_m']:.3f} m, p95 "
-        f"{metrics['sphere_err_p95_m']:.3f} m (report's orthographic fusion: median "
-        f"{metrics['sphere_baseline_err_median_m']:.3f} m); box median "
-        f"{metrics['box_err_median_m']:.3f} m"
+        f"{metrics['sphere_err_p95_m']:.3f} m (report's orthographic fusion: {report}); box "
+        f"median {metrics['box_err_median_m']:.3f} m"
     )
     lines.append(
         f"sphere/box told apart in {100 * float(metrics['classification_accuracy']):.1f} % of "  # type: ignore[arg-type]
