@@ -59,9 +59,10 @@ a third of its noise, so that fewer of the shaded limb's pixels drop out of the 
 upwards). Without noise one frame is taken."""
 REPROJECTION_ARROW_SCALE = 200.0
 """How many times longer than they are calibration.png draws the reprojection errors."""
-FIRST_ROUND = 8
+FIRST_ROUND = 6
 """Poses of the first round, spread for any camera; the rest are picked for the cameras the
-first round found."""
+first round found. Of 20 poses, 6 and 14 placed the original cameras within 1.63 cm over 5
+seeds with and without image noise, 8 and 12 within 2.14 cm, 12 and 8 within 2.03 cm."""
 _PARKED = (0.0, 0.0, -20.0)  # the targets, under the floor: no camera sees them
 
 
