@@ -133,6 +133,15 @@ def calibration_poses(
     return CalibrationPoses(poses, float(np.linalg.cond(moments)))
 
 
+def moving_spread(arm: ArmModel, poses: FloatArray) -> float:
+    """The condition number of the moments of the moving spheres' centres over ``poses`` (P, 4)
+    alone (the module's M without the still spheres): how evenly a set of poses, chosen by
+    any means, spreads them."""
+    points = np.array([arm.frame_positions(q)[s] for q in poses for s in ("green", "red")])
+    lifted = np.column_stack([(points - points.mean(axis=0)) / _SCALE, np.ones(len(points))])
+    return float(np.linalg.cond(lifted.T @ lifted))
+
+
 def candidate_poses(
     arm: ArmModel, candidates: int, seed: int, sphere_radii: Mapping[str, float] | None = None
 ) -> list[FloatArray]:

@@ -122,11 +122,7 @@ class CameraModel:
         Raises:
             InputError: not of shape (2,) or (N, 2), or not finite.
         """
-        uv = np.asarray(pixels, dtype=np.float64)
-        if uv.shape[-1:] != (2,) or uv.ndim > 2 or not np.all(np.isfinite(uv)):
-            raise InputError(
-                f"pixels must be finite, of shape (2,) or (N, 2); got shape {uv.shape}"
-            )
+        uv = _checked_pixels(pixels)
         if not self.distorted:
             return uv.copy()
         rays = np.linalg.solve(
@@ -143,12 +139,7 @@ class CameraModel:
         Raises:
             InputError: not of shape (2,) or (N, 2), or not finite.
         """
-        uv = np.asarray(pixels, dtype=np.float64)
-        if uv.shape[-1:] != (2,) or uv.ndim > 2 or not np.all(np.isfinite(uv)):
-            raise InputError(
-                f"pixels must be finite, of shape (2,) or (N, 2); got shape {uv.shape}"
-                f"{'' if np.all(np.isfinite(uv)) else ' with NaN or infinity'}"
-            )
+        uv = _checked_pixels(pixels)
         if not self.distorted:
             return uv.copy()
         criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-14)
@@ -190,6 +181,18 @@ class CameraModel:
             pixels = (camera @ self.K.T)[..., :2] / depth
         pixels = np.where(depth > 0, pixels, np.nan)
         return pixels
+
+
+def _checked_pixels(pixels: npt.ArrayLike) -> FloatArray:
+    """``pixels`` as a float array (2,) or (N, 2), or InputError naming what is wrong."""
+    uv = np.asarray(pixels, dtype=np.float64)
+    if uv.shape[-1:] != (2,) or uv.ndim > 2 or not np.all(np.isfinite(uv)):
+        raise InputError(
+            f"pixels must be finite, of shape (2,) or (N, 2); got shape {uv.shape}"
+            f"{'' if np.all(np.isfinite(uv)) else ' with NaN or infinity'}"
+        )
+    checked: FloatArray = uv
+    return checked
 
 
 def _distorted(normalised: FloatArray, coefficients: FloatArray) -> FloatArray:

@@ -22,7 +22,6 @@ unknown key, a missing one, a wrong shape or type, a focal length ≤ 0) raises
 
 import math
 import os
-import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -52,21 +51,8 @@ def load_camera_file(path: str | os.PathLike[str]) -> dict[str, CameraModel]:
     Raises:
         CameraFileError: the file is missing, unreadable, not TOML or not a valid camera file.
     """
-    file = Path(path)
-    try:
-        with file.open("rb") as stream:
-            data = tomllib.load(stream)
-    except FileNotFoundError:
-        raise CameraFileError(f"camera file {str(file)!r} does not exist") from None
-    except OSError as error:
-        raise CameraFileError(
-            f"cannot read camera file {str(file)!r}: {error.strerror or error}"
-        ) from None
-    except tomllib.TOMLDecodeError as error:
-        raise CameraFileError(f"{file}: not valid TOML: {error}") from None
-    except UnicodeDecodeError as error:
-        raise CameraFileError(f"{file}: not UTF-8 text ({error})") from None
-    return parse_cameras(data, source=str(file))
+    data = fields.read_toml(path, "camera file", CameraFileError)
+    return parse_cameras(data, source=str(Path(path)))
 
 
 def parse_cameras(data: Mapping[str, object], source: str = "<cameras>") -> dict[str, CameraModel]:

@@ -81,7 +81,6 @@ that folds the image) raises :class:`~ivr_pin.errors.TrajectoryError` as any oth
 
 import math
 import os
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -153,21 +152,8 @@ def load_scenario(path: str | os.PathLike[str]) -> Scenario:
         TrajectoryError: the file is missing, unreadable, not UTF-8, not valid TOML (with the
             line and column) or not a valid scenario; the message names the file.
     """
-    file = Path(path)
-    try:
-        with file.open("rb") as stream:
-            data = tomllib.load(stream)
-    except FileNotFoundError:
-        raise TrajectoryError(f"scenario file {str(file)!r} does not exist") from None
-    except OSError as error:
-        raise TrajectoryError(
-            f"cannot read scenario file {str(file)!r}: {error.strerror or error}"
-        ) from None
-    except tomllib.TOMLDecodeError as error:
-        raise TrajectoryError(f"{file}: not valid TOML: {error}") from None
-    except UnicodeDecodeError as error:
-        raise TrajectoryError(f"{file}: not UTF-8 text ({error})") from None
-    return parse_scenario(data, source=str(file))
+    data = fields.read_toml(path, "scenario file", TrajectoryError)
+    return parse_scenario(data, source=str(Path(path)))
 
 
 def parse_scenario(data: Mapping[str, object], source: str = "<scenario>") -> Scenario:

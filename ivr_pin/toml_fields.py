@@ -8,8 +8,11 @@ where its repr could mislead) and what was expected.
 
 import math
 import numbers
+import os
+import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
 
 from ivr_pin.errors import IvrPinError, TrajectoryError
 
@@ -108,3 +111,27 @@ def describe(value: object) -> str:
     if isinstance(value, list | tuple):
         return f"{text} (an array)"
     return text
+
+
+def read_toml(
+    path: str | os.PathLike[str], what: str, error: type[IvrPinError]
+) -> dict[str, object]:
+    """The parsed top-level table of the TOML file at ``path``, a ``what`` (``scenario file``,
+    ``camera file``) for the messages.
+
+    Raises:
+        error: the file is missing, unreadable, not UTF-8 or not valid TOML (with the line and
+            column); the message names the file.
+    """
+    file = Path(path)
+    try:
+        with file.open("rb") as stream:
+            return tomllib.load(stream)
+    except FileNotFoundError:
+        raise error(f"{what} {str(file)!r} does not exist") from None
+    except OSError as failure:
+        raise error(f"cannot read {what} {str(file)!r}: {failure.strerror or failure}") from None
+    except tomllib.TOMLDecodeError as failure:
+        raise error(f"{file}: not valid TOML: {failure}") from None
+    except UnicodeDecodeError as failure:
+        raise error(f"{file}: not UTF-8 text ({failure})") from None

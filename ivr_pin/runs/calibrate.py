@@ -25,7 +25,12 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from ivr_pin.calibration_poses import CalibrationPoses, calibration_poses, informative_poses
+from ivr_pin.calibration_poses import (
+    CalibrationPoses,
+    calibration_poses,
+    informative_poses,
+    moving_spread,
+)
 from ivr_pin.camera import CameraModel
 from ivr_pin.camera_calibration import (
     Calibration,
@@ -193,7 +198,7 @@ def run_calibration(
     calibration = calibrate_cameras(arm, data_used, distortion, principal_point)
     floor = reprojection_errors(arm, data_used, truth)
     return CalibrationRun(
-        poses=CalibrationPoses(chosen, _spread(arm, chosen)),
+        poses=CalibrationPoses(chosen, moving_spread(arm, chosen)),
         data=data_used,
         calibration=calibration,
         truth=truth,
@@ -216,16 +221,6 @@ def _still_images(world: World, frames: int) -> dict[str, npt.NDArray[np.uint8]]
         for name, image in world.render().items():
             sums[name] += image
     return {name: np.rint(total / frames).astype(np.uint8) for name, total in sums.items()}
-
-
-def _spread(arm: ArmModel, poses: FloatArray) -> float:
-    """The condition number of the moving spheres' moments over ``poses`` (as
-    :func:`~ivr_pin.calibration_poses.calibration_poses` reports it)."""
-    points = np.array(
-        [arm.frame_positions(q)[s] for q in poses for s in ("green", "red")], dtype=np.float64
-    )
-    lifted = np.column_stack([(points - points.mean(axis=0)) / 5.0, np.ones(len(points))])
-    return float(np.linalg.cond(lifted.T @ lifted))
 
 
 def calibration_poses_for(count: int, seed: int) -> CalibrationPoses:
